@@ -1,0 +1,11 @@
+# Every .cpp under core/ belongs to the engine library; one concern per file.
+file(GLOB_RECURSE SHAKER_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(shaker_core STATIC ${SHAKER_CORE_SOURCES})
+target_include_directories(shaker_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(shaker_core PUBLIC shaker_kernels OpenMP::OpenMP_CXX Eigen3::Eigen
+                      tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json PkgConfig::FFTW3 ${HDF5_C_LIBRARIES})
+target_include_directories(shaker_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
+find_library(VORO_LIB voro++ REQUIRED)
+find_path(VORO_INCLUDE voro++.hh PATH_SUFFIXES voro++ REQUIRED)
+target_include_directories(shaker_core SYSTEM PUBLIC ${VORO_INCLUDE})
+target_link_libraries(shaker_core PUBLIC ${VORO_LIB})

@@ -1,0 +1,484 @@
+#include "core/edmd/edmd_engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "kernels/pair_collision.hpp"
+#include "kernels/wall_contact.hpp"
+
+namespace shaker::edmd {
+
+namespace {
+constexpr double inf = std::numeric_limits<double>::infinity();
+/// A run that executes this many consecutive events at one instant is stuck (no physical
+/// cascade is that long; the TC model prevents collapse). Fail loudly instead of hanging.
+constexpr std::uint64_t stall_limit = 50'000'000;
+}  // namespace
+
+template <class Queue>
+EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSnapshot& initial,
+                                            double phase, EdmdOptions options)
+    : scene_(scene), options_(options) {
+  drive_ = {scene.driving.amplitude, scene.driving.omega, phase};
+  sigma_ = scene.diameter;
+  sigma2_ = sigma_ * sigma_;
+  g_ = scene.driving.gravity;
+  mass_ = scene.mass;
+  tc_ = scene.collapse.tc;
+  gap_ = {-0.5 * scene.Lz + 0.5 * sigma_, 0.5 * scene.Lz - 0.5 * sigma_};
+  slit_ = scene.geometry == Geometry::slit;
+  wall_lo_ = 0.5 * sigma_;
+  wall_hi_ = scene.Lx - 0.5 * sigma_;
+  now_ = initial.time;
+
+  const std::size_t n = initial.size();
+  if (n >= std::numeric_limits<std::uint32_t>::max())
+    throw std::invalid_argument("event-driven engine: too many spheres");
+  grid_ = CellGrid(scene.Lx, scene.Ly, sigma_, !slit_, n);
+  const int nd = std::max(1, std::min(options.domains, grid_.nx()));
+  column_owner_.resize(grid_.nx());
+  for (int c = 0; c < grid_.nx(); ++c)
+    column_owner_[c] = static_cast<std::uint16_t>(static_cast<long>(c) * nd / grid_.nx());
+  queues_.resize(nd);
+  for (auto& q : queues_) q.reset(n);
+
+  spheres_.resize(n);
+  plans_.resize(n);
+  owner_.resize(n);
+  image_x_ = initial.image_x;
+  image_y_ = initial.image_y;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    Sphere& s = spheres_[i];
+    s = {initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i], initial.vz[i],
+         now_, 0, 0};
+    s.cell = grid_.locate(s.x, s.y);
+    grid_.insert(s.cell, i);
+    owner_[i] = static_cast<std::uint16_t>(domain_of_cell(s.cell));
+    plans_[i] = {};
+    plans_[i].last_collision = -inf;
+  }
+  for (std::uint32_t i = 0; i < n; ++i) predict_all(i, now_);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::advance_sphere(Sphere& s, double t) const {
+  const double dt = t - s.t;
+  s.x += s.vx * dt;
+  s.y += s.vy * dt;
+  s.z += (s.vz - 0.5 * g_ * dt) * dt;
+  s.vz -= g_ * dt;
+  s.t = t;
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::predict_pairs_in_cells(std::uint32_t i, double t, int dx_first,
+                                                      int dx_last, int dy_first, int dy_last) {
+  const Sphere& si = spheres_[i];
+  Plan& p = plans_[i];
+  const double dti = t - si.t;
+  const double xi = si.x + si.vx * dti, yi = si.y + si.vy * dti;
+  const double zi = si.z + (si.vz - 0.5 * g_ * dti) * dti;
+  const double vzi = si.vz - g_ * dti;
+  const int cx = grid_.cx(si.cell), cy = grid_.cy(si.cell);
+  const int nx = grid_.nx(), ny = grid_.ny();
+  for (int ddy = dy_first; ddy <= dy_last; ++ddy) {
+    int jy = cy + ddy;
+    double shift_y = 0.0;  // periodic image: the neighbour cell's spheres sit at y + shift_y
+    if (jy < 0) {
+      jy += ny;
+      shift_y = -scene_.Ly;
+    } else if (jy >= ny) {
+      jy -= ny;
+      shift_y = scene_.Ly;
+    }
+    for (int ddx = dx_first; ddx <= dx_last; ++ddx) {
+      int jx = cx + ddx;
+      double shift_x = 0.0;
+      if (jx < 0 || jx >= nx) {
+        if (slit_) continue;  // beyond a side wall: nothing there
+        shift_x = jx < 0 ? -scene_.Lx : scene_.Lx;
+        jx = jx < 0 ? jx + nx : jx - nx;
+      }
+      for (std::int32_t j = grid_.head(grid_.index(jx, jy)); j != CellGrid::empty;
+           j = grid_.next(j)) {
+        if (static_cast<std::uint32_t>(j) == i) continue;
+        const Sphere& sj = spheres_[j];
+        const double dtj = t - sj.t;
+        const double dx = xi - (sj.x + sj.vx * dtj + shift_x);
+        const double dy = yi - (sj.y + sj.vy * dtj + shift_y);
+        const double dz = zi - (sj.z + (sj.vz - 0.5 * g_ * dtj) * dtj);
+        const double uz = vzi - (sj.vz - g_ * dtj);
+        const double s = kernels::predict_pair_collision(dx, dy, dz, si.vx - sj.vx,
+                                                         si.vy - sj.vy, uz, sigma2_);
+        if (t + s < p.t_pair) {
+          p.t_pair = t + s;
+          p.partner = static_cast<std::uint32_t>(j);
+          p.partner_count = sj.count;
+        }
+      }
+    }
+  }
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::predict_pairs(std::uint32_t i, double t) {
+  plans_[i].t_pair = inf;
+  predict_pairs_in_cells(i, t, -1, 1, -1, 1);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::predict_cell_crossing(std::uint32_t i) {
+  const Sphere& s = spheres_[i];
+  Plan& p = plans_[i];
+  const int cx = grid_.cx(s.cell), cy = grid_.cy(s.cell);
+  // Faces of the cell; a slit's outermost columns end at the walls, not at a face.
+  const double xlo = (slit_ && cx == 0) ? -inf : cx * grid_.wx();
+  const double xhi = (slit_ && cx == grid_.nx() - 1) ? inf : (cx + 1) * grid_.wx();
+  const double ylo = cy * grid_.wy(), yhi = (cy + 1) * grid_.wy();
+  std::uint8_t side_x = 0, side_y = 0;
+  const double tx = kernels::predict_interval_exit(s.x, s.vx, xlo, xhi, side_x);
+  const double ty = kernels::predict_interval_exit(s.y, s.vy, ylo, yhi, side_y);
+  if (tx <= ty) {
+    p.t_cell = s.t + tx;
+    p.cell_dir = side_x;
+  } else {
+    p.t_cell = s.t + ty;
+    p.cell_dir = static_cast<std::uint8_t>(2 + side_y);
+  }
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::schedule(std::uint32_t i) {
+  Plan& p = plans_[i];
+  double t = p.t_pair;
+  p.next = EventKind::pair;
+  if (p.t_plate < t) {
+    t = p.t_plate;
+    p.next = EventKind::plate;
+  }
+  if (p.t_wall < t) {
+    t = p.t_wall;
+    p.next = EventKind::wall;
+  }
+  if (p.t_cell < t) {
+    t = p.t_cell;
+    p.next = EventKind::cell;
+  }
+  if (t == inf) p.next = EventKind::none;
+  queues_[owner_[i]].update(i, t);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::predict_all(std::uint32_t i, double t) {
+  const Sphere& s = spheres_[i];
+  Plan& p = plans_[i];
+  const kernels::PlateContact pc = kernels::predict_plate_contact(s.t, s.z, s.vz, g_, t, gap_, drive_);
+  p.t_plate = pc.time;
+  p.plate_side = static_cast<std::uint8_t>(pc.side);
+  p.t_wall = inf;
+  if (slit_) {
+    std::uint8_t side = 0;
+    p.t_wall = s.t + kernels::predict_interval_exit(s.x, s.vx, wall_lo_, wall_hi_, side);
+    p.wall_side = side;
+  }
+  predict_cell_crossing(i);
+  predict_pairs(i, t);
+  schedule(i);
+}
+
+template <class Queue>
+double EventDrivenEngine<Queue>::restitution(double e, std::uint32_t i, double t) {
+  // TC model: a sphere still "in contact" (previous collision less than tc ago) collides
+  // elastically, which stops the geometric cascade of inelastic collapse.
+  if (t - plans_[i].last_collision < tc_) {
+    ++tally_.collapse;
+    return 1.0;
+  }
+  return e;
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
+  Sphere& a = spheres_[i];
+  Sphere& b = spheres_[j];
+  advance_sphere(a, t);
+  advance_sphere(b, t);
+  double dx = a.x - b.x, dy = a.y - b.y;
+  if (!slit_) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
+  dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
+  const double dz = a.z - b.z;
+  const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
+  if (dx * ux + dy * uy + dz * uz >= 0.0) {
+    // Grazing pair already receding at the contact (roundoff): no impulse, just re-predict.
+    predict_pairs(i, t);
+    schedule(i);
+    return;
+  }
+  double e = scene_.restitution.pair;
+  if (t - plans_[i].last_collision < tc_ || t - plans_[j].last_collision < tc_) {
+    ++tally_.collapse;
+    e = 1.0;
+  }
+  const kernels::PairImpulse dv = kernels::pair_collision_impulse(dx, dy, dz, ux, uy, uz, e);
+  a.vx += dv.dvx;
+  a.vy += dv.dvy;
+  a.vz += dv.dvz;
+  b.vx -= dv.dvx;
+  b.vy -= dv.dvy;
+  b.vz -= dv.dvz;
+  // Collisional virial dp_i . r_ij of the projected motion (PHYSICS.md, P_int).
+  tally_.virial += mass_ * (dv.dvx * dx + dv.dvy * dy);
+  ++tally_.pair;
+  ++a.count;
+  ++b.count;
+  plans_[i].last_collision = plans_[j].last_collision = t;
+  predict_all(i, t);
+  predict_all(j, t);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
+  Sphere& s = spheres_[i];
+  advance_sphere(s, t);
+  const double vp = kernels::plate_velocity(drive_, t);
+  const double u = s.vz - vp;  // velocity relative to the plate
+  const bool bottom = plans_[i].plate_side == static_cast<std::uint8_t>(kernels::PlateSide::bottom);
+  if ((bottom && u < 0.0) || (!bottom && u > 0.0)) {
+    const double e = restitution(scene_.restitution.plate, i, t);
+    s.vz = vp - e * u;  // relative normal velocity reversed and scaled by e
+    ++s.count;
+    plans_[i].last_collision = t;
+  }
+  ++tally_.plate;
+  predict_all(i, t);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
+  Sphere& s = spheres_[i];
+  advance_sphere(s, t);
+  const bool low = plans_[i].wall_side == 0;
+  if ((low && s.vx < 0.0) || (!low && s.vx > 0.0)) {
+    const double e = restitution(scene_.restitution.wall, i, t);
+    tally_.wall_impulse += mass_ * (1.0 + e) * std::abs(s.vx);  // dp . n_w, n_w inward
+    s.vx = kernels::wall_reflect(s.vx, e);
+    ++s.count;
+    plans_[i].last_collision = t;
+  }
+  ++tally_.wall;
+  predict_all(i, t);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::cross_cell(std::uint32_t i, double t) {
+  Sphere& s = spheres_[i];
+  Plan& p = plans_[i];
+  int cx = grid_.cx(s.cell), cy = grid_.cy(s.cell);
+  const std::uint8_t dir = p.cell_dir;
+  switch (dir) {
+    case 0:
+      if (--cx < 0) {  // periodic wrap: the sphere re-enters at x + Lx
+        cx = grid_.nx() - 1;
+        s.x += scene_.Lx;
+        --image_x_[i];
+      }
+      break;
+    case 1:
+      if (++cx == grid_.nx()) {
+        cx = 0;
+        s.x -= scene_.Lx;
+        ++image_x_[i];
+      }
+      break;
+    case 2:
+      if (--cy < 0) {
+        cy = grid_.ny() - 1;
+        s.y += scene_.Ly;
+        --image_y_[i];
+      }
+      break;
+    default:
+      if (++cy == grid_.ny()) {
+        cy = 0;
+        s.y -= scene_.Ly;
+        ++image_y_[i];
+      }
+      break;
+  }
+  grid_.remove(s.cell, i);
+  s.cell = grid_.index(cx, cy);
+  grid_.insert(s.cell, i);
+  const auto d = static_cast<std::uint16_t>(domain_of_cell(s.cell));
+  if (d != owner_[i]) {  // migrate to the neighbouring strip's calendar
+    queues_[owner_[i]].update(i, inf);
+    owner_[i] = d;
+  }
+  ++tally_.cell;
+  predict_cell_crossing(i);
+  // Only the row or column of cells that just became adjacent can hold new partners.
+  switch (dir) {
+    case 0: predict_pairs_in_cells(i, t, -1, -1, -1, 1); break;
+    case 1: predict_pairs_in_cells(i, t, 1, 1, -1, 1); break;
+    case 2: predict_pairs_in_cells(i, t, -1, 1, -1, -1); break;
+    default: predict_pairs_in_cells(i, t, -1, 1, 1, 1); break;
+  }
+  schedule(i);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::process_next() {
+  std::size_t d = 0;
+  for (std::size_t k = 1; k < queues_.size(); ++k)
+    if (event_before(queues_[k].top_time(), queues_[k].top(), queues_[d].top_time(),
+                     queues_[d].top()))
+      d = k;
+  const std::uint32_t i = queues_[d].top();
+  const double t = queues_[d].top_time();
+  Plan& p = plans_[i];
+  const EventKind kind = p.next;
+  std::uint32_t j = i;
+  switch (kind) {
+    case EventKind::pair:
+      j = p.partner;
+      if (spheres_[j].count != p.partner_count) {
+        // The partner collided since this prediction: re-predict pairs only.
+        ++stale_;
+        predict_pairs(i, t);
+        schedule(i);
+        return;
+      }
+      collide_pair(i, j, t);
+      break;
+    case EventKind::plate: collide_plate(i, t); break;
+    case EventKind::wall: collide_wall(i, t); break;
+    case EventKind::cell: cross_cell(i, t); break;
+    case EventKind::none: return;
+  }
+  if (options_.event_log) options_.event_log->push_back({t, i, j, kind});
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::advance_to(double t_stop) {
+  if (t_stop < now_) throw std::invalid_argument("advance_to: time runs forward only");
+  double last = -inf;
+  std::uint64_t same = 0;
+  for (;;) {
+    double t_next = inf;
+    for (const auto& q : queues_) t_next = std::min(t_next, q.top_time());
+    if (!(t_next < t_stop)) break;
+    if (t_next == last) {
+      if (++same > stall_limit)
+        throw std::runtime_error("event-driven engine stalled: " + std::to_string(same) +
+                                 " events at t = " + std::to_string(t_next) +
+                                 "; raise collapse.tc");
+    } else {
+      same = 0;
+      last = t_next;
+    }
+    now_ = t_next;
+    process_next();
+  }
+  now_ = t_stop;
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::snapshot(ParticleSnapshot& out) const {
+  const std::size_t n = spheres_.size();
+  out.resize(n);
+  out.time = now_;
+  for (std::size_t i = 0; i < n; ++i) {
+    Sphere s = spheres_[i];
+    advance_sphere(s, now_);
+    int ix = image_x_[i], iy = image_y_[i];
+    if (!slit_) {
+      if (s.x < 0.0) { s.x += scene_.Lx; --ix; }
+      else if (s.x >= scene_.Lx) { s.x -= scene_.Lx; ++ix; }
+    }
+    if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
+    else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
+    out.x[i] = s.x; out.y[i] = s.y; out.z[i] = s.z;
+    out.vx[i] = s.vx; out.vy[i] = s.vy; out.vz[i] = s.vz;
+    out.image_x[i] = ix;
+    out.image_y[i] = iy;
+  }
+}
+
+template <class Queue>
+Tally EventDrivenEngine<Queue>::take_tally() {
+  Tally t = tally_;
+  totals_ += tally_;
+  tally_ = {};
+  return t;
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::set_amplitude(double amplitude) {
+  // The quench rule: the plates jump by delta = (A_F - A_I) sin(omega t + phi) and carry the
+  // whole layer with them, velocities unchanged. Every sphere keeps its position relative to
+  // both plates and to every other sphere, so the jump can put no sphere inside a plate and
+  // create no overlap (see docs/physics.md, "Quench").
+  const double phase = drive_.omega * now_ + drive_.phase;
+  const double delta = (amplitude - drive_.amplitude) * std::sin(phase);
+  drive_.amplitude = amplitude;
+  for (auto& s : spheres_) s.z += delta;
+  for (std::uint32_t i = 0; i < spheres_.size(); ++i) {
+    const Sphere& s = spheres_[i];
+    const kernels::PlateContact pc =
+        kernels::predict_plate_contact(s.t, s.z, s.vz, g_, now_, gap_, drive_);
+    plans_[i].t_plate = pc.time;
+    plans_[i].plate_side = static_cast<std::uint8_t>(pc.side);
+    schedule(i);
+  }
+}
+
+template <class Queue>
+double EventDrivenEngine<Queue>::max_overlap() const {
+  // An independent check: positions at now_, binned afresh, every pair within one cell.
+  ParticleSnapshot p;
+  snapshot(p);
+  const std::size_t n = p.size();
+  CellGrid grid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
+  for (std::uint32_t i = 0; i < n; ++i) grid.insert(grid.locate(p.x[i], p.y[i]), i);
+  double worst = 0.0;
+  const double off = kernels::plate_offset(drive_, now_);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    worst = std::max(worst, gap_.z_lo + off - p.z[i]);
+    worst = std::max(worst, p.z[i] - (gap_.z_hi + off));
+    if (slit_) worst = std::max({worst, wall_lo_ - p.x[i], p.x[i] - wall_hi_});
+    const std::uint32_t c = grid.locate(p.x[i], p.y[i]);
+    const int cx = grid.cx(c), cy = grid.cy(c);
+    for (int ddy = -1; ddy <= 1; ++ddy)
+      for (int ddx = -1; ddx <= 1; ++ddx) {
+        int jx = cx + ddx, jy = (cy + ddy + grid.ny()) % grid.ny();
+        if (jx < 0 || jx >= grid.nx()) {
+          if (slit_) continue;
+          jx = (jx + grid.nx()) % grid.nx();
+        }
+        for (std::int32_t j = grid.head(grid.index(jx, jy)); j != CellGrid::empty; j = grid.next(j)) {
+          if (static_cast<std::uint32_t>(j) <= i) continue;
+          double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j];
+          if (!slit_) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
+          dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
+          const double dz = p.z[i] - p.z[j];
+          const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+          worst = std::max(worst, sigma_ - r);
+        }
+      }
+  }
+  return worst;
+}
+
+template <class Queue>
+std::vector<std::pair<std::string, double>> EventDrivenEngine<Queue>::extra_stats() const {
+  return {{"stale_predictions", static_cast<double>(stale_)},
+          {"cells_x", static_cast<double>(grid_.nx())},
+          {"cells_y", static_cast<double>(grid_.ny())}};
+}
+
+template class EventDrivenEngine<MinHeapQueue>;
+template class EventDrivenEngine<ReferenceQueue>;
+
+}  // namespace shaker::edmd

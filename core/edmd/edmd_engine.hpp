@@ -1,0 +1,101 @@
+#pragma once
+/// \file
+/// The exact event-driven engine (EDMD) for inelastic hard spheres under gravity between two
+/// vibrated plates (PHYSICS.md "The model"), bulk or slit.
+///
+/// Scheme: every sphere holds one pending event, its earliest prediction among pair
+/// collision, plate contact, side-wall contact and cell crossing (sphere.hpp, Plan). A
+/// calendar per domain orders the spheres by that time. A pair prediction is checked against
+/// the partner's collision count when it comes due; if the partner collided meanwhile the
+/// sphere only re-predicts its pairs (its plate, wall and cell times are still valid). This is
+/// the one-event-per-sphere scheme of Lubachevsky (1991): the partner's own re-prediction
+/// after its collision covers every pair it takes part in, so nothing is missed.
+///
+/// Domains: the cell columns are split into strips, each strip owning its spheres and its own
+/// calendar. The serial engine takes the earliest event over the strips; the parallel engine
+/// (issue: OpenMP domains) runs strips concurrently. One strip is the default.
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/edmd/cell_grid.hpp"
+#include "core/edmd/event_queue.hpp"
+#include "core/edmd/sphere.hpp"
+#include "core/engine/engine.hpp"
+#include "core/scene/scene.hpp"
+#include "kernels/plate_contact.hpp"
+
+namespace shaker::edmd {
+
+struct EdmdOptions {
+  int domains = 1;                             ///< strips of cell columns
+  std::vector<EventRecord>* event_log = nullptr;  ///< if set, every executed event is appended
+};
+
+template <class Queue>
+class EventDrivenEngine final : public Engine {
+ public:
+  /// Starts from `initial` at time initial.time with plate phase `phase` and amplitude
+  /// scene.driving.amplitude (A_I).
+  EventDrivenEngine(const Scene& scene, const ParticleSnapshot& initial, double phase,
+                    EdmdOptions options = {});
+
+  std::string name() const override { return "event-driven"; }
+  std::size_t size() const override { return spheres_.size(); }
+  double time() const override { return now_; }
+  void advance_to(double t) override;
+  void snapshot(ParticleSnapshot& out) const override;
+  Tally take_tally() override;
+  void set_amplitude(double amplitude) override;
+  double max_overlap() const override;
+  int domains() const override { return static_cast<int>(queues_.size()); }
+  std::vector<std::pair<std::string, double>> extra_stats() const override;
+
+  /// Total events executed, by kind (pair, plate, wall, cell, stale pair predictions).
+  const Tally& totals() const { return totals_; }
+  std::uint64_t stale_events() const { return stale_; }
+  const kernels::PlateDrive& drive() const { return drive_; }
+  /// Internal state, for tests and diagnostics.
+  const Sphere& sphere(std::uint32_t i) const { return spheres_[i]; }
+  const Plan& plan(std::uint32_t i) const { return plans_[i]; }
+
+ private:
+  void process_next();
+  void advance_sphere(Sphere& s, double t) const;
+  void predict_all(std::uint32_t i, double t);
+  void predict_pairs(std::uint32_t i, double t);
+  void predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
+                              int dy_last);
+  void predict_cell_crossing(std::uint32_t i);
+  void schedule(std::uint32_t i);
+  void collide_pair(std::uint32_t i, std::uint32_t j, double t);
+  void collide_plate(std::uint32_t i, double t);
+  void collide_wall(std::uint32_t i, double t);
+  void cross_cell(std::uint32_t i, double t);
+  double restitution(double e, std::uint32_t i, double t);
+  int domain_of_cell(std::uint32_t cell) const { return column_owner_[grid_.cx(cell)]; }
+
+  Scene scene_;
+  EdmdOptions options_;
+  kernels::PlateDrive drive_;
+  kernels::PlateGap gap_;
+  double sigma_, sigma2_, g_, mass_, tc_;
+  double wall_lo_, wall_hi_;
+  bool slit_;
+  double now_;
+  std::vector<Sphere> spheres_;
+  std::vector<Plan> plans_;
+  std::vector<std::int32_t> image_x_, image_y_;
+  std::vector<std::uint16_t> owner_;         ///< domain of each sphere
+  std::vector<std::uint16_t> column_owner_;  ///< domain of each cell column
+  CellGrid grid_;
+  std::vector<Queue> queues_;
+  Tally tally_, totals_;
+  std::uint64_t stale_ = 0;
+};
+
+extern template class EventDrivenEngine<MinHeapQueue>;
+extern template class EventDrivenEngine<ReferenceQueue>;
+
+}  // namespace shaker::edmd

@@ -1,0 +1,36 @@
+#pragma once
+/// \file
+/// The pipeline of one run: scene -> engine(s) -> measurements -> HDF5 + JSON summary.
+/// Equilibration at A_I for t in [-equilibrate, 0), the quench at t = 0, production on
+/// [0, time] in bins of width sample_interval (PHYSICS.md "Protocols").
+
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "core/engine/engine.hpp"
+#include "core/scene/scene.hpp"
+
+namespace shaker {
+
+enum class QueueKind { heap, reference };
+
+struct RunOptions {
+  bool overwrite = false;
+  bool progress = false;          ///< progress line on stderr
+  QueueKind queue = QueueKind::heap;
+  int domains = 1;                ///< event-driven strips (serial engine: any count, same result)
+  double initial_temperature = 1.0;
+};
+
+/// The engine the scene asks for, started from `initial` with plate phase `phase`.
+std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& initial,
+                                    double phase, const RunOptions& options);
+
+/// Runs all realizations of the scene, writes scene.output (H5MD), returns the summary.
+/// Throws SceneError for bad input before anything is written, std::runtime_error when the
+/// overlap validator fails (the output is still written, with the failure recorded).
+nlohmann::json run_scene(const Scene& scene, const RunOptions& options);
+
+}  // namespace shaker

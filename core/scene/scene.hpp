@@ -1,0 +1,106 @@
+#pragma once
+/// \file
+/// The validated, immutable description of one simulation: geometry, particles, driving,
+/// contact laws, protocol and output. Parsed once from TOML (scene_toml.hpp); every engine,
+/// observer and writer reads only this. Units: sigma = m = g = 1 (PHYSICS.md "Units").
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace shaker {
+
+enum class Geometry : std::uint8_t { bulk, slit };
+enum class EngineKind : std::uint8_t { event_driven, soft_sphere };
+enum class CollapseRule : std::uint8_t { tc_model };
+enum class SoftSpring : std::uint8_t { linear, hertz };
+
+/// Plate drive z_plate(t) = +-Lz/2 + A sin(omega t + phi) (PHYSICS.md "The model").
+struct Driving {
+  double gravity = 1.0;
+  double omega = 50.0;
+  double amplitude = 0.05;                 ///< A_I: amplitude before t = 0 (sigma)
+  std::optional<double> quench_amplitude;  ///< A_F: amplitude from t = 0 on, if a quench
+  std::optional<double> phase;             ///< phi in [0, 2pi); empty = uniform per realization
+};
+
+struct Restitution {
+  double pair = 0.95;
+  double plate = 0.95;
+  double wall = 0.95;
+};
+
+/// Inelastic-collapse rule. TC model (Luding & McNamara 1998): a collision of a sphere whose
+/// previous collision (any partner) was less than tc ago is elastic. tc is the physical
+/// contact duration; it bounds the event rate per sphere by 1/(e tc).
+struct Collapse {
+  CollapseRule rule = CollapseRule::tc_model;
+  double tc = 1e-4;
+};
+
+/// Time protocol. Equilibration runs at A_I for t in [-equilibrate, 0); production for
+/// t in [0, time]. The quench (if any) switches A_I -> A_F at t = 0.
+struct Protocol {
+  double equilibrate = 100.0;
+  double time = 100.0;
+  double sample_interval = 0.5;       ///< time-series bin width (tau0); 0 = no time series
+  std::vector<double> snapshots;      ///< production times at which positions are stored
+  int realizations = 1;
+};
+
+/// Time-stepped soft-sphere parameters (engine = "soft"). Stiffness is given either directly
+/// (k_n) or as a target maximum overlap at impact speed v_impact; the time step directly (dt)
+/// or as steps per binary contact time.
+struct SoftParams {
+  SoftSpring spring = SoftSpring::linear;
+  std::optional<double> stiffness;         ///< k_n (m g / sigma); empty = from max_overlap
+  double max_overlap = 0.01;               ///< target maximum overlap (sigma) at v_impact
+  double impact_speed = 0.0;               ///< 0 = 5 x peak plate speed max(A_I, A_F) omega, min 1
+  std::optional<double> dt;                ///< time step; empty = contact time / steps_per_contact
+  double steps_per_contact = 50.0;
+  double skin = 0.3;                       ///< Verlet-list skin (sigma)
+};
+
+/// Which measurements run (issue: measurements). Off costs nothing.
+struct Observers {
+  bool time_series = true;     ///< T, T_z, P_int, P_wall, event counts per bin
+  int density_profile_bins = 0;    ///< rho_z(z) bins; 0 = off
+  std::vector<double> correlation_times;  ///< h(r,t) at these production times
+  double correlation_dr = 0.1;
+  bool structure_factor = false;
+  bool msd = false;
+  bool voronoi = false;        ///< Voronoi local density with every snapshot
+};
+
+struct Scene {
+  Geometry geometry = Geometry::bulk;
+  double Lx = 100.0, Ly = 100.0, Lz = 2.0;
+  std::size_t N = 5000;
+  double diameter = 1.0;
+  double mass = 1.0;
+  Driving driving;
+  Restitution restitution;
+  Collapse collapse;
+  Protocol protocol;
+  EngineKind engine = EngineKind::event_driven;
+  SoftParams soft;
+  Observers observers;
+  std::uint64_t seed = 1;
+  int threads = 1;
+  std::string output = "shaker.h5";
+  std::string name = "scene";
+
+  double area() const { return Lx * Ly; }
+  double density() const { return static_cast<double>(N) / area(); }
+  /// Amplitude in force at protocol time t (t < 0: A_I; t >= 0: A_F if a quench).
+  double amplitude_at(double t) const {
+    return (t >= 0.0 && driving.quench_amplitude) ? *driving.quench_amplitude : driving.amplitude;
+  }
+  bool periodic_x() const { return geometry == Geometry::bulk; }
+};
+
+const char* to_string(Geometry g);
+const char* to_string(EngineKind e);
+
+}  // namespace shaker

@@ -1,0 +1,413 @@
+#include "core/scene/scene_toml.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <numbers>
+#include <set>
+#include <sstream>
+#include <toml++/toml.h>
+
+namespace shaker {
+namespace {
+
+std::string fmt(double v) {
+  std::ostringstream os;
+  os << std::setprecision(17) << v;
+  return os.str();
+}
+
+/// Reads fields from the parsed table and remembers which keys were read, so that any key
+/// left over at the end is reported as unknown (a typo must not be silently ignored).
+class FieldReader {
+ public:
+  explicit FieldReader(const toml::table& root) : root_(root) {}
+
+  const toml::node* find(const std::string& key) {
+    used_.insert(key);
+    return root_.at_path(key).node();
+  }
+  bool has(const std::string& key) { return find(key) != nullptr; }
+
+  double number(const std::string& key, double fallback) {
+    const toml::node* n = find(key);
+    if (!n) return fallback;
+    if (auto v = n->value<double>()) return *v;
+    throw SceneError("scene field '" + key + "' must be a number");
+  }
+  std::optional<double> optional_number(const std::string& key) {
+    if (!has(key)) return std::nullopt;
+    return number(key, 0.0);
+  }
+  std::int64_t integer(const std::string& key, std::int64_t fallback) {
+    const toml::node* n = find(key);
+    if (!n) return fallback;
+    if (auto v = n->value_exact<std::int64_t>()) return *v;
+    if (auto d = n->value_exact<double>(); d && std::floor(*d) == *d && std::abs(*d) < 9e15)
+      return static_cast<std::int64_t>(*d);
+    throw SceneError("scene field '" + key + "' must be an integer");
+  }
+  bool boolean(const std::string& key, bool fallback) {
+    const toml::node* n = find(key);
+    if (!n) return fallback;
+    if (auto v = n->value_exact<bool>()) return *v;
+    throw SceneError("scene field '" + key + "' must be true or false");
+  }
+  std::string string(const std::string& key, const std::string& fallback) {
+    const toml::node* n = find(key);
+    if (!n) return fallback;
+    if (auto v = n->value_exact<std::string>()) return *v;
+    throw SceneError("scene field '" + key + "' must be a string");
+  }
+  std::vector<double> numbers(const std::string& key) {
+    const toml::node* n = find(key);
+    if (!n) return {};
+    std::vector<double> out;
+    if (auto v = n->value<double>()) return {*v};
+    const toml::array* a = n->as_array();
+    if (!a) throw SceneError("scene field '" + key + "' must be an array of numbers");
+    for (const auto& e : *a) {
+      auto v = e.value<double>();
+      if (!v) throw SceneError("scene field '" + key + "' must be an array of numbers");
+      out.push_back(*v);
+    }
+    return out;
+  }
+
+  /// Every leaf key in the file that no field read: a typo or an unsupported option.
+  void reject_unknown() const {
+    std::vector<std::string> unknown;
+    collect(root_, "", unknown);
+    if (unknown.empty()) return;
+    std::string known;
+    for (const auto& k : used_) known += (known.empty() ? "" : ", ") + k;
+    throw SceneError("unknown scene field '" + unknown.front() + "' (known fields: " + known + ")");
+  }
+
+ private:
+  void collect(const toml::table& t, const std::string& prefix,
+               std::vector<std::string>& out) const {
+    for (const auto& [k, v] : t) {
+      std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+      if (const toml::table* sub = v.as_table())
+        collect(*sub, key, out);
+      else if (!used_.count(key))
+        out.push_back(key);
+    }
+  }
+  const toml::table& root_;
+  std::set<std::string> used_;
+};
+
+void require(bool ok, const std::string& key, double value, const std::string& allowed) {
+  if (!ok)
+    throw SceneError("scene field '" + key + "' = " + fmt(value) + " is out of range: allowed " +
+                     allowed);
+}
+
+/// `--set a.b=value`: the value is TOML (number, bool, array, quoted string); a bare word
+/// such as `slit` is taken as a string so that shells need no extra quoting.
+void apply_override(toml::table& root, const std::string& assignment) {
+  auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw SceneError("--set expects key=value, got '" + assignment + "'");
+  std::string key = assignment.substr(0, eq);
+  std::string value = assignment.substr(eq + 1);
+  toml::table parsed;
+  try {
+    parsed = toml::parse("v = " + value);
+  } catch (const toml::parse_error&) {
+    parsed = toml::table{{"v", value}};
+  }
+  toml::table* t = &root;
+  std::size_t start = 0;
+  for (;;) {
+    auto dot = key.find('.', start);
+    std::string part = key.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    if (part.empty()) throw SceneError("--set key '" + key + "' has an empty component");
+    if (dot == std::string::npos) {
+      t->insert_or_assign(part, *parsed.get("v"));
+      return;
+    }
+    auto* node = t->get(part);
+    if (!node) {
+      t->insert(part, toml::table{});
+      node = t->get(part);
+    }
+    t = node->as_table();
+    if (!t) throw SceneError("--set key '" + key + "': '" + part + "' is not a table");
+    start = dot + 1;
+  }
+}
+
+Scene build(FieldReader& in) {
+  Scene s;
+  s.name = in.string("run.name", s.name);
+
+  const std::string kind = in.string("geometry.kind", "bulk");
+  if (kind == "bulk")
+    s.geometry = Geometry::bulk;
+  else if (kind == "slit")
+    s.geometry = Geometry::slit;
+  else
+    throw SceneError("scene field 'geometry.kind' = '" + kind + "': allowed \"bulk\" or \"slit\"");
+
+  s.diameter = in.number("particles.diameter", 1.0);
+  require(s.diameter > 0 && std::isfinite(s.diameter), "particles.diameter", s.diameter, "> 0");
+  s.mass = in.number("particles.mass", 1.0);
+  require(s.mass > 0 && std::isfinite(s.mass), "particles.mass", s.mass, "> 0");
+
+  if (s.geometry == Geometry::bulk) {
+    if (in.has("geometry.Lx") || in.has("geometry.Ly"))
+      throw SceneError("scene fields 'geometry.Lx'/'geometry.Ly' are for a slit; a bulk box is square: set 'geometry.L'");
+    s.Lx = s.Ly = in.number("geometry.L", 100.0);
+    require(s.Lx >= 3 * s.diameter && std::isfinite(s.Lx), "geometry.L", s.Lx,
+            ">= 3 diameters (a periodic box needs three cells per side)");
+  } else {
+    if (in.has("geometry.L"))
+      throw SceneError("scene field 'geometry.L' is for a bulk box; a slit takes 'geometry.Lx' and 'geometry.Ly'");
+    s.Lx = in.number("geometry.Lx", 20.0);
+    s.Ly = in.number("geometry.Ly", 400.0);
+    require(s.Lx >= s.diameter && std::isfinite(s.Lx), "geometry.Lx", s.Lx,
+            ">= 1 diameter (wall separation)");
+    require(s.Ly >= 3 * s.diameter && std::isfinite(s.Ly), "geometry.Ly", s.Ly,
+            ">= 3 diameters (periodic direction)");
+  }
+  s.Lz = in.number("geometry.Lz", 2.0);
+  require(s.Lz > s.diameter && s.Lz <= 20 * s.diameter, "geometry.Lz", s.Lz,
+          "(diameter, 20 diameters] (plate gap between inner surfaces)");
+
+  // N or area density, not both; the hexagonal close packing of discs, 2/(sqrt(3) sigma^2),
+  // bounds what a single layer can hold.
+  const double rho_max = 2.0 / (std::sqrt(3.0) * s.diameter * s.diameter);
+  const bool has_n = in.has("particles.N"), has_rho = in.has("particles.density");
+  if (has_n && has_rho)
+    throw SceneError("scene fields 'particles.N' and 'particles.density' are exclusive: give one");
+  if (has_n) {
+    const auto n = in.integer("particles.N", 0);
+    require(n >= 1 && n <= 100'000'000, "particles.N", static_cast<double>(n), "[1, 1e8]");
+    s.N = static_cast<std::size_t>(n);
+  } else {
+    const double rho = in.number("particles.density", 0.5);
+    require(rho > 0 && rho <= rho_max, "particles.density", rho,
+            "(0, " + fmt(rho_max) + "] per sigma^2 (hexagonal close packing)");
+    s.N = static_cast<std::size_t>(std::llround(rho * s.Lx * s.Ly));
+    require(s.N >= 1, "particles.density", rho, "enough for at least one sphere in the box");
+  }
+  require(s.density() <= rho_max * (1 + 1e-12), "particles.N", static_cast<double>(s.N),
+          "at most " + fmt(std::floor(rho_max * s.area())) + " spheres in this box (close packing)");
+
+  Driving& d = s.driving;
+  d.gravity = in.number("driving.gravity", 1.0);
+  require(d.gravity >= 0 && d.gravity <= 1e6, "driving.gravity", d.gravity, "[0, 1e6]");
+  d.omega = in.number("driving.omega", 50.0);
+  require(d.omega > 0 && d.omega <= 1e6, "driving.omega", d.omega, "(0, 1e6]");
+  const double a_max = 0.5 * (s.Lz - s.diameter);
+  d.amplitude = in.number("driving.amplitude", 0.05);
+  require(d.amplitude >= 0 && d.amplitude <= a_max, "driving.amplitude", d.amplitude,
+          "[0, " + fmt(a_max) + "] (half the free height Lz - diameter)");
+  d.quench_amplitude = in.optional_number("driving.quench_to");
+  if (d.quench_amplitude)
+    require(*d.quench_amplitude >= 0 && *d.quench_amplitude <= a_max, "driving.quench_to",
+            *d.quench_amplitude, "[0, " + fmt(a_max) + "]");
+  if (const toml::node* p = in.find("driving.phase")) {
+    if (auto str = p->value_exact<std::string>()) {
+      if (*str != "random")
+        throw SceneError("scene field 'driving.phase' = '" + *str + "': allowed \"random\" or a number in [0, 2pi)");
+    } else {
+      d.phase = in.number("driving.phase", 0.0);
+      require(*d.phase >= 0 && *d.phase < 2 * std::numbers::pi, "driving.phase", *d.phase, "[0, 2pi)");
+    }
+  }
+
+  Restitution& e = s.restitution;
+  e.pair = in.number("restitution.pair", 0.95);
+  e.plate = in.number("restitution.plate", 0.95);
+  e.wall = in.number("restitution.wall", 0.95);
+  require(e.pair > 0 && e.pair <= 1, "restitution.pair", e.pair, "(0, 1]");
+  require(e.plate > 0 && e.plate <= 1, "restitution.plate", e.plate, "(0, 1]");
+  require(e.wall > 0 && e.wall <= 1, "restitution.wall", e.wall, "(0, 1]");
+
+  const std::string rule = in.string("collapse.rule", "tc");
+  if (rule != "tc")
+    throw SceneError("scene field 'collapse.rule' = '" + rule + "': allowed \"tc\" (TC model)");
+  s.collapse.tc = in.number("collapse.tc", 1e-4);
+  require(s.collapse.tc >= 1e-9 && s.collapse.tc <= 1e-1, "collapse.tc", s.collapse.tc,
+          "[1e-9, 0.1] tau0 (contact duration)");
+
+  Protocol& pr = s.protocol;
+  pr.equilibrate = in.number("protocol.equilibrate", 100.0);
+  require(pr.equilibrate >= 0 && pr.equilibrate <= 1e9, "protocol.equilibrate", pr.equilibrate, "[0, 1e9]");
+  pr.time = in.number("protocol.time", 100.0);
+  require(pr.time > 0 && pr.time <= 1e9, "protocol.time", pr.time, "(0, 1e9]");
+  pr.sample_interval = in.number("protocol.sample_interval", 0.5);
+  require(pr.sample_interval >= 0 && pr.sample_interval <= pr.time, "protocol.sample_interval",
+          pr.sample_interval, "[0, protocol.time]");
+  pr.snapshots = in.numbers("protocol.snapshots");
+  for (double t : pr.snapshots)
+    require(t >= 0 && t <= pr.time, "protocol.snapshots", t, "[0, protocol.time]");
+  std::sort(pr.snapshots.begin(), pr.snapshots.end());
+  pr.realizations = static_cast<int>(in.integer("protocol.realizations", 1));
+  require(pr.realizations >= 1 && pr.realizations <= 1'000'000, "protocol.realizations",
+          pr.realizations, "[1, 1e6]");
+
+  const auto seed = in.integer("run.seed", 1);
+  require(seed >= 0, "run.seed", static_cast<double>(seed), ">= 0");
+  s.seed = static_cast<std::uint64_t>(seed);
+  s.output = in.string("run.output", s.name + ".h5");
+  if (s.output.empty()) throw SceneError("scene field 'run.output' must not be empty");
+  const std::string engine = in.string("run.engine", "event-driven");
+  if (engine == "event-driven" || engine == "edmd")
+    s.engine = EngineKind::event_driven;
+  else if (engine == "soft")
+    s.engine = EngineKind::soft_sphere;
+  else
+    throw SceneError("scene field 'run.engine' = '" + engine + "': allowed \"event-driven\" or \"soft\"");
+  s.threads = static_cast<int>(in.integer("run.threads", 1));
+  require(s.threads >= 1 && s.threads <= 1024, "run.threads", s.threads, "[1, 1024]");
+
+  SoftParams& so = s.soft;
+  const std::string spring = in.string("soft.spring", "linear");
+  if (spring == "linear")
+    so.spring = SoftSpring::linear;
+  else if (spring == "hertz")
+    so.spring = SoftSpring::hertz;
+  else
+    throw SceneError("scene field 'soft.spring' = '" + spring + "': allowed \"linear\" or \"hertz\"");
+  so.stiffness = in.optional_number("soft.stiffness");
+  if (so.stiffness) require(*so.stiffness > 0, "soft.stiffness", *so.stiffness, "> 0");
+  so.max_overlap = in.number("soft.max_overlap", 0.01);
+  require(so.max_overlap > 0 && so.max_overlap <= 0.2, "soft.max_overlap", so.max_overlap,
+          "(0, 0.2] sigma");
+  so.impact_speed = in.number("soft.impact_speed", 0.0);
+  require(so.impact_speed >= 0, "soft.impact_speed", so.impact_speed, ">= 0 (0 = automatic)");
+  so.dt = in.optional_number("soft.dt");
+  if (so.dt) require(*so.dt > 0 && *so.dt <= 1, "soft.dt", *so.dt, "(0, 1] tau0");
+  so.steps_per_contact = in.number("soft.steps_per_contact", 50.0);
+  require(so.steps_per_contact >= 1 && so.steps_per_contact <= 1e6, "soft.steps_per_contact",
+          so.steps_per_contact, "[1, 1e6]");
+  so.skin = in.number("soft.skin", 0.3);
+  require(so.skin > 0 && so.skin <= 5, "soft.skin", so.skin, "(0, 5] sigma");
+
+  Observers& ob = s.observers;
+  ob.time_series = in.boolean("observers.time_series", true);
+  ob.density_profile_bins = static_cast<int>(in.integer("observers.density_profile_bins", 0));
+  require(ob.density_profile_bins >= 0 && ob.density_profile_bins <= 100000,
+          "observers.density_profile_bins", ob.density_profile_bins, "[0, 100000]");
+  ob.correlation_times = in.numbers("observers.correlation_times");
+  for (double t : ob.correlation_times)
+    require(t >= 0 && t <= pr.time, "observers.correlation_times", t, "[0, protocol.time]");
+  ob.correlation_dr = in.number("observers.correlation_dr", 0.1);
+  require(ob.correlation_dr > 0 && ob.correlation_dr <= 10, "observers.correlation_dr",
+          ob.correlation_dr, "(0, 10] sigma");
+  ob.structure_factor = in.boolean("observers.structure_factor", false);
+  ob.msd = in.boolean("observers.msd", false);
+  ob.voronoi = in.boolean("observers.voronoi", false);
+
+  in.reject_unknown();
+  return s;
+}
+
+}  // namespace
+
+Scene parse_scene(const std::string& toml_text, const std::string& source_name,
+                  const std::vector<std::string>& overrides) {
+  toml::table root;
+  try {
+    root = toml::parse(toml_text, source_name);
+  } catch (const toml::parse_error& err) {
+    std::ostringstream os;
+    os << "malformed TOML in " << source_name << " at line " << err.source().begin.line
+       << ", column " << err.source().begin.column << ": " << err.description();
+    throw SceneError(os.str());
+  }
+  for (const auto& o : overrides) apply_override(root, o);
+  FieldReader reader(root);
+  return build(reader);
+}
+
+Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
+  std::ifstream in(path);
+  if (!in) throw SceneError("cannot read scene file '" + path + "'");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_scene(ss.str(), path, overrides);
+}
+
+std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
+  std::vector<std::pair<std::string, std::string>> f;
+  auto num = [&](const std::string& k, double v) { f.emplace_back(k, fmt(v)); };
+  auto str = [&](const std::string& k, const std::string& v) { f.emplace_back(k, "\"" + v + "\""); };
+  auto arr = [&](const std::string& k, const std::vector<double>& v) {
+    std::string a = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) a += (i ? ", " : "") + fmt(v[i]);
+    f.emplace_back(k, a + "]");
+  };
+  auto boolean = [&](const std::string& k, bool v) { f.emplace_back(k, v ? "true" : "false"); };
+  str("geometry.kind", to_string(s.geometry));
+  if (s.geometry == Geometry::bulk) {
+    num("geometry.L", s.Lx);
+  } else {
+    num("geometry.Lx", s.Lx);
+    num("geometry.Ly", s.Ly);
+  }
+  num("geometry.Lz", s.Lz);
+  f.emplace_back("particles.N", std::to_string(s.N));
+  num("particles.diameter", s.diameter);
+  num("particles.mass", s.mass);
+  num("driving.gravity", s.driving.gravity);
+  num("driving.omega", s.driving.omega);
+  num("driving.amplitude", s.driving.amplitude);
+  if (s.driving.quench_amplitude) num("driving.quench_to", *s.driving.quench_amplitude);
+  if (s.driving.phase)
+    num("driving.phase", *s.driving.phase);
+  else
+    str("driving.phase", "random");
+  num("restitution.pair", s.restitution.pair);
+  num("restitution.plate", s.restitution.plate);
+  num("restitution.wall", s.restitution.wall);
+  str("collapse.rule", "tc");
+  num("collapse.tc", s.collapse.tc);
+  num("protocol.equilibrate", s.protocol.equilibrate);
+  num("protocol.time", s.protocol.time);
+  num("protocol.sample_interval", s.protocol.sample_interval);
+  arr("protocol.snapshots", s.protocol.snapshots);
+  f.emplace_back("protocol.realizations", std::to_string(s.protocol.realizations));
+  str("run.name", s.name);
+  f.emplace_back("run.seed", std::to_string(s.seed));
+  str("run.output", s.output);
+  str("run.engine", to_string(s.engine));
+  f.emplace_back("run.threads", std::to_string(s.threads));
+  str("soft.spring", s.soft.spring == SoftSpring::linear ? "linear" : "hertz");
+  if (s.soft.stiffness) num("soft.stiffness", *s.soft.stiffness);
+  num("soft.max_overlap", s.soft.max_overlap);
+  num("soft.impact_speed", s.soft.impact_speed);
+  if (s.soft.dt) num("soft.dt", *s.soft.dt);
+  num("soft.steps_per_contact", s.soft.steps_per_contact);
+  num("soft.skin", s.soft.skin);
+  boolean("observers.time_series", s.observers.time_series);
+  f.emplace_back("observers.density_profile_bins", std::to_string(s.observers.density_profile_bins));
+  arr("observers.correlation_times", s.observers.correlation_times);
+  num("observers.correlation_dr", s.observers.correlation_dr);
+  boolean("observers.structure_factor", s.observers.structure_factor);
+  boolean("observers.msd", s.observers.msd);
+  boolean("observers.voronoi", s.observers.voronoi);
+  return f;
+}
+
+std::string scene_to_toml(const Scene& s) {
+  std::string out, section;
+  for (const auto& [key, value] : scene_flatten(s)) {
+    const auto dot = key.find('.');
+    const std::string sec = key.substr(0, dot);
+    if (sec != section) {
+      out += (out.empty() ? "[" : "\n[") + sec + "]\n";
+      section = sec;
+    }
+    out += key.substr(dot + 1) + " = " + value + "\n";
+  }
+  return out;
+}
+
+}  // namespace shaker

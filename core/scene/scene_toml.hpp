@@ -1,0 +1,32 @@
+#pragma once
+/// \file
+/// TOML scene files -> validated Scene, and back. Every field is checked once here, so the
+/// engines never see an invalid value; errors name the field, the value and the allowed range.
+
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/scene/scene.hpp"
+
+namespace shaker {
+
+/// A scene that cannot be run. what() names the field, the value and what is allowed.
+class SceneError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Parses TOML text; `overrides` are "dotted.key=value" strings (value in TOML syntax, bare
+/// words taken as strings) applied before validation, as from `--set`.
+Scene parse_scene(const std::string& toml_text, const std::string& source_name,
+                  const std::vector<std::string>& overrides = {});
+Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides = {});
+
+/// Canonical TOML of a scene: parse_scene(scene_to_toml(s)) == s field by field.
+std::string scene_to_toml(const Scene& scene);
+/// The scene as ("section.key", "value") pairs, for /parameters in the output file.
+std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& scene);
+
+}  // namespace shaker

@@ -1,0 +1,45 @@
+#pragma once
+/// \file
+/// Sphere-sphere collision time and collision rule. Under uniform gravity both spheres fall
+/// alike, so their relative motion is a straight line (PHYSICS.md "The model") and the
+/// contact time is the smaller root of |dr + dv s|^2 = sigma^2, a quadratic in s.
+
+#include <cmath>
+#include <limits>
+
+namespace shaker::kernels {
+
+inline constexpr double never = std::numeric_limits<double>::infinity();
+
+/// Time s >= 0 until two spheres at relative position (dx,dy,dz) moving with relative velocity
+/// (ux,uy,uz) touch (|dr| = sigma), or `never`. Uses the cancellation-free root
+/// s = (r^2 - sigma^2) / (-b + sqrt(b^2 - u^2 (r^2 - sigma^2))), b = dr.du < 0 (approaching).
+/// A pair already touching or overlapping by roundoff and approaching collides now (s = 0).
+inline double predict_pair_collision(double dx, double dy, double dz, double ux, double uy,
+                                     double uz, double sigma2) {
+  const double b = dx * ux + dy * uy + dz * uz;
+  if (b >= 0.0) return never;  // receding or tangential: no future contact
+  const double r2 = dx * dx + dy * dy + dz * dz;
+  const double c = r2 - sigma2;
+  if (c <= 0.0) return 0.0;
+  const double u2 = ux * ux + uy * uy + uz * uz;
+  const double disc = b * b - u2 * c;
+  if (disc < 0.0) return never;  // closest approach beyond sigma
+  return c / (-b + std::sqrt(disc));
+}
+
+/// Velocity change of sphere i (sphere j gets the opposite) in a smooth collision of equal
+/// masses with restitution e: the normal relative velocity u_n is replaced by -e u_n, so
+/// dv_i = -(1 + e)/2 (u.n) n with n = dr/|dr| (PHYSICS.md; energy loss (1 - e^2) mu u_n^2 / 2).
+struct PairImpulse {
+  double dvx, dvy, dvz;
+};
+inline PairImpulse pair_collision_impulse(double dx, double dy, double dz, double ux, double uy,
+                                          double uz, double e) {
+  const double r2 = dx * dx + dy * dy + dz * dz;
+  const double un_r = (dx * ux + dy * uy + dz * uz) / r2;  // (u.n)/|dr|
+  const double f = -0.5 * (1.0 + e) * un_r;
+  return {f * dx, f * dy, f * dz};
+}
+
+}  // namespace shaker::kernels

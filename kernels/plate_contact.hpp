@@ -1,0 +1,421 @@
+#pragma once
+// Sphere-plate contact prediction for two plates vibrated together, z_plate(t) = z_rest + A sin(w t + phi).
+//
+// This is the event-driven engine's hottest transcendental kernel: it runs after every event that
+// changes a sphere's vertical motion. The contact time is the earliest root of a parabola minus a
+// sinusoid; a missed root lets a sphere tunnel through a plate, so the search is built on rigorous
+// lower bounds of the gap function and never steps over a root (see predict_plate_contact).
+//
+// Units: sigma = m = g = 1 (see shared/PHYSICS.md, "The model").
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+namespace shaker::kernels {
+
+/// Common vertical offset of both plates: offset(t) = amplitude * sin(omega * t + phase).
+struct PlateDrive {
+  double amplitude;
+  double omega;
+  double phase;
+};
+
+/// Band of allowed sphere-centre heights for plates at rest: z_lo = -Lz/2 + sigma/2,
+/// z_hi = +Lz/2 - sigma/2. At time t the centre must lie in [z_lo + offset(t), z_hi + offset(t)].
+struct PlateGap {
+  double z_lo;
+  double z_hi;
+};
+
+enum class PlateSide : std::uint8_t { bottom = 0, top = 1, none = 2 };
+
+/// time = +infinity and side = none when there is no contact ever.
+struct PlateContact {
+  double time;
+  PlateSide side;
+};
+
+inline double plate_offset(const PlateDrive& d, double t) {
+  return d.amplitude * std::sin(d.omega * t + d.phase);
+}
+/// A omega cos(omega t + phase).
+inline double plate_velocity(const PlateDrive& d, double t) {
+  return d.amplitude * d.omega * std::cos(d.omega * t + d.phase);
+}
+/// -A omega^2 sin(omega t + phase).
+inline double plate_acceleration(const PlateDrive& d, double t) {
+  return -d.amplitude * d.omega * d.omega * std::sin(d.omega * t + d.phase);
+}
+
+namespace detail {
+
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
+
+/// A contact is declared where the gap function is <= kGapTol. The contract is a gap in
+/// [0, 1e-10] sigma at the returned time; the margin absorbs the rounding of t = t0 + s.
+inline constexpr double kGapTol = 2e-11;
+
+/// The reachable bands [z_lo - |A|, z_lo + |A|] and [z_hi - |A|, z_hi + |A|] are widened by this
+/// much, so that the rounding of the analytic band-crossing times can never start a search late.
+inline constexpr double kBandSlack = 1e-12;
+
+/// Relative inflation of the derivative bounds: covers the roundoff of the bound arithmetic, so
+/// the steps stay on the safe side of the exact bounds.
+inline constexpr double kBoundInflation = 1.0 + 1e-12;
+
+/// Iteration budget per call. Reaching it takes a degenerate grazing configuration (e.g. a
+/// tangency at an inflection point of the gap function); the current iterate is then returned,
+/// which is still safe: no contact happens before it.
+inline constexpr int kMaxIterations = 10000;
+
+/// Round to nearest integer without a libm call (exact for |x| < 2^51).
+inline double round_nearest(double x) {
+  constexpr double kShifter = 6755399441055744.0;  // 1.5 * 2^52
+  return (x + kShifter) - kShifter;
+}
+
+/// x reduced to [-pi, pi] (Cody-Waite, two-term 2 pi).
+inline double reduce_angle(double x) {
+  constexpr double kTwoPiHi = 6.28318530717958623200e+00;
+  constexpr double kTwoPiLo = 2.44929359829470635445e-16;
+  constexpr double kInvTwoPi = 0.15915494309189533577;
+  const double k = round_nearest(x * kInvTwoPi);
+  return (x - k * kTwoPiHi) - k * kTwoPiLo;
+}
+
+struct SinCos {
+  double s, c;
+};
+
+/// sin and cos of one argument, inlined: glibc's sincos is a call of ~25 ns on the reference
+/// machine and it dominated the kernel. Reduction by pi/2 (Cody-Waite, fdlibm's 33+53-bit split of
+/// pi/2, exact products for |k| < 2^20) and fdlibm's __kernel_sin / __kernel_cos minimax
+/// polynomials on [-pi/4, pi/4] (error < 2^-58 each). Absolute error ~1e-16, as libm.
+/// Falls back to libm beyond |x| = 1e5, where the two-term reduction would lose accuracy.
+inline SinCos sincos_fast(double x) {
+  if (!(std::abs(x) < 1e5)) return {std::sin(x), std::cos(x)};
+  constexpr double kTwoOverPi = 6.36619772367581382433e-01;
+  constexpr double kPio2Hi = 1.57079632673412561417e+00;  // first 33 bits of pi/2
+  constexpr double kPio2Lo = 6.07710050650619224932e-11;  // pi/2 - kPio2Hi
+  const double k = round_nearest(x * kTwoOverPi);
+  const double y = (x - k * kPio2Hi) - k * kPio2Lo;
+  const double z = y * y;
+  const double sp =
+      -1.66666666666666324348e-01 +
+      z * (8.33333333332248946124e-03 +
+           z * (-1.98412698298579493134e-04 +
+                z * (2.75573137070700676789e-06 +
+                     z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10))));
+  const double cp =
+      4.16666666666666019037e-02 +
+      z * (-1.38888888888741095749e-03 +
+           z * (2.48015872894767294178e-05 +
+                z * (-2.75573143513906633035e-07 +
+                     z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))));
+  const double sy = y + y * z * sp;
+  const double hz = 0.5 * z;
+  const double w = 1.0 - hz;
+  const double cy = w + (((1.0 - w) - hz) + z * z * cp);
+  const auto q = static_cast<long long>(k) & 3;
+  const double s1 = (q & 1) ? cy : sy;
+  const double c1 = (q & 1) ? sy : cy;
+  return {(q & 2) ? -s1 : s1, ((q + 1) & 2) ? -c1 : c1};
+}
+
+/// Smallest h > 0 with f + f1 h + (m/2) h^2 = 0 for f >= 0, or +inf if the quadratic stays
+/// positive. Written without cancellation in every branch.
+inline double first_positive_root(double f, double f1, double m) {
+  if (f1 < 0.0) {
+    const double disc = f1 * f1 - 2.0 * m * f;
+    if (disc < 0.0) return kInf;  // only for m > 0: the bound turns up before reaching zero
+    return 2.0 * f / (std::sqrt(disc) - f1);
+  }
+  if (m >= 0.0) return kInf;  // f >= 0, f1 >= 0 and a convex bound: never zero again
+  return (f1 + std::sqrt(f1 * f1 - 2.0 * m * f)) / (-m);
+}
+
+/// A step h such that the gap function F provably has no root in [s, s + h), given at s the
+/// values f = F(s) >= 0, f1 = F'(s), f2 = F''(s), a global lower bound kmin <= F'' and a global
+/// bound jerk >= |F'''|. Two bounds, each rigorous on its own; the longer step is taken:
+///  (i)  global curvature bound (conservative advancement):
+///         F(s + h) >= f + f1 h + kmin h^2 / 2                               for all h >= 0;
+///  (ii) Taylor bound with the third-derivative remainder:
+///         F(s + h) >= f + f1 h + f2 h^2 / 2 - jerk h^3 / 6
+///                  >= f + f1 h + max(f2 - jerk H / 3, kmin) h^2 / 2         for 0 <= h <= H,
+///       whose first root is capped at H. H is a guess of the first root of the cubic (the best H
+///       is that root itself); a poor guess only shortens the step, it never makes it unsafe.
+/// (i) alone converges quadratically at transversal roots but only linearly at near-grazing
+/// minima and right after a contact with a tiny outgoing speed; (ii) converges cubically at
+/// transversal roots and steps over near-grazing minima in a few iterations.
+/// `upper` returns an upper bound of F(s + h), from F(s+h) <= f + f1 h + f2 h^2/2 + jerk h^3/6:
+/// a step that provably lands within the contact tolerance needs no further evaluation.
+inline double safe_step(double f, double f1, double f2, double kmin, double jerk, double& upper) {
+  double H = first_positive_root(f, f1, f2);  // root of the local quadratic model
+  if (!(H < kInf)) {
+    // The local model misses zero (it turns up first). Guess the cubic's root: at h = 3 f2 / jerk
+    // the quadratic and cubic terms cancel, and a near miss at distance -f1/f2 is stepped over.
+    if (!(f2 > 0.0)) {
+      upper = kInf;
+      return first_positive_root(f, f1, kmin);
+    }
+    H = 3.0 * f2 / jerk;
+    if (f1 < 0.0) H = std::max(H, -2.0 * f1 / f2);
+  }
+  const double m = f2 - jerk * H * (1.0 / 3.0);
+  double h;
+  if (m <= kmin) {
+    h = first_positive_root(f, f1, kmin);  // the local bound is no better than the global one
+  } else {
+    h = first_positive_root(f, f1, m);  // >= the global step, since m > kmin
+    if (h > H) h = std::max(H, first_positive_root(f, f1, kmin));
+  }
+  upper = f + h * (f1 + h * (0.5 * f2 + h * (jerk * (1.0 / 6.0))));
+  return h;
+}
+
+/// Gap function of one plate, in s = t - t0:
+///   F(s) = sign * (z0 - z_ref + vz s - g s^2 / 2 - A sin(theta0 + w s)),
+/// sign = +1 for the bottom plate (z_ref = z_lo), sign = -1 for the top plate (z_ref = z_hi).
+struct GapFunction {
+  double dz;      // z0 - z_ref
+  double vz;      // sphere velocity at s = 0
+  double g;       // gravity
+  double amp;     // A
+  double amp_w;   // A w
+  double amp_w2;  // A w^2
+  double w;       // omega
+  double theta0;  // w t0 + phi reduced to [-pi, pi]: keeps theta0 + w s accurate at large t0
+  double sign;    // +1 bottom, -1 top
+
+  struct Value {
+    double f, f1, f2;
+  };
+  Value operator()(double s) const {
+    const SinCos sc = sincos_fast(theta0 + w * s);
+    const double p = dz + s * (vz - 0.5 * g * s);
+    const double p1 = vz - g * s;
+    return {sign * (p - amp * sc.s), sign * (p1 - amp_w * sc.c), sign * (-g + amp_w2 * sc.s)};
+  }
+};
+
+/// Interval [lo, hi] of s outside of which a plate cannot be touched (its gap is positive there).
+struct Window {
+  double lo, hi;
+};
+
+/// Roots s1 <= s2 of z0 + vz s - g s^2 / 2 = level (g > 0), with dz = z0 - level. False if none.
+inline bool parabola_level(double dz, double vz, double g, double& s1, double& s2) {
+  const double disc = vz * vz + 2.0 * g * dz;
+  if (disc < 0.0) return false;
+  const double sq = std::sqrt(disc);
+  if (vz >= 0.0) {
+    const double q = vz + sq;
+    s2 = q / g;
+    s1 = q == 0.0 ? 0.0 : -2.0 * dz / q;  // product of the roots is -2 dz / g
+  } else {
+    const double q = vz - sq;
+    s1 = q / g;
+    s2 = -2.0 * dz / q;
+  }
+  return true;
+}
+
+/// Searches one window for the first root of F by safe steps. at_start: the window begins at
+/// s_from, where the sphere may just have been reflected by this plate. Returns the contact s,
+/// or +inf if there is none in the window before `limit`.
+inline double search_window(const GapFunction& F, const Window& win, bool at_start, double limit,
+                            double kmin, double jerk, int& iterations) {
+  double s = win.lo;
+  const double end = std::min(win.hi, limit);
+  // "Leaving": the sphere sits on the plate (F <= tol, possibly a roundoff-sized negative F) with
+  // its relative velocity pointing away: this is the contact just processed, not a new one. It
+  // stays leaving until the gap opens beyond tol; if the relative velocity turns inward while the
+  // gap is still <= tol, that is the next contact (a chattering sphere is caught again at once).
+  bool leaving = false;
+  for (bool first = true;; first = false) {
+    const GapFunction::Value v = F(s);
+    if (v.f <= kGapTol) {
+      if (first && at_start && v.f1 > 0.0) {
+        leaving = true;
+      } else if (!leaving || v.f1 <= 0.0) {
+        return s;  // transversal or (near-)grazing contact: the gap is in [0, tol]
+      }
+    } else {
+      leaving = false;
+    }
+    if (++iterations > kMaxIterations) return s;  // degenerate grazing: s is safe (earlier)
+    // While leaving F may be a roundoff-sized negative: the bound is applied to F - F(s) instead
+    // (f clamped to 0), which proves that the gap does not close below its current value.
+    double upper;
+    const double h = safe_step(std::max(v.f, 0.0), v.f1, v.f2, kmin, jerk, upper);
+    const double next = s + h;
+    if (!(next > s)) return s;      // no relative motion on the plate: a contact now
+    if (next > end) return kInf;    // no root in this window (or none before `limit`)
+    if (!leaving && upper <= kGapTol) return next;  // lands provably within [0, tol]
+    s = next;
+  }
+}
+
+/// Static plates (A = 0 or w = 0): the gap function is a parabola; exact quadratic roots.
+inline double static_side(double dz, double vz, double g, double s_from, double sign) {
+  const double f = sign * (dz + s_from * (vz - 0.5 * g * s_from));
+  const double f1 = sign * (vz - g * s_from);
+  if (f <= kGapTol && f1 <= 0.0) return s_from;  // touching and not leaving: contact now
+  if (sign > 0.0) {
+    // Bottom: the next downward crossing of z = z_ref is the larger root.
+    if (g > 0.0) {
+      const double disc = std::max(vz * vz + 2.0 * g * dz, 0.0);  // >= 0 up to roundoff
+      const double sq = std::sqrt(disc);
+      const double s2 = vz >= 0.0 ? (vz + sq) / g : -2.0 * dz / (vz - sq);
+      return std::max(s2, s_from);
+    }
+    return vz < 0.0 ? std::max(-dz / vz, s_from) : kInf;
+  }
+  // Top: only an upward crossing (the smaller root) that still lies ahead.
+  if (f1 <= 0.0) return kInf;  // falling, or leaving: with g >= 0 it never rises again
+  if (g > 0.0) {
+    double s1, s2;
+    if (!parabola_level(dz, vz, g, s1, s2)) return kInf;
+    return s1 >= s_from ? s1 : kInf;
+  }
+  return std::max(-dz / vz, s_from);
+}
+
+inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, double g,
+                                               double t_from, const PlateGap& gap,
+                                               const PlateDrive& drive, int& iterations) {
+  const double s_from = std::max(t_from - t0, 0.0);
+  auto result = [&](double s, PlateSide side) -> PlateContact {
+    if (!(s < kInf)) return {kInf, PlateSide::none};
+    return {s <= s_from ? t_from : std::max(t_from, t0 + s), side};
+  };
+  const double A = drive.amplitude;
+  const double w = drive.omega;
+
+  if (A == 0.0 || w == 0.0) {
+    const double off = w == 0.0 ? A * std::sin(drive.phase) : 0.0;
+    const double sb = static_side(z0 - gap.z_lo - off, vz, g, s_from, +1.0);
+    const double st = static_side(z0 - gap.z_hi - off, vz, g, s_from, -1.0);
+    return st < sb ? result(st, PlateSide::top) : result(sb, PlateSide::bottom);
+  }
+
+  const double a = std::abs(A);
+  const double w2 = w * w;
+  const double theta0 = reduce_angle(w * t0 + drive.phase);
+  const GapFunction Fb{z0 - gap.z_lo, vz, g, A, A * w, A * w2, w, theta0, +1.0};
+  const GapFunction Ft{z0 - gap.z_hi, vz, g, A, A * w, A * w2, w, theta0, -1.0};
+  // Derivative bounds of the gap functions (|sin|, |cos| <= 1), slightly inflated for roundoff:
+  //   F_b'' = -g + A w^2 sin >= -g - |A| w^2,   F_t'' = g - A w^2 sin >= g - |A| w^2,
+  //   |F'''| = |A w^3 cos| <= |A| w^3.
+  const double kmin_b = -(g + a * w2) * kBoundInflation;
+  const double kmin_t = g - a * w2 * kBoundInflation;
+  const double jerk = a * w2 * std::abs(w) * kBoundInflation;
+
+  // Windows. The bottom plate can only be touched while z(s) <= z_lo + |A| (elsewhere F_b > 0),
+  // the top plate only while z(s) >= z_hi - |A|; the crossings of these levels are quadratic
+  // (linear for g = 0) roots. With g > 0 the parabola always ends below z_lo - |A|, where F_b < 0,
+  // so the last bottom window always holds a root and the search stops there.
+  const double up_b = gap.z_lo + a + kBandSlack;   // bottom reachable below this level
+  const double low_t = gap.z_hi - a - kBandSlack;  // top reachable above this level
+  Window wb[2];
+  int nb = 0;
+  Window wt{0.0, 0.0};
+  bool has_t = false;
+  if (g > 0.0) {
+    double r1, r2;
+    if (!parabola_level(z0 - up_b, vz, g, r1, r2)) {
+      wb[nb++] = {s_from, kInf};
+    } else {
+      if (s_from < r1) wb[nb++] = {s_from, r1};     // rising out of the band
+      wb[nb++] = {std::max(s_from, r2), kInf};      // falling into it
+    }
+    double q1, q2;
+    if (parabola_level(z0 - low_t, vz, g, q1, q2) && q2 >= s_from) {
+      wt = {std::max(s_from, q1), q2};
+      has_t = true;
+    }
+  } else {  // g == 0: straight flight
+    const double z_from = z0 + vz * s_from;
+    if (vz < 0.0) {
+      wb[nb++] = {std::max(s_from, (up_b - z0) / vz), kInf};
+      if (z_from >= low_t) {
+        wt = {s_from, (low_t - z0) / vz};
+        has_t = true;
+      }
+    } else if (vz > 0.0) {
+      if (z_from <= up_b) wb[nb++] = {s_from, (up_b - z0) / vz};
+      wt = {std::max(s_from, (low_t - z0) / vz), kInf};
+      has_t = true;
+    } else {
+      // At rest the gap functions are periodic: within reach of a plate, the plate's extreme
+      // position gives F <= 0 within one period and the search ends there; otherwise no contact.
+      if (z0 <= up_b) wb[nb++] = {s_from, kInf};
+      if (z0 >= low_t) {
+        wt = {s_from, kInf};
+        has_t = true;
+      }
+    }
+  }
+  // Every window search ends: within a window the plate's extreme position (offset = +|A| for
+  // the bottom, -|A| for the top) comes once per period and gives F <= 0 there, so a root lies
+  // at most one period after the window opens, unless the window closes first.
+
+  // Search the side whose window opens first, then the other one only up to what was found.
+  double best = kInf;
+  PlateSide side = PlateSide::none;
+  auto search_bottom = [&]() {
+    for (int i = 0; i < nb; ++i) {
+      if (wb[i].lo >= best) return;
+      const double s =
+          search_window(Fb, wb[i], wb[i].lo <= s_from, best, kmin_b, jerk, iterations);
+      if (s < best) {
+        best = s;
+        side = PlateSide::bottom;
+        return;
+      }
+    }
+  };
+  auto search_top = [&]() {
+    if (!has_t || wt.lo >= best) return;
+    const double s = search_window(Ft, wt, wt.lo <= s_from, best, kmin_t, jerk, iterations);
+    if (s < best) {
+      best = s;
+      side = PlateSide::top;
+    }
+  };
+  if (has_t && (nb == 0 || wt.lo < wb[0].lo)) {
+    search_top();
+    search_bottom();
+  } else {
+    search_bottom();
+    search_top();
+  }
+  return result(best, side);
+}
+
+}  // namespace detail
+
+/// Earliest time t >= t_from at which a sphere whose centre height is
+///   z(t) = z0 + vz (t - t0) - g/2 (t - t0)^2     (g >= 0, t_from >= t0)
+/// touches the bottom plate (z(t) = z_lo + offset(t)) or the top plate (z(t) = z_hi + offset(t)).
+///
+/// Algorithm (in s = t - t0 throughout, so absolute times up to ~1e6 cost no accuracy):
+///  1. A = 0 or omega = 0: exact quadratic roots.
+///  2. Otherwise the windows where a plate is within reach (sphere within |A| of the plate's rest
+///     position) come from quadratic roots; outside them the gap is positive, nothing is evaluated.
+///  3. In a window, safe steps (detail::safe_step): from a point with gap f > 0 no root exists
+///     before the first root of a rigorous lower bound of the gap function, built from
+///     F'' >= -(g + |A| w^2) (conservative advancement) and |F'''| <= |A| w^3 (Taylor). The
+///     iterates increase monotonically towards the earliest root, never past it.
+///  4. Stop at the first iterate with gap <= 2e-11 (a contact, possibly a graze), except right
+///     after a contact with that plate while the sphere is still leaving it.
+/// Returns the time and side of the earliest contact; {+inf, none} if provably none, ever.
+inline PlateContact predict_plate_contact(double t0, double z0, double vz, double g,
+                                          double t_from, const PlateGap& gap,
+                                          const PlateDrive& drive) {
+  int iterations = 0;
+  return detail::predict_plate_contact_impl(t0, z0, vz, g, t_from, gap, drive, iterations);
+}
+
+}  // namespace shaker::kernels

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages shaker builds and runs with. Idempotent: only what is
+# missing is installed, so it is cheap on a machine that already has everything.
+set -euo pipefail
+pkgs=(build-essential cmake ninja-build pkg-config
+      libeigen3-dev libhdf5-dev hdf5-tools libcli11-dev libtomlplusplus-dev
+      libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev voro++-dev nlohmann-json3-dev
+      python3-h5py python3-matplotlib python3-numpy python3-scipy)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "install-deps: installing ${missing[*]}" >&2
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi

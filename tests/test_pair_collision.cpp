@@ -1,0 +1,87 @@
+// Two-sphere collisions against the analytic result (PHYSICS.md "The model").
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "kernels/pair_collision.hpp"
+
+using namespace shaker::kernels;
+
+TEST(PairCollision, HeadOnTimeAndOutcome) {
+  // Spheres 3 sigma apart (centres), closing at speed 2: contact when the gap of 2 closes.
+  const double s = predict_pair_collision(-3, 0, 0, 2, 0, 0, 1.0);
+  EXPECT_NEAR(s, 1.0, 1e-15);
+  for (double e : {1.0, 0.95, 0.5}) {
+    // At contact dr = (-1, 0, 0); velocities +1 and -1.
+    const PairImpulse dv = pair_collision_impulse(-1, 0, 0, 2, 0, 0, e);
+    const double v1 = 1 + dv.dvx, v2 = -1 - dv.dvx;
+    EXPECT_NEAR(v1 + v2, 0.0, 1e-15);               // momentum
+    EXPECT_NEAR(v2 - v1, e * 2.0, 1e-15);           // normal relative velocity reversed x e
+    const double loss = 0.5 * (1 + 1) - 0.5 * (v1 * v1 + v2 * v2);
+    EXPECT_NEAR(loss, (1 - e * e) * 0.5 * 0.5 * 4.0, 1e-14);  // (1-e^2) mu u_n^2 / 2, mu = 1/2
+  }
+}
+
+TEST(PairCollision, MissesAndReceding) {
+  EXPECT_EQ(predict_pair_collision(-3, 0, 0, -1, 0, 0, 1.0), never);   // receding
+  EXPECT_EQ(predict_pair_collision(-3, 1.01, 0, 1, 0, 0, 1.0), never); // passes by
+  EXPECT_NEAR(predict_pair_collision(-3, 0.99, 0, 1, 0, 0, 1.0), 3 - std::sqrt(1 - 0.99 * 0.99), 1e-12);
+  EXPECT_EQ(predict_pair_collision(-0.999, 0, 0, 1, 0, 0, 1.0), 0.0);  // overlapping by roundoff
+}
+
+TEST(PairCollision, ObliqueRandomConservation) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int k = 0; k < 10000; ++k) {
+    double nx = u(rng), ny = u(rng), nz = u(rng);
+    const double r = std::sqrt(nx * nx + ny * ny + nz * nz);
+    nx /= r; ny /= r; nz /= r;
+    const double v1[3] = {u(rng), u(rng), u(rng)}, v2[3] = {u(rng), u(rng), u(rng)};
+    const double uvec[3] = {v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]};
+    const double un = uvec[0] * nx + uvec[1] * ny + uvec[2] * nz;
+    if (un >= 0) continue;
+    const double e = 0.5 + 0.5 * (k % 2);
+    const PairImpulse dv = pair_collision_impulse(nx, ny, nz, uvec[0], uvec[1], uvec[2], e);
+    double a[3] = {v1[0] + dv.dvx, v1[1] + dv.dvy, v1[2] + dv.dvz};
+    double b[3] = {v2[0] - dv.dvx, v2[1] - dv.dvy, v2[2] - dv.dvz};
+    double un_after = 0, e_before = 0, e_after = 0;
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(a[c] + b[c], v1[c] + v2[c], 1e-14);
+      un_after += (a[c] - b[c]) * (c == 0 ? nx : c == 1 ? ny : nz);
+      e_before += 0.5 * (v1[c] * v1[c] + v2[c] * v2[c]);
+      e_after += 0.5 * (a[c] * a[c] + b[c] * b[c]);
+    }
+    EXPECT_NEAR(un_after, -e * un, 1e-13);
+    EXPECT_NEAR(e_before - e_after, (1 - e * e) * 0.25 * un * un, 1e-13);
+    // Tangential relative velocity unchanged.
+    for (int c = 0; c < 3; ++c) {
+      const double n[3] = {nx, ny, nz};
+      EXPECT_NEAR((a[c] - b[c]) - un_after * n[c], uvec[c] - un * n[c], 1e-13);
+    }
+  }
+}
+
+TEST(PairCollision, WithGravityRelativeMotionIsStraight) {
+  // Two spheres under gravity g = 1: positions r_i(t) = r_i + v_i t - t^2/2 e_z. The predicted
+  // contact time from relative coordinates must match a direct check of |r1(t) - r2(t)| = 1.
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-2, 2);
+  int hits = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const double r1[3] = {0, 0, 0}, r2[3] = {u(rng) + 2.5, u(rng), u(rng)};
+    const double v1[3] = {u(rng), u(rng), u(rng)}, v2[3] = {u(rng), u(rng), u(rng)};
+    const double s = predict_pair_collision(r1[0] - r2[0], r1[1] - r2[1], r1[2] - r2[2],
+                                            v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2], 1.0);
+    if (s == never) continue;
+    ++hits;
+    double d2 = 0;
+    for (int c = 0; c < 3; ++c) {
+      const double g = c == 2 ? 0.5 * s * s : 0.0;
+      const double a = r1[c] + v1[c] * s - g, b = r2[c] + v2[c] * s - g;
+      d2 += (a - b) * (a - b);
+    }
+    EXPECT_NEAR(std::sqrt(d2), 1.0, 1e-10);
+  }
+  EXPECT_GT(hits, 100);
+}
