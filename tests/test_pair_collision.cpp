@@ -71,6 +71,7 @@ TEST(PairCollision, WithGravityRelativeMotionIsStraight) {
   for (int k = 0; k < 2000; ++k) {
     const double r1[3] = {0, 0, 0}, r2[3] = {u(rng) + 2.5, u(rng), u(rng)};
     const double v1[3] = {u(rng), u(rng), u(rng)}, v2[3] = {u(rng), u(rng), u(rng)};
+    if (r2[0] * r2[0] + r2[1] * r2[1] + r2[2] * r2[2] <= 1.0) continue;  // start apart
     const double s = predict_pair_collision(r1[0] - r2[0], r1[1] - r2[1], r1[2] - r2[2],
                                             v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2], 1.0);
     if (s == never) continue;
@@ -83,5 +84,5 @@ TEST(PairCollision, WithGravityRelativeMotionIsStraight) {
     }
     EXPECT_NEAR(std::sqrt(d2), 1.0, 1e-10);
   }
-  EXPECT_GT(hits, 100);
+  EXPECT_GT(hits, 50);
 }

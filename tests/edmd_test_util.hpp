@@ -1,0 +1,31 @@
+#pragma once
+// Helpers shared by the event-driven engine tests.
+#include <cmath>
+
+#include "core/edmd/edmd_engine.hpp"
+#include "core/engine/initial_state.hpp"
+#include "core/scene/scene_toml.hpp"
+
+namespace shaker::testing {
+
+using HeapEngine = edmd::EventDrivenEngine<edmd::MinHeapQueue>;
+using ReferenceEngine = edmd::EventDrivenEngine<edmd::ReferenceQueue>;
+
+/// A steady-state start: lattice + Maxwellian at t0, plates at the scene's amplitude.
+inline ParticleSnapshot start(const Scene& s, double phase, double t0, std::uint64_t seed) {
+  ParticleSnapshot p =
+      initial_state(s, s.driving.amplitude * std::sin(s.driving.omega * t0 + phase), 1.0, seed);
+  p.time = t0;
+  return p;
+}
+
+/// Total energy m v^2/2 + m g z (z relative to the static midplane).
+inline double total_energy(const Scene& s, const ParticleSnapshot& p) {
+  double e = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    e += 0.5 * s.mass * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]) +
+         s.mass * s.driving.gravity * p.z[i];
+  return e;
+}
+
+}  // namespace shaker::testing

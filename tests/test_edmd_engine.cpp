@@ -1,0 +1,162 @@
+// The event-driven engine against analytic cases, conservation laws and its reference twin.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "edmd_test_util.hpp"
+
+using namespace shaker;
+using namespace shaker::testing;
+
+namespace {
+ParticleSnapshot one_sphere(double x, double y, double z, double vx, double vy, double vz) {
+  ParticleSnapshot p;
+  p.resize(1);
+  p.x[0] = x; p.y[0] = y; p.z[0] = z;
+  p.vx[0] = vx; p.vy[0] = vy; p.vz[0] = vz;
+  p.image_x[0] = p.image_y[0] = 0;
+  return p;
+}
+}  // namespace
+
+TEST(EdmdEngine, BouncingBallOnStaticPlateMatchesAnalyticTimes) {
+  const double e = 0.8, z_lo = -0.5, h = 0.9;
+  Scene s = parse_scene("[geometry]\nL = 5\n", "t",
+                        {"particles.N=1", "driving.amplitude=0", "restitution.plate=0.8",
+                         "collapse.tc=1e-9"});
+  std::vector<edmd::EventRecord> log;
+  edmd::EdmdOptions opt;
+  opt.event_log = &log;
+  HeapEngine engine(s, one_sphere(2.5, 2.5, z_lo + h, 0, 0, 0), 0.0, opt);
+  engine.advance_to(6.0);
+  // Drop from rest: first contact at sqrt(2h/g); then bounce k lasts 2 v_k / g, v_k = e^k v_0.
+  double t = std::sqrt(2 * h), v = std::sqrt(2 * h);
+  int plate_events = 0;
+  for (const auto& ev : log) {
+    if (ev.kind != edmd::EventKind::plate) continue;
+    ASSERT_NEAR(ev.time, t, 1e-10 * (1 + plate_events)) << "bounce " << plate_events;
+    v *= e;
+    t += 2 * v;
+    if (++plate_events == 12) break;
+  }
+  EXPECT_EQ(plate_events, 12);
+}
+
+TEST(EdmdEngine, BallThrownAtTopPlate) {
+  // Upward at v0 = 2 from z = 0 reaches the top plate (z_hi = 0.5) at t = 2 - sqrt(4 - 1).
+  Scene s = parse_scene("[geometry]\nL = 5\n", "t",
+                        {"particles.N=1", "driving.amplitude=0", "restitution.plate=1.0"});
+  std::vector<edmd::EventRecord> log;
+  edmd::EdmdOptions opt;
+  opt.event_log = &log;
+  HeapEngine engine(s, one_sphere(2.5, 2.5, 0.0, 0, 0, 2.0), 0.0, opt);
+  engine.advance_to(0.5);
+  ASSERT_FALSE(log.empty());
+  EXPECT_EQ(log.front().kind, edmd::EventKind::plate);
+  EXPECT_NEAR(log.front().time, 2.0 - std::sqrt(3.0), 1e-12);
+  ParticleSnapshot p;
+  engine.snapshot(p);
+  EXPECT_LT(p.vz[0], 0.0);  // reflected
+}
+
+TEST(EdmdEngine, TwoSpheresCollideUnderGravity) {
+  // Two spheres flying horizontally towards each other, both falling: gravity cancels in the
+  // relative motion, so they meet when the gap closes, and momentum is conserved.
+  Scene s = parse_scene("[geometry]\nL = 10\n", "t",
+                        {"particles.N=2", "driving.amplitude=0", "restitution.pair=0.5"});
+  ParticleSnapshot p;
+  p.resize(2);
+  p.x = {3.0, 6.0}; p.y = {5.0, 5.0}; p.z = {0.4, 0.4};
+  p.vx = {2.0, -2.0}; p.vy = {0.0, 0.0}; p.vz = {0.0, 0.0};
+  p.image_x = {0, 0}; p.image_y = {0, 0};
+  std::vector<edmd::EventRecord> log;
+  edmd::EdmdOptions opt;
+  opt.event_log = &log;
+  HeapEngine engine(s, p, 0.0, opt);
+  engine.advance_to(0.55);
+  int pairs = 0;
+  for (const auto& ev : log)
+    if (ev.kind == edmd::EventKind::pair) {
+      EXPECT_NEAR(ev.time, 0.5, 1e-12);  // gap 2 closed at relative speed 4
+      ++pairs;
+    }
+  EXPECT_EQ(pairs, 1);
+  ParticleSnapshot q;
+  engine.snapshot(q);
+  EXPECT_NEAR(q.vx[0] + q.vx[1], 0.0, 1e-14);
+  EXPECT_NEAR(q.vx[1] - q.vx[0], 0.5 * 4.0, 1e-12);  // u_n -> -e u_n
+  const Tally t = engine.take_tally();
+  // Virial of the one collision: dp_i . r_ij = m dv_x dx, dv = -(1+e)/2 u_n, dx = -1.
+  EXPECT_NEAR(t.virial, 0.5 * 1.5 * 4.0, 1e-12);
+}
+
+TEST(EdmdEngine, ElasticStaticPlatesConserveEnergyOverAMillionEvents) {
+  Scene s = parse_scene("[geometry]\nL = 30\n", "t",
+                        {"particles.density=0.5", "driving.amplitude=0", "restitution.pair=1",
+                         "restitution.plate=1"});
+  HeapEngine engine(s, start(s, 0.0, 0.0, 11), 0.0);
+  ParticleSnapshot p;
+  engine.snapshot(p);
+  const double e0 = total_energy(s, p);
+  double t = 0;
+  while (engine.totals().pair + engine.totals().plate < 1'000'000) {
+    t += 5.0;
+    engine.advance_to(t);
+    engine.take_tally();
+  }
+  engine.snapshot(p);
+  EXPECT_NEAR(total_energy(s, p) / e0, 1.0, 1e-10);
+  EXPECT_LE(engine.max_overlap(), 1e-9);
+}
+
+TEST(EdmdEngine, HeapAndReferenceCalendarsGiveTheIdenticalEventSequence) {
+  for (const char* geometry : {"[geometry]\nL = 12\n", "[geometry]\nkind = \"slit\"\nLx = 6\nLy = 12\n"}) {
+    Scene s = parse_scene(geometry, "t", {"particles.density=0.6", "driving.amplitude=0.05"});
+    std::vector<edmd::EventRecord> a, b;
+    edmd::EdmdOptions oa, ob;
+    oa.event_log = &a;
+    ob.event_log = &b;
+    HeapEngine fast(s, start(s, 1.0, 0.0, 3), 1.0, oa);
+    ReferenceEngine slow(s, start(s, 1.0, 0.0, 3), 1.0, ob);
+    fast.advance_to(5.0);
+    slow.advance_to(5.0);
+    ASSERT_GT(a.size(), 20000u);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << "event " << k;
+  }
+}
+
+TEST(EdmdEngine, DomainStripsDoNotChangeTheSerialEventSequence) {
+  Scene s = parse_scene("[geometry]\nL = 24\n", "t", {"driving.amplitude=0.05"});
+  std::vector<edmd::EventRecord> a, b;
+  edmd::EdmdOptions oa, ob;
+  oa.event_log = &a;
+  ob.event_log = &b;
+  ob.domains = 4;
+  HeapEngine one(s, start(s, 2.0, 0.0, 5), 2.0, oa);
+  HeapEngine four(s, start(s, 2.0, 0.0, 5), 2.0, ob);
+  EXPECT_EQ(four.domains(), 4);
+  one.advance_to(3.0);
+  four.advance_to(3.0);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << "event " << k;
+}
+
+TEST(EdmdEngine, QuenchCarriesTheLayerWithThePlates) {
+  // Phase pi/2: the plates jump by A_F - A_I = -0.048 at t = 0; every gap must be unchanged.
+  Scene s = parse_scene("[geometry]\nL = 20\n", "t", {"driving.amplitude=0.05", "driving.quench_to=0.002"});
+  const double phase = 0.5 * M_PI;
+  HeapEngine engine(s, start(s, phase, -1.0, 9), phase);
+  engine.advance_to(0.0);
+  ParticleSnapshot before, after;
+  engine.snapshot(before);
+  const double off_before = engine.drive().amplitude * std::sin(phase);
+  engine.set_amplitude(0.002);
+  engine.snapshot(after);
+  const double off_after = engine.drive().amplitude * std::sin(phase);
+  for (std::size_t i = 0; i < before.size(); ++i)
+    ASSERT_NEAR(after.z[i] - off_after, before.z[i] - off_before, 1e-12);
+  EXPECT_LE(engine.max_overlap(), 1e-9);
+  engine.advance_to(2.0);
+  EXPECT_LE(engine.max_overlap(), 1e-9);
+}
