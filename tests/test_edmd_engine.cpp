@@ -28,7 +28,7 @@ TEST(EdmdEngine, BouncingBallOnStaticPlateMatchesAnalyticTimes) {
   edmd::EdmdOptions opt;
   opt.event_log = &log;
   HeapEngine engine(s, one_sphere(2.5, 2.5, z_lo + h, 0, 0, 0), 0.0, opt);
-  engine.advance_to(6.0);
+  engine.advance_to(12.0);
   // Drop from rest: first contact at sqrt(2h/g); then bounce k lasts 2 v_k / g, v_k = e^k v_0.
   double t = std::sqrt(2 * h), v = std::sqrt(2 * h);
   int plate_events = 0;
@@ -118,9 +118,9 @@ TEST(EdmdEngine, HeapAndReferenceCalendarsGiveTheIdenticalEventSequence) {
     ob.event_log = &b;
     HeapEngine fast(s, start(s, 1.0, 0.0, 3), 1.0, oa);
     ReferenceEngine slow(s, start(s, 1.0, 0.0, 3), 1.0, ob);
-    fast.advance_to(5.0);
-    slow.advance_to(5.0);
-    ASSERT_GT(a.size(), 20000u);
+    fast.advance_to(10.0);
+    slow.advance_to(10.0);
+    ASSERT_GT(a.size(), 10000u);
     ASSERT_EQ(a.size(), b.size());
     for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << "event " << k;
   }

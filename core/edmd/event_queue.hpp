@@ -22,58 +22,62 @@ inline bool event_before(double ta, std::uint32_t a, double tb, std::uint32_t b)
 class MinHeapQueue {
  public:
   void reset(std::size_t n) {
-    time_.assign(n, std::numeric_limits<double>::infinity());
     heap_.resize(n);
     pos_.resize(n);
-    for (std::uint32_t i = 0; i < n; ++i) heap_[i] = pos_[i] = i;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      heap_[i] = {std::numeric_limits<double>::infinity(), i};
+      pos_[i] = i;
+    }
   }
-  std::uint32_t top() const { return heap_[0]; }
-  double top_time() const { return time_[heap_[0]]; }
-  double time(std::uint32_t i) const { return time_[i]; }
+  std::uint32_t top() const { return heap_[0].id; }
+  double top_time() const { return heap_[0].time; }
+  double time(std::uint32_t i) const { return heap_[pos_[i]].time; }
   /// Sets sphere i's event time (earlier or later) and restores the heap order.
   void update(std::uint32_t i, double t) {
-    const double old = time_[i];
-    time_[i] = t;
-    if (t < old)
-      sift_up(pos_[i]);
+    const std::uint32_t slot = pos_[i];
+    const Entry e{t, i};
+    if (t < heap_[slot].time)
+      sift_up(slot, e);
     else
-      sift_down(pos_[i]);
+      sift_down(slot, e);
   }
   std::size_t size() const { return heap_.size(); }
 
  private:
-  bool less(std::uint32_t a, std::uint32_t b) const {
-    return event_before(time_[a], a, time_[b], b);
+  // Keys live in the heap array itself, so a sift compares neighbouring memory instead of
+  // chasing sphere indices into a separate time array (half the cache misses).
+  struct Entry {
+    double time;
+    std::uint32_t id;
+  };
+  static bool less(const Entry& a, const Entry& b) { return event_before(a.time, a.id, b.time, b.id); }
+  void place(std::uint32_t slot, const Entry& e) {
+    heap_[slot] = e;
+    pos_[e.id] = slot;
   }
-  void place(std::uint32_t slot, std::uint32_t i) {
-    heap_[slot] = i;
-    pos_[i] = slot;
-  }
-  void sift_up(std::uint32_t slot) {
-    const std::uint32_t i = heap_[slot];
+  void sift_up(std::uint32_t slot, const Entry& e) {
     while (slot > 0) {
       const std::uint32_t parent = (slot - 1) / 2;
-      if (!less(i, heap_[parent])) break;
+      if (!less(e, heap_[parent])) break;
       place(slot, heap_[parent]);
       slot = parent;
     }
-    place(slot, i);
+    place(slot, e);
   }
-  void sift_down(std::uint32_t slot) {
+  void sift_down(std::uint32_t slot, const Entry& e) {
     const std::uint32_t n = static_cast<std::uint32_t>(heap_.size());
-    const std::uint32_t i = heap_[slot];
     for (;;) {
       std::uint32_t child = 2 * slot + 1;
       if (child >= n) break;
       if (child + 1 < n && less(heap_[child + 1], heap_[child])) ++child;
-      if (!less(heap_[child], i)) break;
+      if (!less(heap_[child], e)) break;
       place(slot, heap_[child]);
       slot = child;
     }
-    place(slot, i);
+    place(slot, e);
   }
-  std::vector<double> time_;
-  std::vector<std::uint32_t> heap_, pos_;
+  std::vector<Entry> heap_;
+  std::vector<std::uint32_t> pos_;
 };
 
 class ReferenceQueue {
