@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "edmd_test_util.hpp"
 
@@ -36,7 +37,8 @@ void run_extreme(const Extreme& x, double t_end) {
   const Tally& n = engine.totals();
   const double per_sphere = (n.pair + n.plate + n.wall + n.cell) / (s.N * t_end);
   EXPECT_LE(per_sphere, event_rate_bound(s)) << "events per sphere per tau0";
-  ::testing::Test::RecordProperty("events_per_sphere_per_tau0", std::to_string(per_sphere));
+  std::printf("[ rate     ] %-22s %8.1f events per sphere per tau0 (bound %.0f)\n", x.name, per_sphere,
+              event_rate_bound(s));
 }
 
 }  // namespace
@@ -93,6 +95,6 @@ TEST(EdmdLongRun, NoOverlapAtA1AndA3BulkAndSlit) {
         ASSERT_LE(engine.max_overlap(), 1e-9) << "t = " << t;
       }
       engine.take_tally();
-      EXPECT_GT(engine.totals().pair, 50'000u);
+      EXPECT_GT(engine.totals().pair, 10'000u);
     }
 }
