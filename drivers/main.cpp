@@ -82,6 +82,7 @@ int execute(const Scene& scene, const CommonFlags& f) {
   RunOptions opt;
   opt.overwrite = f.overwrite;
   opt.progress = !f.quiet && isatty(STDERR_FILENO);
+  opt.verbose = !f.quiet && !f.json;
   if (f.domains) opt.domains = *f.domains;
   const nlohmann::json summary = run_scene(scene, opt);
   if (f.json) {

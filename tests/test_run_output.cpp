@@ -150,3 +150,21 @@ TEST(RunOutput, EnsembleStoresMeanErrorAndSums) {
     EXPECT_GT(err[b], 0.0);  // independent realizations with their own phases differ
   }
 }
+
+TEST(RunOutput, EnsembleDoesNotDependOnTheThreadCount) {
+  const auto a = scratch("t1.h5"), b = scratch("t2.h5");
+  RunOptions opt;
+  opt.overwrite = true;
+  Scene s1 = small_quench(a), s2 = small_quench(b);
+  s1.protocol.realizations = s2.protocol.realizations = 4;
+  s1.threads = 1;
+  s2.threads = 2;
+  EXPECT_EQ(choose_parallelism(s2).mode, "realizations");
+  const auto j1 = run_scene(s1, opt);
+  const auto j2 = run_scene(s2, opt);
+  EXPECT_EQ(j1["events"], j2["events"]);
+  io::H5mdReader r1(a), r2(b);
+  for (const char* ds : {"/observables/temperature/value", "/observables/temperature/error",
+                         "/observables/pressure_internal/value", "/particles/all/position/value"})
+    EXPECT_EQ(r1.read_doubles(ds), r2.read_doubles(ds)) << ds;
+}

@@ -1,6 +1,8 @@
 #include "core/run/protocol.hpp"
 
 #include <algorithm>
+#include <cstdio>
+#include <exception>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -102,9 +104,11 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
     while (next_snapshot < scene.protocol.snapshots.size() &&
            scene.protocol.snapshots[next_snapshot] <= t) {
       engine->snapshot(snap);
-      if (writer)
+      if (writer) {
+#pragma omp critical(shaker_hdf5)
         writer->append_snapshot("all", static_cast<std::int64_t>(next_snapshot), snap.time, snap.x,
                                 snap.y, snap.z, snap.vx, snap.vy, snap.vz);
+      }
       ++next_snapshot;
     }
   };
@@ -159,7 +163,10 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
     v["events/cell"].push_back(static_cast<double>(bin.cell));
     v["collision_rate"].push_back(2.0 * bin.pair / (n * dt_bin));
     progress.update(t_hi, events);
-    if (writer && b % 64 == 63) writer->flush();
+    if (writer && b % 64 == 63) {
+#pragma omp critical(shaker_hdf5)
+      writer->flush();
+    }
   }
   advance(T);
   out.production += engine->take_tally();
@@ -177,6 +184,30 @@ nlohmann::json stat(std::span<const double> v) {
 }
 
 }  // namespace
+
+Parallelism choose_parallelism(const Scene& scene) {
+  Parallelism p;
+  const int threads = std::max(1, scene.threads);
+  const int K = scene.protocol.realizations;
+  if (threads == 1) {
+    p.mode = "serial";
+  } else if (K > 1) {
+    p.mode = "realizations";
+    p.realization_threads = std::min(threads, K);
+    p.engine_threads = 1;
+  } else {
+    p.mode = "engine";
+    p.engine_threads = threads;
+  }
+  return p;
+}
+
+std::string Parallelism::describe() const {
+  if (mode == "realizations")
+    return std::to_string(realization_threads) + " threads, one realization per thread";
+  if (mode == "engine") return std::to_string(engine_threads) + " threads inside the engine";
+  return "one thread";
+}
 
 std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& initial,
                                     double phase, const RunOptions& options) {
@@ -196,10 +227,28 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   writer.write_parameters(scene_to_toml(scene), scene_flatten(scene));
   writer.write_box("all", {scene.Lx, scene.Ly, scene.Lz, scene.periodic_x(), true});
 
-  Progress progress(options.progress);
+  // Parallelism: many realizations run one per thread (each a serial engine, stream k for
+  // realization k whatever the thread count, so results do not depend on it); a single
+  // realization gives its threads to the engine.
   const int K = scene.protocol.realizations;
-  std::vector<RealizationResult> results;
-  for (int k = 0; k < K; ++k) results.push_back(run_realization(scene, options, k, k == 0 ? &writer : nullptr, progress));
+  const Parallelism plan = choose_parallelism(scene);
+  if (options.verbose)
+    std::fprintf(stderr, "shaker: %d realization%s, %s\n", K, K > 1 ? "s" : "", plan.describe().c_str());
+  std::vector<RealizationResult> results(K);
+  std::exception_ptr failure;
+  Scene engine_scene = scene;
+  engine_scene.threads = plan.engine_threads;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(plan.realization_threads)
+  for (int k = 0; k < K; ++k) {
+    try {
+      Progress progress(options.progress && k == 0);
+      results[k] = run_realization(engine_scene, options, k, k == 0 ? &writer : nullptr, progress);
+    } catch (...) {
+#pragma omp critical(shaker_failure)
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
 
   // Ensemble mean and standard error of every series; per-realization sums for merging.
   const Series& s0 = results.front().series;
@@ -277,8 +326,9 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   j["collapse_rule_fired"] = total.collapse;
   j["max_overlap"] = max_overlap;
   j["peak_memory_bytes"] = peak_memory_bytes();
-  j["threads"] = results.front().threads;
+  j["threads"] = plan.realization_threads * results.front().threads;
   j["domains"] = results.front().domains;
+  j["parallelism"] = plan.mode;
   j["output"] = scene.output;
   for (const auto& [key, value] : results.front().extra) j[key] = value;
   if (K == 1) j["phase"] = results.front().phase;

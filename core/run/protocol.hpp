@@ -22,7 +22,18 @@ struct RunOptions {
   QueueKind queue = QueueKind::heap;
   int domains = 1;                ///< event-driven strips (serial engine: any count, same result)
   double initial_temperature = 1.0;
+  bool verbose = false;           ///< say on stderr how the threads are used
 };
+
+/// How a run uses its threads (issue: parallel engine, "Choosing"): an ensemble runs one
+/// realization per thread; a single large system gives all threads to the engine.
+struct Parallelism {
+  std::string mode = "serial";  ///< "serial", "realizations" or "engine"
+  int realization_threads = 1;
+  int engine_threads = 1;
+  std::string describe() const;
+};
+Parallelism choose_parallelism(const Scene& scene);
 
 /// The engine the scene asks for, started from `initial` with plate phase `phase`.
 std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& initial,
