@@ -160,3 +160,45 @@ TEST(EdmdEngine, QuenchCarriesTheLayerWithThePlates) {
   engine.advance_to(2.0);
   EXPECT_LE(engine.max_overlap(), 1e-9);
 }
+
+TEST(EdmdEngine, LateTimesAreAsAccurateAsEarlyOnes) {
+  // The same run started at t = 0 and at t = 1e5 must execute the same events at the same
+  // times relative to the start: the engine's local clock keeps times small however long the
+  // run (an absolute clock would resolve only 1.5e-11 at 1e5 and the chaotic dynamics would
+  // amplify that). Static plates, so that no phase arithmetic enters the comparison.
+  Scene s = parse_scene("[geometry]\nL = 14\n", "t", {"driving.amplitude=0"});
+  const double t_late = 1e5, phase = 0.4, phase_late = phase;
+  std::vector<edmd::EventRecord> a, b;
+  edmd::EdmdOptions oa, ob;
+  oa.event_log = &a;
+  ob.event_log = &b;
+  ParticleSnapshot p0 = start(s, phase, 0.0, 13), p1 = p0;
+  p1.time = t_late;
+  HeapEngine early(s, p0, phase, oa);
+  HeapEngine late(s, p1, phase_late, ob);
+  early.advance_to(3.0);
+  late.advance_to(t_late + 3.0);
+  ASSERT_GT(a.size(), 2000u);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a[k].i, b[k].i) << k;
+    ASSERT_EQ(a[k].kind, b[k].kind) << k;
+    ASSERT_NEAR(b[k].time - t_late, a[k].time, 3e-11) << k;  // only the log's final addition rounds
+  }
+}
+
+TEST(EdmdEngine, EnergyConservedAcrossClockRebases) {
+  // Elastic, static plates, starting at t = 1e5 and running past several internal rebases.
+  Scene s = parse_scene("[geometry]\nL = 12\n", "t",
+                        {"driving.amplitude=0", "restitution.pair=1", "restitution.plate=1"});
+  ParticleSnapshot p = start(s, 0.0, 1e5, 17);
+  HeapEngine engine(s, p, 0.0);
+  ParticleSnapshot q;
+  engine.snapshot(q);
+  const double e0 = total_energy(s, q);
+  for (double t = 1e5 + 50; t <= 1e5 + 450; t += 50) engine.advance_to(t);
+  engine.snapshot(q);
+  EXPECT_DOUBLE_EQ(q.time, 1e5 + 450);
+  EXPECT_NEAR(total_energy(s, q) / e0, 1.0, 1e-10);
+  EXPECT_LE(engine.max_overlap(), 1e-9);
+}

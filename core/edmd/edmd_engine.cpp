@@ -22,7 +22,10 @@ template <class Queue>
 EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSnapshot& initial,
                                             double phase, EdmdOptions options)
     : scene_(scene), options_(options) {
-  drive_ = {scene.driving.amplitude, scene.driving.omega, phase};
+  // Local clock: absolute time = origin_ + local; the plate phase absorbs omega * origin_.
+  origin_ = initial.time;
+  drive_ = {scene.driving.amplitude, scene.driving.omega,
+            std::remainder(phase + scene.driving.omega * origin_, 2.0 * M_PI)};
   sigma_ = scene.diameter;
   sigma2_ = sigma_ * sigma_;
   g_ = scene.driving.gravity;
@@ -32,7 +35,7 @@ EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSn
   slit_ = scene.geometry == Geometry::slit;
   wall_lo_ = 0.5 * sigma_;
   wall_hi_ = scene.Lx - 0.5 * sigma_;
-  now_ = initial.time;
+  now_ = 0.0;
 
   const std::size_t n = initial.size();
   if (n >= std::numeric_limits<std::uint32_t>::max())
@@ -357,11 +360,31 @@ void EventDrivenEngine<Queue>::process_next() {
     case EventKind::cell: cross_cell(i, t); break;
     case EventKind::none: return;
   }
-  if (options_.event_log) options_.event_log->push_back({t, i, j, kind});
+  if (options_.event_log) options_.event_log->push_back({origin_ + t, i, j, kind});
 }
 
 template <class Queue>
-void EventDrivenEngine<Queue>::advance_to(double t_stop) {
+void EventDrivenEngine<Queue>::rebase() {
+  const double delta = now_;
+  origin_ += delta;
+  now_ = 0.0;
+  drive_.phase = std::remainder(drive_.phase + drive_.omega * delta, 2.0 * M_PI);
+  for (auto& s : spheres_) s.t -= delta;
+  for (std::uint32_t i = 0; i < plans_.size(); ++i) {
+    Plan& p = plans_[i];
+    p.t_plate -= delta;  // infinities stay infinite
+    p.t_wall -= delta;
+    p.t_cell -= delta;
+    p.t_pair -= delta;
+    p.last_collision -= delta;
+    schedule(i);  // each update keeps the calendar ordered w.r.t. the keys it holds
+  }
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::advance_to(double t_abs) {
+  if (now_ > rebase_interval) rebase();
+  const double t_stop = t_abs - origin_;
   if (t_stop < now_) throw std::invalid_argument("advance_to: time runs forward only");
   double last = -inf;
   std::uint64_t same = 0;
@@ -372,7 +395,7 @@ void EventDrivenEngine<Queue>::advance_to(double t_stop) {
     if (t_next == last) {
       if (++same > stall_limit)
         throw std::runtime_error("event-driven engine stalled: " + std::to_string(same) +
-                                 " events at t = " + std::to_string(t_next) +
+                                 " events at t = " + std::to_string(origin_ + t_next) +
                                  "; raise collapse.tc");
     } else {
       same = 0;
@@ -388,7 +411,7 @@ template <class Queue>
 void EventDrivenEngine<Queue>::snapshot(ParticleSnapshot& out) const {
   const std::size_t n = spheres_.size();
   out.resize(n);
-  out.time = now_;
+  out.time = origin_ + now_;
   for (std::size_t i = 0; i < n; ++i) {
     Sphere s = spheres_[i];
     advance_sphere(s, now_);

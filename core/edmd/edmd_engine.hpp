@@ -43,7 +43,7 @@ class EventDrivenEngine final : public Engine {
 
   std::string name() const override { return "event-driven"; }
   std::size_t size() const override { return spheres_.size(); }
-  double time() const override { return now_; }
+  double time() const override { return origin_ + now_; }
   void advance_to(double t) override;
   void snapshot(ParticleSnapshot& out) const override;
   Tally take_tally() override;
@@ -56,7 +56,8 @@ class EventDrivenEngine final : public Engine {
   const Tally& totals() const { return totals_; }
   std::uint64_t stale_events() const { return stale_; }
   const kernels::PlateDrive& drive() const { return drive_; }
-  /// Internal state, for tests and diagnostics.
+  /// Internal state, for tests and diagnostics (times local: absolute minus origin()).
+  double origin() const { return origin_; }
   const Sphere& sphere(std::uint32_t i) const { return spheres_[i]; }
   const Plan& plan(std::uint32_t i) const { return plans_[i]; }
 
@@ -75,6 +76,7 @@ class EventDrivenEngine final : public Engine {
   void cross_cell(std::uint32_t i, double t);
   double restitution(double e, std::uint32_t i, double t);
   int domain_of_cell(std::uint32_t cell) const { return column_owner_[grid_.cx(cell)]; }
+  void rebase();
 
   Scene scene_;
   EdmdOptions options_;
@@ -83,6 +85,11 @@ class EventDrivenEngine final : public Engine {
   double sigma_, sigma2_, g_, mass_, tc_;
   double wall_lo_, wall_hi_;
   bool slit_;
+  /// Internally times run from `origin_` (absolute time = origin_ + local time), and the clock
+  /// is moved forward every `rebase_interval` (rebase()): local times stay small, so their
+  /// resolution and the plate phase omega t stay as accurate at t = 1e6 as at t = 0.
+  static constexpr double rebase_interval = 100.0;
+  double origin_;
   double now_;
   std::vector<Sphere> spheres_;
   std::vector<Plan> plans_;
