@@ -209,17 +209,6 @@ std::string Parallelism::describe() const {
   return "one thread";
 }
 
-std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& initial,
-                                    double phase, const RunOptions& options) {
-  if (scene.engine == EngineKind::soft_sphere)
-    throw SceneError("run.engine = \"soft\" is not available in this build");
-  edmd::EdmdOptions eo;
-  eo.domains = options.domains;
-  if (options.queue == QueueKind::reference)
-    return std::make_unique<edmd::EventDrivenEngine<edmd::ReferenceQueue>>(scene, initial, phase, eo);
-  return std::make_unique<edmd::EventDrivenEngine<edmd::MinHeapQueue>>(scene, initial, phase, eo);
-}
-
 nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   // Open (and so check) the output before any work: an existing file is never overwritten
   // without --overwrite, and a failure late in a run must not cost the user their old data.
