@@ -234,6 +234,7 @@ void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, do
   b.vz -= dv.dvz;
   // Collisional virial dp_i . r_ij of the projected motion (PHYSICS.md, P_int).
   tally_.virial += mass_ * (dv.dvx * dx + dv.dvy * dy);
+  tally_.contact_distance += std::sqrt(dx * dx + dy * dy);  // projected distance at contact, s
   ++tally_.pair;
   ++a.count;
   ++b.count;

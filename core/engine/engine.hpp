@@ -34,9 +34,10 @@ struct Tally {
   std::uint64_t pair = 0, plate = 0, wall = 0, cell = 0, collapse = 0;
   double virial = 0.0;
   double wall_impulse = 0.0;
+  double contact_distance = 0.0;  ///< sum over pair collisions of |r_ij| projected on xy (-> s)
   Tally& operator+=(const Tally& o) {
     pair += o.pair; plate += o.plate; wall += o.wall; cell += o.cell; collapse += o.collapse;
-    virial += o.virial; wall_impulse += o.wall_impulse;
+    virial += o.virial; wall_impulse += o.wall_impulse; contact_distance += o.contact_distance;
     return *this;
   }
 };

@@ -312,6 +312,7 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   for (const char* key : {"temperature", "temperature_z", "pressure_internal", "pressure_wall"})
     j[key] = mean.count(key) ? stat(mean[key]) : nlohmann::json(nullptr);
   j["collision_rate"] = 2.0 * total.pair / (n * t_prod * K);
+  j["contact_distance"] = total.pair ? total.contact_distance / total.pair : 0.0;  // s
   j["collapse_rule_fired"] = total.collapse;
   j["max_overlap"] = max_overlap;
   j["peak_memory_bytes"] = peak_memory_bytes();
