@@ -176,8 +176,8 @@ TEST(EdmdEngine, LateTimesAreAsAccurateAsEarlyOnes) {
   p1.time = t_late;
   HeapEngine early(s, p0, phase, oa);
   HeapEngine late(s, p1, phase_late, ob);
-  early.advance_to(3.0);
-  late.advance_to(t_late + 3.0);
+  early.advance_to(250.0);  // across two rebases of the local clock
+  late.advance_to(t_late + 250.0);
   ASSERT_GT(a.size(), 2000u);
   ASSERT_EQ(a.size(), b.size());
   for (std::size_t k = 0; k < a.size(); ++k) {

@@ -4,10 +4,11 @@
 /// prediction), and the calendar answers "which sphere's event is next". Ties are broken by
 /// sphere index, so every calendar yields the same, deterministic event order.
 ///
-/// - MinHeapQueue: an indexed binary heap, O(log N) per update. The production calendar.
+/// - MinHeapQueue: an indexed 4-ary heap, O(log N) per update. The production calendar.
 /// - ReferenceQueue: a linear scan for the minimum, O(N) per pop. Obviously correct; the
 ///   engine is tested to produce the identical event sequence with both.
 
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -44,6 +45,9 @@ class MinHeapQueue {
   std::size_t size() const { return heap_.size(); }
 
  private:
+  /// A 4-ary heap: half the levels of a binary one, and the four children of a node share a
+  /// cache line, so a sift touches about half as many lines.
+  static constexpr std::uint32_t arity = 4;
   // Keys live in the heap array itself, so a sift compares neighbouring memory instead of
   // chasing sphere indices into a separate time array (half the cache misses).
   struct Entry {
@@ -57,7 +61,7 @@ class MinHeapQueue {
   }
   void sift_up(std::uint32_t slot, const Entry& e) {
     while (slot > 0) {
-      const std::uint32_t parent = (slot - 1) / 2;
+      const std::uint32_t parent = (slot - 1) / arity;
       if (!less(e, heap_[parent])) break;
       place(slot, heap_[parent]);
       slot = parent;
@@ -67,9 +71,12 @@ class MinHeapQueue {
   void sift_down(std::uint32_t slot, const Entry& e) {
     const std::uint32_t n = static_cast<std::uint32_t>(heap_.size());
     for (;;) {
-      std::uint32_t child = 2 * slot + 1;
-      if (child >= n) break;
-      if (child + 1 < n && less(heap_[child + 1], heap_[child])) ++child;
+      const std::uint32_t first = arity * slot + 1;
+      if (first >= n) break;
+      std::uint32_t child = first;
+      const std::uint32_t last = std::min(first + arity, n);
+      for (std::uint32_t c = first + 1; c < last; ++c)
+        if (less(heap_[c], heap_[child])) child = c;
       if (!less(heap_[child], e)) break;
       place(slot, heap_[child]);
       slot = child;
