@@ -91,7 +91,7 @@ struct SinCos {
 /// sin and cos of one argument, inlined: glibc's sincos is a call of ~25 ns on the reference
 /// machine and it dominated the kernel. Reduction by pi/2 (Cody-Waite, fdlibm's 33+53-bit split of
 /// pi/2, exact products for |k| < 2^20) and fdlibm's __kernel_sin / __kernel_cos minimax
-/// polynomials on [-pi/4, pi/4] (error < 2^-58 each). Absolute error ~1e-16, as libm.
+/// polynomials on [-pi/4, pi/4] (error < 2^-58 each). Absolute error ~1e-16, as libm (tested).
 /// Falls back to libm beyond |x| = 1e5, where the two-term reduction would lose accuracy.
 inline SinCos sincos_fast(double x) {
   if (!(std::abs(x) < 1e5)) return {std::sin(x), std::cos(x)};
@@ -101,22 +101,21 @@ inline SinCos sincos_fast(double x) {
   const double k = round_nearest(x * kTwoOverPi);
   const double y = (x - k * kPio2Hi) - k * kPio2Lo;
   const double z = y * y;
-  const double sp =
-      -1.66666666666666324348e-01 +
-      z * (8.33333333332248946124e-03 +
-           z * (-1.98412698298579493134e-04 +
-                z * (2.75573137070700676789e-06 +
-                     z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10))));
-  const double cp =
-      4.16666666666666019037e-02 +
-      z * (-1.38888888888741095749e-03 +
-           z * (2.48015872894767294178e-05 +
-                z * (-2.75573143513906633035e-07 +
-                     z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))));
+  // Estrin's scheme (z, z^2, z^4 in parallel): shorter dependency chain than Horner.
+  const double z2 = z * z;
+  const double z4 = z2 * z2;
+  const double sp = (-1.66666666666666324348e-01 + z * 8.33333333332248946124e-03) +
+                    z2 * (-1.98412698298579493134e-04 + z * 2.75573137070700676789e-06) +
+                    z4 * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10);
+  const double cp = (4.16666666666666019037e-02 + z * -1.38888888888741095749e-03) +
+                    z2 * (2.48015872894767294178e-05 + z * -2.75573143513906633035e-07) +
+                    z4 * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11);
   const double sy = y + y * z * sp;
   const double hz = 0.5 * z;
   const double w = 1.0 - hz;
-  const double cy = w + (((1.0 - w) - hz) + z * z * cp);
+  const double cy = w + (((1.0 - w) - hz) + z2 * cp);
+  // Quadrant q = k mod 4: (sin, cos)(x) = (sy, cy), (cy, -sy), (-sy, -cy), (-cy, sy).
+  // (Plain selects measured faster here than branch-free bit or table tricks.)
   const auto q = static_cast<long long>(k) & 3;
   const double s1 = (q & 1) ? cy : sy;
   const double c1 = (q & 1) ? sy : cy;
@@ -135,67 +134,97 @@ inline double first_positive_root(double f, double f1, double m) {
   return (f1 + std::sqrt(f1 * f1 - 2.0 * m * f)) / (-m);
 }
 
-/// A step h such that the gap function F provably has no root in [s, s + h), given at s the
-/// values f = F(s) >= 0, f1 = F'(s), f2 = F''(s), a global lower bound kmin <= F'' and a global
-/// bound jerk >= |F'''|. Two bounds, each rigorous on its own; the longer step is taken:
+/// Values of a gap function F and of its first two derivatives at one point.
+struct Jet {
+  double f, f1, f2;
+};
+
+/// Global derivative bounds of a gap function: kmin <= F'', |F''| <= kabs, |F'''| <= jerk.
+struct DerivativeBounds {
+  double kmin, kabs, jerk;
+};
+
+/// A step h such that the gap function F provably has no root in [s, s + h), given its jet at s
+/// (with f = F(s) >= 0) and global derivative bounds. Both bounds are rigorous on their own;
+/// a poor guess of the cap H only shortens the step, it never makes it unsafe:
 ///  (i)  global curvature bound (conservative advancement):
 ///         F(s + h) >= f + f1 h + kmin h^2 / 2                               for all h >= 0;
-///  (ii) Taylor bound with the third-derivative remainder:
-///         F(s + h) >= f + f1 h + f2 h^2 / 2 - jerk h^3 / 6
-///                  >= f + f1 h + max(f2 - jerk H / 3, kmin) h^2 / 2         for 0 <= h <= H,
-///       whose first root is capped at H. H is a guess of the first root of the cubic (the best H
-///       is that root itself); a poor guess only shortens the step, it never makes it unsafe.
-/// (i) alone converges quadratically at transversal roots but only linearly at near-grazing
-/// minima and right after a contact with a tiny outgoing speed; (ii) converges cubically at
-/// transversal roots and steps over near-grazing minima in a few iterations.
-/// `upper` returns an upper bound of F(s + h), from F(s+h) <= f + f1 h + f2 h^2/2 + jerk h^3/6:
+///  (ii) Taylor with the third-derivative remainder, capped at H (h^3 <= H h^2):
+///         F(s + h) >= f + f1 h + f2 h^2/2 - jerk h^3/6
+///                  >= f + f1 h + max(f2 - jerk H/3, kmin) h^2/2             for 0 <= h <= H,
+///      with H the root of the local model f + f1 h + f2 h^2/2 (the best H would be the root of
+///      the cubic itself).
+/// The step is the first root of the better quadratic bound. (i) alone converges quadratically
+/// at transversal roots, but only linearly near grazing minima and right after a contact with a
+/// tiny outgoing speed; (ii) converges cubically at transversal roots and steps over near-grazing
+/// minima in a few iterations.
+/// `upper` returns an upper bound of F(s + h) (Taylor: F(s+h) <= f + f1 h + f2 h^2/2 + jerk h^3/6):
 /// a step that provably lands within the contact tolerance needs no further evaluation.
-inline double safe_step(double f, double f1, double f2, double kmin, double jerk, double& upper) {
-  double H = first_positive_root(f, f1, f2);  // root of the local quadratic model
-  if (!(H < kInf)) {
-    // The local model misses zero (it turns up first). Guess the cubic's root: at h = 3 f2 / jerk
-    // the quadratic and cubic terms cancel, and a near miss at distance -f1/f2 is stepped over.
-    if (!(f2 > 0.0)) {
-      upper = kInf;
-      return first_positive_root(f, f1, kmin);
-    }
-    H = 3.0 * f2 / jerk;
-    if (f1 < 0.0) H = std::max(H, -2.0 * f1 / f2);
-  }
-  const double m = f2 - jerk * H * (1.0 / 3.0);
+inline double safe_step(const Jet& v, const DerivativeBounds& b, double& upper) {
+  const double f = v.f, f1 = v.f1, f2 = v.f2;
+  const double f1sq = f1 * f1;
   double h;
-  if (m <= kmin) {
-    h = first_positive_root(f, f1, kmin);  // the local bound is no better than the global one
+  if (f1 < 0.0 && b.kabs * f <= 0.25 * f1sq) {
+    // Approaching, near the root: every quadratic bound used has |x| = |2 m f| / f1^2 <= 1/2.
+    // Its first root r = 2 f / (|f1| (1 + sqrt(1 + x))) is taken from below without a square
+    // root: sqrt(1 + x) <= 1 + x/2 gives r >= 2 f |f1| / (2 f1^2 - m f), relative error <= x^2/16.
+    // With N = 2 f |f1| and D = 2 f1^2 - f2 f, H = N / D and m = f2 - jerk H / 3, so bound (ii)
+    // gives h = N / (D + jerk f N / (3 D)) = N D / (D^2 + jerk f N / 3): one division on the
+    // critical path (the kernel is bound by the latency of its dependency chain).
+    const double N = -2.0 * f * f1;
+    const double D = 2.0 * f1sq - f2 * f;  // >= 1.5 f1^2 > 0
+    const double jn = b.jerk * (1.0 / 3.0) * N;
+    const bool local_better = jn < (f2 - b.kmin) * D;  // m > kmin
+    h = local_better ? N * D / (D * D + jn * f) : N / (2.0 * f1sq - b.kmin * f);
+  } else if (f1 < 0.0) {
+    // Approaching, far from the root: exact roots.
+    const double h_global = first_positive_root(f, f1, b.kmin);
+    double H = first_positive_root(f, f1, f2);  // root of the local quadratic model
+    if (!(H < kInf)) H = std::max(3.0 * f2 / b.jerk, -2.0 * f1 / f2);  // near miss: f2 > 0
+    const double m = f2 - b.jerk * H * (1.0 / 3.0);
+    if (m <= b.kmin) {
+      h = h_global;  // the local bound is no better than the global one
+    } else {
+      h = first_positive_root(f, f1, m);  // >= the global step, since m > kmin
+      if (h > H) h = std::max(H, h_global);
+    }
   } else {
-    h = first_positive_root(f, f1, m);  // >= the global step, since m > kmin
-    if (h > H) h = std::max(H, first_positive_root(f, f1, kmin));
+    // Moving apart (or leaving a contact): the bounds decide how soon the gap can close again.
+    const double h_global = first_positive_root(f, f1, b.kmin);
+    double H = first_positive_root(f, f1, f2);  // root of the local quadratic model
+    if (!(H < kInf)) {
+      if (!(f2 > 0.0)) {  // f2 = 0: no local information
+        upper = kInf;
+        return h_global;
+      }
+      H = 3.0 * f2 / b.jerk;  // where the quadratic and cubic terms of bound (ii) cancel
+    }
+    const double m = f2 - b.jerk * H * (1.0 / 3.0);
+    h = m <= b.kmin ? h_global : std::max(std::min(H, first_positive_root(f, f1, m)), h_global);
   }
-  upper = f + h * (f1 + h * (0.5 * f2 + h * (jerk * (1.0 / 6.0))));
+  upper = f + h * (f1 + h * (0.5 * f2 + h * (b.jerk * (1.0 / 6.0))));
   return h;
 }
 
 /// Gap function of one plate, in s = t - t0:
 ///   F(s) = sign * (z0 - z_ref + vz s - g s^2 / 2 - A sin(theta0 + w s)),
 /// sign = +1 for the bottom plate (z_ref = z_lo), sign = -1 for the top plate (z_ref = z_hi).
+/// The sign is folded into the coefficients.
 struct GapFunction {
-  double dz;      // z0 - z_ref
-  double vz;      // sphere velocity at s = 0
-  double g;       // gravity
-  double amp;     // A
-  double amp_w;   // A w
-  double amp_w2;  // A w^2
-  double w;       // omega
+  double dz, vz, g;            // sign (z0 - z_ref), sign vz, sign g
+  double amp, amp_w, amp_w2;   // sign A, sign A w, sign A w^2
+  double w;                    // omega
   double theta0;  // w t0 + phi reduced to [-pi, pi]: keeps theta0 + w s accurate at large t0
-  double sign;    // +1 bottom, -1 top
 
-  struct Value {
-    double f, f1, f2;
-  };
-  Value operator()(double s) const {
+  static GapFunction make(double sign, double dz, double vz, double g, double A, double w,
+                          double theta0) {
+    return {sign * dz, sign * vz, sign * g, sign * A, sign * A * w, sign * A * w * w, w, theta0};
+  }
+  Jet operator()(double s) const {
     const SinCos sc = sincos_fast(theta0 + w * s);
     const double p = dz + s * (vz - 0.5 * g * s);
     const double p1 = vz - g * s;
-    return {sign * (p - amp * sc.s), sign * (p1 - amp_w * sc.c), sign * (-g + amp_w2 * sc.s)};
+    return {p - amp * sc.s, p1 - amp_w * sc.c, amp_w2 * sc.s - g};
   }
 };
 
@@ -225,7 +254,7 @@ inline bool parabola_level(double dz, double vz, double g, double& s1, double& s
 /// s_from, where the sphere may just have been reflected by this plate. Returns the contact s,
 /// or +inf if there is none in the window before `limit`.
 inline double search_window(const GapFunction& F, const Window& win, bool at_start, double limit,
-                            double kmin, double jerk, int& iterations) {
+                            const DerivativeBounds& bounds, int& iterations) {
   double s = win.lo;
   const double end = std::min(win.hi, limit);
   // "Leaving": the sphere sits on the plate (F <= tol, possibly a roundoff-sized negative F) with
@@ -234,7 +263,7 @@ inline double search_window(const GapFunction& F, const Window& win, bool at_sta
   // gap is still <= tol, that is the next contact (a chattering sphere is caught again at once).
   bool leaving = false;
   for (bool first = true;; first = false) {
-    const GapFunction::Value v = F(s);
+    Jet v = F(s);
     if (v.f <= kGapTol) {
       if (first && at_start && v.f1 > 0.0) {
         leaving = true;
@@ -248,7 +277,8 @@ inline double search_window(const GapFunction& F, const Window& win, bool at_sta
     // While leaving F may be a roundoff-sized negative: the bound is applied to F - F(s) instead
     // (f clamped to 0), which proves that the gap does not close below its current value.
     double upper;
-    const double h = safe_step(std::max(v.f, 0.0), v.f1, v.f2, kmin, jerk, upper);
+    v.f = std::max(v.f, 0.0);
+    const double h = safe_step(v, bounds, upper);
     const double next = s + h;
     if (!(next > s)) return s;      // no relative motion on the plate: a contact now
     if (next > end) return kInf;    // no root in this window (or none before `limit`)
@@ -273,9 +303,9 @@ inline double static_side(double dz, double vz, double g, double s_from, double 
     return vz < 0.0 ? std::max(-dz / vz, s_from) : kInf;
   }
   // Top: only an upward crossing (the smaller root) that still lies ahead.
-  if (f1 <= 0.0) return kInf;  // falling, or leaving: with g >= 0 it never rises again
+  if (f1 >= 0.0) return kInf;  // falling, or leaving: with g >= 0 it never rises again
   if (g > 0.0) {
-    double s1, s2;
+    double s1 = 0.0, s2 = 0.0;
     if (!parabola_level(dz, vz, g, s1, s2)) return kInf;
     return s1 >= s_from ? s1 : kInf;
   }
@@ -303,14 +333,15 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
   const double a = std::abs(A);
   const double w2 = w * w;
   const double theta0 = reduce_angle(w * t0 + drive.phase);
-  const GapFunction Fb{z0 - gap.z_lo, vz, g, A, A * w, A * w2, w, theta0, +1.0};
-  const GapFunction Ft{z0 - gap.z_hi, vz, g, A, A * w, A * w2, w, theta0, -1.0};
+  const GapFunction Fb = GapFunction::make(+1.0, z0 - gap.z_lo, vz, g, A, w, theta0);
+  const GapFunction Ft = GapFunction::make(-1.0, z0 - gap.z_hi, vz, g, A, w, theta0);
   // Derivative bounds of the gap functions (|sin|, |cos| <= 1), slightly inflated for roundoff:
   //   F_b'' = -g + A w^2 sin >= -g - |A| w^2,   F_t'' = g - A w^2 sin >= g - |A| w^2,
-  //   |F'''| = |A w^3 cos| <= |A| w^3.
-  const double kmin_b = -(g + a * w2) * kBoundInflation;
-  const double kmin_t = g - a * w2 * kBoundInflation;
+  //   |F''| <= g + |A| w^2,                      |F'''| = |A w^3 cos| <= |A| w^3.
   const double jerk = a * w2 * std::abs(w) * kBoundInflation;
+  const double kabs = (g + a * w2) * kBoundInflation;
+  const DerivativeBounds bounds_b{-kabs, kabs, jerk};
+  const DerivativeBounds bounds_t{g - a * w2 * kBoundInflation, kabs, jerk};
 
   // Windows. The bottom plate can only be touched while z(s) <= z_lo + |A| (elsewhere F_b > 0),
   // the top plate only while z(s) >= z_hi - |A|; the crossings of these levels are quadratic
@@ -323,14 +354,14 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
   Window wt{0.0, 0.0};
   bool has_t = false;
   if (g > 0.0) {
-    double r1, r2;
+    double r1 = 0.0, r2 = 0.0;
     if (!parabola_level(z0 - up_b, vz, g, r1, r2)) {
       wb[nb++] = {s_from, kInf};
     } else {
       if (s_from < r1) wb[nb++] = {s_from, r1};     // rising out of the band
       wb[nb++] = {std::max(s_from, r2), kInf};      // falling into it
     }
-    double q1, q2;
+    double q1 = 0.0, q2 = 0.0;
     if (parabola_level(z0 - low_t, vz, g, q1, q2) && q2 >= s_from) {
       wt = {std::max(s_from, q1), q2};
       has_t = true;
@@ -368,7 +399,7 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
     for (int i = 0; i < nb; ++i) {
       if (wb[i].lo >= best) return;
       const double s =
-          search_window(Fb, wb[i], wb[i].lo <= s_from, best, kmin_b, jerk, iterations);
+          search_window(Fb, wb[i], wb[i].lo <= s_from, best, bounds_b, iterations);
       if (s < best) {
         best = s;
         side = PlateSide::bottom;
@@ -378,7 +409,7 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
   };
   auto search_top = [&]() {
     if (!has_t || wt.lo >= best) return;
-    const double s = search_window(Ft, wt, wt.lo <= s_from, best, kmin_t, jerk, iterations);
+    const double s = search_window(Ft, wt, wt.lo <= s_from, best, bounds_t, iterations);
     if (s < best) {
       best = s;
       side = PlateSide::top;
@@ -411,6 +442,10 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
 ///  4. Stop at the first iterate with gap <= 2e-11 (a contact, possibly a graze), except right
 ///     after a contact with that plate while the sphere is still leaving it.
 /// Returns the time and side of the earliest contact; {+inf, none} if provably none, ever.
+/// The gap at the returned time is in [0, 2e-11] up to roundoff (~1e-14 at t ~ 10), except in a
+/// degenerate grazing configuration that exhausts the iteration budget (10 000 steps; never seen
+/// in the tests), where the returned time is still a safe lower bound of the contact time.
+/// Preconditions: g >= 0 and t_from >= t0 (t_from < t0 is treated as t_from = t0).
 inline PlateContact predict_plate_contact(double t0, double z0, double vz, double g,
                                           double t_from, const PlateGap& gap,
                                           const PlateDrive& drive) {

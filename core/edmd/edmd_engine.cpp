@@ -116,10 +116,18 @@ void EventDrivenEngine<Queue>::predict_pairs_in_cells(std::uint32_t i, double t,
         const double uz = vzi - (sj.vz - g_ * dtj);
         const double s = kernels::predict_pair_collision(dx, dy, dz, si.vx - sj.vx,
                                                          si.vy - sj.vy, uz, sigma2_);
-        if (t + s < p.t_pair) {
-          p.t_pair = t + s;
+        const double tc = t + s;
+        if (tc < p.t_pair) {
+          p.t_pair2 = p.t_pair;  // the old best is now the runner-up
+          p.partner2 = p.partner;
+          p.partner2_count = p.partner_count;
+          p.t_pair = tc;
           p.partner = static_cast<std::uint32_t>(j);
           p.partner_count = sj.count;
+        } else if (tc < p.t_pair2) {
+          p.t_pair2 = tc;
+          p.partner2 = static_cast<std::uint32_t>(j);
+          p.partner2_count = sj.count;
         }
       }
     }
@@ -128,8 +136,10 @@ void EventDrivenEngine<Queue>::predict_pairs_in_cells(std::uint32_t i, double t,
 
 template <class Queue>
 void EventDrivenEngine<Queue>::predict_pairs(std::uint32_t i, double t) {
-  plans_[i].t_pair = inf;
+  Plan& p = plans_[i];
+  p.t_pair = p.t_pair2 = inf;
   predict_pairs_in_cells(i, t, -1, 1, -1, 1);
+  p.second_known = true;
 }
 
 template <class Queue>
@@ -348,9 +358,19 @@ void EventDrivenEngine<Queue>::process_next() {
     case EventKind::pair:
       j = p.partner;
       if (spheres_[j].count != p.partner_count) {
-        // The partner collided since this prediction: re-predict pairs only.
+        // The partner collided since this prediction. If the runner-up of the last full scan
+        // is still valid it is the next pair event: every other pair of i is later, or its
+        // partner changed and re-predicted that pair itself. Otherwise re-predict all pairs.
         ++stale_;
-        predict_pairs(i, t);
+        if (p.second_known && p.t_pair2 < inf && spheres_[p.partner2].count == p.partner2_count) {
+          p.t_pair = p.t_pair2;
+          p.partner = p.partner2;
+          p.partner_count = p.partner2_count;
+          p.t_pair2 = inf;
+          p.second_known = false;  // what lies beyond is unknown until the next full scan
+        } else {
+          predict_pairs(i, t);
+        }
         schedule(i);
         return;
       }
@@ -377,6 +397,7 @@ void EventDrivenEngine<Queue>::rebase() {
     p.t_wall -= delta;
     p.t_cell -= delta;
     p.t_pair -= delta;
+    p.t_pair2 -= delta;
     p.last_collision -= delta;
     schedule(i);  // each update keeps the calendar ordered w.r.t. the keys it holds
   }

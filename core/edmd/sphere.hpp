@@ -29,9 +29,12 @@ enum class EventKind : std::uint8_t { pair = 0, plate = 1, wall = 2, cell = 3, n
 /// velocity changes; only the pair prediction can go stale (partner_count check).
 struct Plan {
   double t_plate, t_wall, t_cell, t_pair;
+  double t_pair2;              ///< second-earliest pair prediction (valid if second_known)
   double last_collision;       ///< time of the sphere's previous collision (TC model)
   std::uint32_t partner;       ///< pair partner of t_pair
   std::uint32_t partner_count; ///< partner's collision count when t_pair was predicted
+  std::uint32_t partner2, partner2_count;
+  bool second_known;           ///< t_pair2 is the true runner-up of the last full scan
   std::uint8_t plate_side;     ///< kernels::PlateSide
   std::uint8_t wall_side;      ///< 0: wall at x = sigma/2, 1: at x = Lx - sigma/2
   std::uint8_t cell_dir;       ///< 0: -x, 1: +x, 2: -y, 3: +y
