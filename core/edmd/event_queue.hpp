@@ -22,8 +22,19 @@ inline bool event_before(double ta, std::uint32_t a, double tb, std::uint32_t b)
 
 class MinHeapQueue {
  public:
+  MinHeapQueue() = default;
+  MinHeapQueue(MinHeapQueue&&) = default;  // moving keeps the buffer, so heap_ stays valid
+  MinHeapQueue& operator=(MinHeapQueue&&) = default;
+  MinHeapQueue(const MinHeapQueue&) = delete;
+  MinHeapQueue& operator=(const MinHeapQueue&) = delete;
+
   void reset(std::size_t n) {
-    heap_.resize(n);
+    n_ = static_cast<std::uint32_t>(n);
+    storage_.assign(n + 8, Entry{});
+    // Align so that the children 4k+1 .. 4k+4 of every node fill exactly one cache line.
+    auto addr = reinterpret_cast<std::uintptr_t>(storage_.data() + 1);
+    const std::size_t skip = ((64 - addr % 64) % 64) / sizeof(Entry);
+    heap_ = storage_.data() + skip;
     pos_.resize(n);
     for (std::uint32_t i = 0; i < n; ++i) {
       heap_[i] = {std::numeric_limits<double>::infinity(), i};
@@ -42,19 +53,27 @@ class MinHeapQueue {
     else
       sift_down(slot, e);
   }
-  std::size_t size() const { return heap_.size(); }
+  std::size_t size() const { return n_; }
 
  private:
-  /// A 4-ary heap: half the levels of a binary one, and the four children of a node share a
-  /// cache line, so a sift touches about half as many lines.
+  /// A 4-ary heap: half the levels of a binary one, and the four children of a node share one
+  /// (aligned) cache line, so a sift touches about half as many lines.
   static constexpr std::uint32_t arity = 4;
   // Keys live in the heap array itself, so a sift compares neighbouring memory instead of
-  // chasing sphere indices into a separate time array (half the cache misses).
+  // chasing sphere indices into a separate time array.
   struct Entry {
     double time;
     std::uint32_t id;
   };
+  static_assert(sizeof(Entry) == 16);
   static bool less(const Entry& a, const Entry& b) { return event_before(a.time, a.id, b.time, b.id); }
+  std::uint32_t earlier(std::uint32_t x, std::uint32_t y) const {
+    const Entry& a = heap_[x];
+    const Entry& b = heap_[y];
+    const bool first = (a.time < b.time) | ((a.time == b.time) & (a.id < b.id));
+    const std::uint32_t mask = 0u - static_cast<std::uint32_t>(first);  // all ones if x wins
+    return y ^ ((x ^ y) & mask);
+  }
   void place(std::uint32_t slot, const Entry& e) {
     heap_[slot] = e;
     pos_[e.id] = slot;
@@ -69,21 +88,30 @@ class MinHeapQueue {
     place(slot, e);
   }
   void sift_down(std::uint32_t slot, const Entry& e) {
-    const std::uint32_t n = static_cast<std::uint32_t>(heap_.size());
+    const std::uint32_t n = n_;
     for (;;) {
       const std::uint32_t first = arity * slot + 1;
       if (first >= n) break;
-      std::uint32_t child = first;
-      const std::uint32_t last = std::min(first + arity, n);
-      for (std::uint32_t c = first + 1; c < last; ++c)
-        if (less(heap_[c], heap_[child])) child = c;
+      std::uint32_t child;
+      if (first + arity <= n) {
+        // Tournament of the four children without branches (selects compile to cmov): the
+        // winner is unpredictable, and mispredicted branches dominated the sift.
+        const std::uint32_t a = earlier(first, first + 1), b = earlier(first + 2, first + 3);
+        child = earlier(a, b);
+      } else {
+        child = first;
+        for (std::uint32_t c = first + 1; c < n; ++c)
+          if (less(heap_[c], heap_[child])) child = c;
+      }
       if (!less(heap_[child], e)) break;
       place(slot, heap_[child]);
       slot = child;
     }
     place(slot, e);
   }
-  std::vector<Entry> heap_;
+  std::vector<Entry> storage_;
+  Entry* heap_ = nullptr;
+  std::uint32_t n_ = 0;
   std::vector<std::uint32_t> pos_;
 };
 
