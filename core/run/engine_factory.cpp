@@ -2,15 +2,23 @@
 #include <memory>
 
 #include "core/edmd/edmd_engine.hpp"
+#include "core/pedmd/parallel_engine.hpp"
 #include "core/run/protocol.hpp"
 #include "core/scene/scene_toml.hpp"
+#include "core/soft/soft_engine.hpp"
 
 namespace shaker {
 
 std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& initial,
                                     double phase, const RunOptions& options) {
-  if (scene.engine == EngineKind::soft_sphere)
-    throw SceneError("run.engine = \"soft\" is not available in this build");
+  switch (scene.engine) {
+    case EngineKind::soft_sphere:
+      return make_soft_engine(scene, initial, phase, scene.threads);
+    case EngineKind::event_driven:
+      break;
+  }
+  if (scene.threads > 1 && options.queue == QueueKind::heap)
+    return pedmd::make_parallel_event_driven_engine(scene, initial, phase, scene.threads);
   edmd::EdmdOptions eo;
   eo.domains = options.domains;
   if (options.queue == QueueKind::reference)
