@@ -166,7 +166,8 @@ TEST(EdmdEngine, LateTimesAreAsAccurateAsEarlyOnes) {
   // times relative to the start: the engine's local clock keeps times small however long the
   // run (an absolute clock would resolve only 1.5e-11 at 1e5 and the chaotic dynamics would
   // amplify that). Static plates, so that no phase arithmetic enters the comparison.
-  Scene s = parse_scene("[geometry]\nL = 14\n", "t", {"driving.amplitude=0"});
+  Scene s = parse_scene("[geometry]\nL = 14\n", "t",
+                        {"driving.amplitude=0", "restitution.pair=1", "restitution.plate=1"});
   const double t_late = 1e5, phase = 0.4, phase_late = phase;
   std::vector<edmd::EventRecord> a, b;
   edmd::EdmdOptions oa, ob;
@@ -201,4 +202,33 @@ TEST(EdmdEngine, EnergyConservedAcrossClockRebases) {
   EXPECT_DOUBLE_EQ(q.time, 1e5 + 450);
   EXPECT_NEAR(total_energy(s, q) / e0, 1.0, 1e-10);
   EXPECT_LE(engine.max_overlap(), 1e-9);
+}
+
+TEST(EdmdEngine, RenumberingByCellChangesNothingButMemoryOrder) {
+  Scene s = parse_scene("[geometry]\nL = 20\n", "t", {"driving.amplitude=0.05"});
+  std::vector<edmd::EventRecord> a, b;
+  edmd::EdmdOptions oa, ob;
+  oa.event_log = &a;
+  ob.event_log = &b;
+  ob.renumber_every = 997;
+  HeapEngine plain(s, start(s, 0.9, 0.0, 23), 0.9, oa);
+  HeapEngine sorted(s, start(s, 0.9, 0.0, 23), 0.9, ob);
+  plain.advance_to(4.0);
+  sorted.advance_to(4.0);
+  ASSERT_GT(a.size(), 10000u);
+  ASSERT_EQ(a.size(), b.size());
+  // A pair predicted by both partners for the same instant is executed from the side with
+  // the lower internal index, so the renumbered run may log (j, i) for (i, j): same physics,
+  // bit for bit (the impulse is antisymmetric in exact arithmetic and in floating point).
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a[k].time, b[k].time) << "event " << k;
+    ASSERT_EQ(a[k].kind, b[k].kind) << "event " << k;
+    ASSERT_EQ(std::minmax(a[k].i, a[k].j), std::minmax(b[k].i, b[k].j)) << "event " << k;
+  }
+  ParticleSnapshot p, q;
+  plain.snapshot(p);
+  sorted.snapshot(q);
+  EXPECT_EQ(p.x, q.x);
+  EXPECT_EQ(p.vz, q.vz);
+  EXPECT_EQ(p.image_x, q.image_x);
 }

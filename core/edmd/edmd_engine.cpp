@@ -53,6 +53,11 @@ EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSn
   owner_.resize(n);
   image_x_ = initial.image_x;
   image_y_ = initial.image_y;
+  id_.resize(n);
+  for (std::uint32_t i = 0; i < n; ++i) id_[i] = i;
+  // Renumbering pays off once the sphere records outgrow the caches (~10^4 spheres).
+  renumber_every_ = options.renumber_every ? options.renumber_every
+                  : n >= 10000 ? 50 * static_cast<std::uint64_t>(n) : ~std::uint64_t{0};
   for (std::uint32_t i = 0; i < n; ++i) {
     Sphere& s = spheres_[i];
     s = {initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i], initial.vz[i],
@@ -381,7 +386,42 @@ void EventDrivenEngine<Queue>::process_next() {
     case EventKind::cell: cross_cell(i, t); break;
     case EventKind::none: return;
   }
-  if (options_.event_log) options_.event_log->push_back({origin_ + t, i, j, kind});
+  if (options_.event_log) options_.event_log->push_back({origin_ + t, id_[i], id_[j], kind});
+  if (++events_since_renumber_ >= renumber_every_) renumber();
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::renumber() {
+  // Sort the internal sphere numbering by cell (counting sort), so that spheres that meet
+  // sit next to each other in memory: the records of a neighbourhood share cache lines and
+  // pages. Partners in the plans are remapped; the event order is unchanged except for exact
+  // time ties, which the new numbering breaks (deterministically).
+  events_since_renumber_ = 0;
+  const std::uint32_t n = static_cast<std::uint32_t>(spheres_.size());
+  const std::size_t ncell = static_cast<std::size_t>(grid_.nx()) * grid_.ny();
+  std::vector<std::uint32_t> start(ncell + 1, 0), order(n), new_of_old(n);
+  for (const Sphere& sp : spheres_) ++start[sp.cell + 1];
+  for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
+  for (std::uint32_t i = 0; i < n; ++i) order[start[spheres_[i].cell]++] = i;
+  for (std::uint32_t k = 0; k < n; ++k) new_of_old[order[k]] = k;
+  auto permute = [&](auto& v) {
+    auto copy = v;
+    for (std::uint32_t k = 0; k < n; ++k) v[k] = copy[order[k]];
+  };
+  permute(spheres_);
+  permute(plans_);
+  permute(image_x_);
+  permute(image_y_);
+  permute(owner_);
+  permute(id_);
+  for (Plan& p : plans_) {
+    p.partner = new_of_old[p.partner];
+    p.partner2 = new_of_old[p.partner2];
+  }
+  grid_ = CellGrid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
+  for (std::uint32_t k = n; k-- > 0;) grid_.insert(spheres_[k].cell, k);  // lists in index order
+  for (auto& q : queues_) q.reset(n);
+  for (std::uint32_t k = 0; k < n; ++k) schedule(k);
 }
 
 template <class Queue>
@@ -444,10 +484,11 @@ void EventDrivenEngine<Queue>::snapshot(ParticleSnapshot& out) const {
     }
     if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
     else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
-    out.x[i] = s.x; out.y[i] = s.y; out.z[i] = s.z;
-    out.vx[i] = s.vx; out.vy[i] = s.vy; out.vz[i] = s.vz;
-    out.image_x[i] = ix;
-    out.image_y[i] = iy;
+    const std::uint32_t k = id_[i];  // the caller's numbering, stable across renumber()
+    out.x[k] = s.x; out.y[k] = s.y; out.z[k] = s.z;
+    out.vx[k] = s.vx; out.vy[k] = s.vy; out.vz[k] = s.vz;
+    out.image_x[k] = ix;
+    out.image_y[k] = iy;
   }
 }
 

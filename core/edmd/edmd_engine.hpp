@@ -31,6 +31,8 @@ namespace shaker::edmd {
 struct EdmdOptions {
   int domains = 1;                             ///< strips of cell columns
   std::vector<EventRecord>* event_log = nullptr;  ///< if set, every executed event is appended
+  /// Renumber spheres by cell every this many events (0: automatic, 50 N for N >= 10^4, else never).
+  std::uint64_t renumber_every = 0;
 };
 
 template <class Queue>
@@ -77,6 +79,7 @@ class EventDrivenEngine final : public Engine {
   double restitution(double e, std::uint32_t i, double t);
   int domain_of_cell(std::uint32_t cell) const { return column_owner_[grid_.cx(cell)]; }
   void rebase();
+  void renumber();
 
   Scene scene_;
   EdmdOptions options_;
@@ -94,6 +97,8 @@ class EventDrivenEngine final : public Engine {
   std::vector<Sphere> spheres_;
   std::vector<Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
+  std::vector<std::uint32_t> id_;            ///< caller's index of each internal sphere
+  std::uint64_t events_since_renumber_ = 0, renumber_every_ = 0;
   std::vector<std::uint16_t> owner_;         ///< domain of each sphere
   std::vector<std::uint16_t> column_owner_;  ///< domain of each cell column
   CellGrid grid_;
