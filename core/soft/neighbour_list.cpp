@@ -52,9 +52,8 @@ void NeighbourList::finish_counts(std::uint32_t n) {
 }
 
 void NeighbourList::fill_row(std::uint32_t i, const ForceParams& p, const State& s) {
-  const std::uint32_t b = offset_[i];
-  const std::uint32_t count = particle_neighbours<true>(i, p, s, grid(), rc_ * rc_, index_.data() + b);
-  (void)count;
+  const std::uint32_t b = offset_[i], len = offset_[i + 1] - b;
+  particle_neighbours<true>(i, p, s, grid(), rc_ * rc_, index_.data() + b, len);
   std::fill(owner_.begin() + b, owner_.begin() + offset_[i + 1], i);
   if (!have_old_) {
     std::fill(contact_.begin() + b, contact_.begin() + offset_[i + 1], std::uint8_t{0});

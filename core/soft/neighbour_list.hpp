@@ -36,7 +36,7 @@ class NeighbourList {
 
   /// Step 3: the number of neighbours of sphere i (new slots) into the row table.
   void count_row(std::uint32_t i, const ForceParams& p, const State& s) {
-    offset_[i + 1] = particle_neighbours<false>(i, p, s, grid(), rc_ * rc_, nullptr);
+    offset_[i + 1] = particle_neighbours<false>(i, p, s, grid(), rc_ * rc_, nullptr, 0);
   }
   /// Prefix sum of the counts, storage for the rows (serial). The previous list is kept for
   /// fill_row's carry-over.

@@ -1,7 +1,5 @@
 #include "core/soft/soft_engine.hpp"
 
-#include <omp.h>
-
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -141,6 +139,7 @@ void SoftSphereEngine::fail(Instability which, const std::string& message) {
 // outside any parallel region (they then run serially).
 
 void SoftSphereEngine::rebuild_in_team() {
+  const auto start = std::chrono::steady_clock::now();  // read by the thread that adds it up
   const std::uint32_t nb = blocks();
   const double Lx = scene_.Lx, Ly = scene_.Ly;
   const bool px = scene_.periodic_x();
@@ -224,6 +223,9 @@ void SoftSphereEngine::rebuild_in_team() {
     const State s = view();
     for (std::uint32_t i = block_begin(b); i < block_end(b); ++i) list_.fill_row(i, base_, s);
   }
+#pragma omp master
+  rebuild_seconds_ +=
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -399,6 +401,12 @@ void SoftSphereEngine::run_steps(std::uint64_t steps) {
   failed_ = false;
   // No more threads than blocks: a thread without a block would only wait at the barriers.
   const int team = static_cast<int>(std::min<std::uint32_t>(static_cast<std::uint32_t>(threads_), nb));
+  const std::uint64_t first = step_;
+  const double bound = opt_.overlap_bound;
+  // Two barriers per step (after the drift, after the forces). The bookkeeping after the
+  // forces is the master's alone (no barrier): nothing it reads is written again before the
+  // next step's drift barrier, and the overlap guard, which every thread must obey alike, is
+  // decided by every thread from the same block sums.
 #pragma omp parallel num_threads(team) if (team > 1)
   {
     for (std::uint64_t s = 0; s < steps; ++s) {
@@ -411,13 +419,16 @@ void SoftSphereEngine::run_steps(std::uint64_t steps) {
         rebuild_in_team();
         if (failed_) break;
       }
-      const std::uint64_t next = step_ + 1;
+      const std::uint64_t next = first + s + 1;
       const ForceParams fp = force_params_at(next);
 #pragma omp for schedule(static)
       for (std::uint32_t b = 0; b < nb; ++b) block_sums_[b] = dispatch_force(b, fp, ForceMode::step);
-#pragma omp single
+      bool too_deep = false;
+      for (std::uint32_t b = 0; b < nb; ++b)
+        too_deep |= !(block_sums_[b].max_pair <= bound && block_sums_[b].max_boundary <= bound);
+#pragma omp master
       after_force(next);
-      if (failed_) break;
+      if (too_deep) break;  // after_force (master) records which and where
       if (interval != 0 && next % interval == 0) {
 #pragma omp for schedule(static)
         for (std::uint32_t b = 0; b < nb; ++b) dispatch_energy(b, fp);
@@ -540,6 +551,7 @@ std::vector<std::pair<std::string, double>> SoftSphereEngine::extra_stats() cons
       {"max_pair_overlap_seen", seen_max_pair_},
       {"max_plate_overlap_seen", seen_max_boundary_},
       {"neighbour_rebuilds", static_cast<double>(rebuilds_)},
+      {"rebuild_seconds", rebuild_seconds_},
       {"neighbours_per_sphere", n_ ? static_cast<double>(list_.entries()) / n_ : 0.0},
       {"plate_work", plate_work_total_},
   };

@@ -66,6 +66,7 @@ class SoftSphereEngine final : public Engine {
   const SoftSetup& setup() const { return setup_; }
   std::uint64_t steps() const { return step_; }
   std::uint64_t rebuilds() const { return rebuilds_; }
+  double rebuild_seconds() const { return rebuild_seconds_; }
   double max_overlap_seen() const { return std::max(seen_max_pair_, seen_max_boundary_); }
   /// Total energy: kinetic + m g z + elastic (pairs, plates, walls) at time().
   double energy();
@@ -139,7 +140,7 @@ class SoftSphereEngine final : public Engine {
   double energy_ref_ = 0, kinetic_ref_ = 0;  ///< E and K + V_elastic at the window start
   bool energy_ref_valid_ = false;
   std::uint64_t rebuilds_ = 0;
-  double step_seconds_ = 0;
+  double step_seconds_ = 0, rebuild_seconds_ = 0;
 
   // error raised inside a parallel region, thrown after it
   bool failed_ = false;

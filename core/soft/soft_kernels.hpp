@@ -269,7 +269,8 @@ inline void pair_pass_flat(std::uint32_t k_begin, std::uint32_t k_end, const For
   out.pair_begun += begun;
 }
 
-/// Per-sphere pair sums of the host force pass (the engine's arrays, n each).
+/// Per-sphere pair sums of the host force pass (the engine's arrays, n each; all zero between
+/// passes).
 struct PairScratch {
   double *fx, *fy, *fz, *virial;
 };
@@ -279,12 +280,13 @@ template <bool Hertz, bool Slit, ForceMode Mode>
 inline ForceSums force_range(std::uint32_t begin, std::uint32_t end, const ForceParams& p,
                              const State& s, const Neighbours& nb, const PairScratch& w) {
   ForceSums acc;
-  for (std::uint32_t i = begin; i < end; ++i) w.fx[i] = w.fy[i] = w.fz[i] = w.virial[i] = 0.0;
   pair_pass_flat<Hertz, Mode>(nb.offset[begin], nb.offset[end], p, nb.owner, nb.index, nb.contact,
                               s.x, s.y, s.z, s.px, s.py, s.pz, w.fx, w.fy, w.fz, w.virial, acc);
-  for (std::uint32_t i = begin; i < end; ++i)
+  for (std::uint32_t i = begin; i < end; ++i) {
     finish_sphere<Hertz, Slit, Mode>(i, p, s, PairAccum{w.fx[i], w.fy[i], w.fz[i], w.virial[i]},
                                      acc);
+    w.fx[i] = w.fy[i] = w.fz[i] = w.virial[i] = 0.0;  // zero again for the next pass
+  }
   return acc;
 }
 
@@ -319,7 +321,10 @@ inline double drift_arrays(std::size_t begin, std::size_t end, double* __restric
                            const double* __restrict az, const double* __restrict x0,
                            const double* __restrict y0, const double* __restrict z0, double dt,
                            double half_dt, double limit2) {
-  double flagged = 0.0;
+  double flagged = 0.0;  // a sum of 0s and 1s: exact in any order, so simd may reorder it
+#if defined(_OPENMP)
+#pragma omp simd reduction(+ : flagged)
+#endif
   for (std::size_t i = begin; i < end; ++i) {
     verlet_drift(x[i], vx[i], px[i], ax[i], dt, half_dt);
     verlet_drift(y[i], vy[i], py[i], ay[i], dt, half_dt);
@@ -387,40 +392,62 @@ SHAKER_HD inline std::uint32_t cell_of(double x, double y, const CellGrid& g) {
          static_cast<std::uint32_t>(cx);
 }
 
+/// Appends the spheres j of storage range [jb, je) within rc of sphere i to out (if Fill;
+/// branch-free: every candidate is written, only neighbours advance the count, writes past
+/// `capacity` go to a sink) and returns the new count.
+template <bool Fill>
+SHAKER_HD inline std::uint32_t scan_range(std::uint32_t i, double xi, double yi, double zi,
+                                          std::uint32_t jb, std::uint32_t je, const ForceParams& p,
+                                          const State& s, double rc2, std::uint32_t* out,
+                                          std::uint32_t capacity, std::uint32_t count) {
+  std::uint32_t sink = 0;
+  for (std::uint32_t j = jb; j < je; ++j) {
+    const double dx = min_image(xi - s.x[j], p.Lx, p.half_x);
+    const double dy = min_image(yi - s.y[j], p.Ly, p.half_y);
+    const double dz = zi - s.z[j];
+    const bool near = (dx * dx + dy * dy + dz * dz < rc2) & (j != i);
+    if constexpr (Fill) *(count < capacity ? out + count : &sink) = j;
+    count += near ? 1u : 0u;
+  }
+  (void)sink;
+  return count;
+}
+
 /// Neighbours of sphere i within rc (3D distance, minimum image) from the 3x3 cells around
 /// its cell, in a fixed order (cell rows, then cells, then storage order). Writes them to
-/// out (if Fill) and returns their number. Needs nx, ny >= 3 in periodic directions.
+/// out[0 .. capacity) (if Fill; capacity = the count of the counting pass) and returns their
+/// number. Needs nx, ny >= 3 in periodic directions. The three cells of a row are one
+/// contiguous storage range unless the row wraps or is clipped.
 template <bool Fill>
 SHAKER_HD inline std::uint32_t particle_neighbours(std::uint32_t i, const ForceParams& p,
                                                    const State& s, const CellGrid& g, double rc2,
-                                                   std::uint32_t* out) {
+                                                   std::uint32_t* out, std::uint32_t capacity) {
   const double xi = s.x[i], yi = s.y[i], zi = s.z[i];
   const std::uint32_t c = cell_of(xi, yi, g);
-  const int cx = static_cast<int>(c % static_cast<std::uint32_t>(g.nx));
-  const int cy = static_cast<int>(c / static_cast<std::uint32_t>(g.nx));
+  const std::uint32_t nx = static_cast<std::uint32_t>(g.nx);
+  const int cx = static_cast<int>(c % nx);
+  const int cy = static_cast<int>(c / nx);
+  const bool inner = cx >= 1 && cx + 1 < g.nx;
   std::uint32_t count = 0;
   for (int ddy = -1; ddy <= 1; ++ddy) {
     int jy = cy + ddy;
     jy = jy < 0 ? jy + g.ny : (jy >= g.ny ? jy - g.ny : jy);
+    const std::uint32_t row = static_cast<std::uint32_t>(jy) * nx;
+    if (inner) {
+      const std::uint32_t c0 = row + static_cast<std::uint32_t>(cx) - 1;
+      count = scan_range<Fill>(i, xi, yi, zi, g.start[c0], g.start[c0 + 3], p, s, rc2, out,
+                               capacity, count);
+      continue;
+    }
     for (int ddx = -1; ddx <= 1; ++ddx) {
       int jx = cx + ddx;
       if (jx < 0 || jx >= g.nx) {
         if (!g.periodic_x) continue;
         jx = jx < 0 ? jx + g.nx : jx - g.nx;
       }
-      const std::uint32_t cell = static_cast<std::uint32_t>(jy) * static_cast<std::uint32_t>(g.nx) +
-                                 static_cast<std::uint32_t>(jx);
-      const std::uint32_t e = g.start[cell + 1];
-      for (std::uint32_t j = g.start[cell]; j < e; ++j) {
-        const double dx = min_image(xi - s.x[j], p.Lx, p.half_x);
-        const double dy = min_image(yi - s.y[j], p.Ly, p.half_y);
-        const double dz = zi - s.z[j];
-        const bool near = dx * dx + dy * dy + dz * dz < rc2 && j != i;
-        if (near) {
-          if constexpr (Fill) out[count] = j;
-          ++count;
-        }
-      }
+      const std::uint32_t cell = row + static_cast<std::uint32_t>(jx);
+      count = scan_range<Fill>(i, xi, yi, zi, g.start[cell], g.start[cell + 1], p, s, rc2, out,
+                               capacity, count);
     }
   }
   return count;
