@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds (Release) and runs the whole test suite with ctest.
+# Where nvcc (CUDA) is installed, the optional GPU build is compiled too and its test runs
+# (it skips with a message when the machine has no GPU).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -7,3 +9,10 @@ jobs=$(nproc)
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$jobs"
 ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
+nvcc=$(command -v nvcc || ls /usr/local/cuda/bin/nvcc 2>/dev/null || true)
+if [ -n "$nvcc" ]; then
+  cmake -S . -B build-cuda -G Ninja -DCMAKE_BUILD_TYPE=Release -DSHAKER_CUDA=ON \
+        -DSHAKER_BUILD_BENCHMARKS=OFF -DCMAKE_CUDA_COMPILER="$nvcc" -DCMAKE_CUDA_ARCHITECTURES=90
+  cmake --build build-cuda -j"$jobs" --target test_soft_cuda
+  ctest --test-dir build-cuda --output-on-failure -R SoftCuda
+fi
