@@ -1,14 +1,11 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds (Release) and runs the whole test suite with ctest.
 # Where nvcc (CUDA) is installed, the optional GPU build is compiled too and its test runs
-# (it skips with a message when the machine has no GPU).
+# (it skips with a message when the machine has no GPU). The main suite runs last.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 jobs=$(nproc)
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
-cmake --build build -j"$jobs"
-ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
 nvcc=$(command -v nvcc || ls /usr/local/cuda/bin/nvcc 2>/dev/null || true)
 if [ -n "$nvcc" ]; then
   cmake -S . -B build-cuda -G Ninja -DCMAKE_BUILD_TYPE=Release -DSHAKER_CUDA=ON \
@@ -16,3 +13,6 @@ if [ -n "$nvcc" ]; then
   cmake --build build-cuda -j"$jobs" --target test_soft_cuda
   ctest --test-dir build-cuda --output-on-failure -R SoftCuda
 fi
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake --build build -j"$jobs"
+ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
