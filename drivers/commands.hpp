@@ -1,11 +1,22 @@
 #pragma once
 /// \file
-/// Further subcommands (analysis, merging, studies, trade-off sweeps), one registration table.
+/// Further subcommands (merging, analysis, studies), one registration table (commands.cpp).
+/// Each drivers/<name>.cpp adds its subcommand and returns the function that runs it.
 #include <CLI/CLI.hpp>
+#include <functional>
 
 namespace shaker {
 /// Adds every further subcommand to the app (called before parsing).
 void register_commands(CLI::App& app);
 /// Runs whichever of them was parsed; returns the exit code.
 int run_commands(CLI::App& app);
+
+/// `shaker merge A.h5 B.h5 ... -o C.h5` (drivers/merge.cpp).
+std::function<int()> add_merge_command(CLI::App& app);
+/// `shaker analyze FILE ...` (drivers/analyze.cpp).
+std::function<int()> add_analyze_command(CLI::App& app);
+/// `shaker study KIND --budget B --out DIR` (drivers/study.cpp).
+std::function<int()> add_study_command(CLI::App& app);
+/// `shaker tradeoff` (drivers/tradeoff.cpp): soft-sphere speed-accuracy sweep.
+std::function<int()> add_tradeoff_command(CLI::App& app);
 }  // namespace shaker

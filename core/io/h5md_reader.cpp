@@ -203,6 +203,14 @@ bool H5mdReader::has_attribute(const std::string& object_path, const std::string
   return r > 0;
 }
 
+bool H5mdReader::is_group(const std::string& object_path) const {
+  const std::string p = h5::normalize_path(object_path);
+  if (!exists(p)) return false;
+  Handle obj = h5::object_handle(H5Oopen(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,
+                                 "cannot open object");
+  return H5Iget_type(obj.get()) == H5I_GROUP;
+}
+
 std::vector<std::string> H5mdReader::list(const std::string& group_path) const {
   const std::string p = h5::normalize_path(group_path);
   Handle g = h5::group_handle(H5Gopen2(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,

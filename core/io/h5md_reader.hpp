@@ -38,6 +38,8 @@ class H5mdReader {
   std::string read_string_attribute(const std::string& object_path, const std::string& name) const;
   /// Scalar (or one-element) numeric attribute converted to double.
   double read_double_attribute(const std::string& object_path, const std::string& name) const;
+  /// Whether object_path exists and is a group (false for a dataset or nothing).
+  bool is_group(const std::string& object_path) const;
   /// Child names of a group (links), sorted by name.
   std::vector<std::string> list(const std::string& group_path) const;
 

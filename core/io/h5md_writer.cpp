@@ -368,6 +368,61 @@ H5mdWriter::H5mdWriter(std::string final_path, bool overwrite, std::string creat
   }
 }
 
+H5mdWriter::H5mdWriter(std::string existing_path, Update)
+    : final_path_(std::move(existing_path)), overwrite_(true) {
+  if (final_path_.empty()) throw std::invalid_argument("H5mdWriter: empty output path");
+  h5::silence_errors();
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(final_path_, ec))
+    throw std::runtime_error("cannot update '" + final_path_ + "': no such file");
+  if (H5Fis_hdf5(final_path_.c_str()) <= 0) {
+    (void)h5::error_detail();
+    throw std::runtime_error("cannot update '" + final_path_ + "': not an HDF5 file");
+  }
+  auto f = std::make_unique<File>();
+  f->name = tmp_path();
+  std::filesystem::copy_file(final_path_, f->name, std::filesystem::copy_options::overwrite_existing,
+                             ec);
+  if (ec)
+    throw std::runtime_error("cannot copy '" + final_path_ + "' to '" + f->name +
+                             "': " + ec.message());
+  Handle fapl = h5::plist_handle(H5Pcreate(H5P_FILE_ACCESS), f->name, "/",
+                                 "cannot create file access property list for");
+  h5::check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), f->name, "/",
+            "cannot configure file access of");
+  f->id = h5::file_handle(H5Fopen(f->name.c_str(), H5F_ACC_RDWR, fapl.get()), f->name,
+                          "cannot open file for update");
+  file_ = std::move(f);
+}
+
+void H5mdWriter::copy_object(const std::string& source_file, const std::string& raw_path) {
+  File& f = open_file("copy_object");
+  const std::string path = h5::normalize_path(raw_path);
+  const Ctx ctx(f.id.get(), f.name);
+  if (ctx.exists(path))
+    throw std::runtime_error("H5MD: cannot copy '" + path + "' into '" + f.name +
+                             "': it exists already");
+  Handle src = h5::file_handle(H5Fopen(source_file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT),
+                               source_file, "cannot open file");
+  if (!h5::path_exists(src.get(), source_file, path))
+    throw std::runtime_error("H5MD: no object '" + path + "' in file '" + source_file + "'");
+  Handle lcpl = ctx.intermediate_lcpl(path);
+  ctx.check(H5Ocopy(src.get(), path.c_str(), f.id.get(), path.c_str(), H5P_DEFAULT, lcpl.get()),
+            path, "cannot copy from '" + source_file + "'");
+}
+
+void H5mdWriter::create_group(const std::string& raw_path) {
+  File& f = open_file("create_group");
+  const Ctx ctx(f.id.get(), f.name);
+  Handle g = ctx.ensure_group(raw_path);
+}
+
+void H5mdWriter::remove(const std::string& raw_path) {
+  File& f = open_file("remove");
+  const Ctx ctx(f.id.get(), f.name);
+  ctx.remove_if_exists(h5::normalize_path(raw_path));
+}
+
 H5mdWriter::~H5mdWriter() {
   // Not finalized: close (flushing what HDF5 buffered) and leave the .tmp file for inspection.
   if (file_) (void)file_->id.close();

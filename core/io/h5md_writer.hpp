@@ -45,6 +45,13 @@ class H5mdWriter {
              std::string creator_version);
   /// If not finalized: closes the file and leaves the .tmp file in place (partial data kept,
   /// final_path untouched). Never throws.
+  /// Tag of the update constructor.
+  struct Update {};
+  /// Update mode (e.g. `shaker analyze` writing /analysis back): copies an existing, complete
+  /// `existing_path` to `existing_path + ".tmp"` and opens the copy read-write; finalize()
+  /// renames it over the original, so the original is intact until the update is complete.
+  /// Throws std::runtime_error naming the path if it is missing or not HDF5.
+  H5mdWriter(std::string existing_path, Update);
   ~H5mdWriter();
   H5mdWriter(const H5mdWriter&) = delete;
   H5mdWriter& operator=(const H5mdWriter&) = delete;
@@ -92,6 +99,14 @@ class H5mdWriter {
   void set_attribute(const std::string& object_path, const std::string& name,
                      const std::string& value);
   void set_attribute(const std::string& object_path, const std::string& name, double value);
+  /// Copies the object (group with everything below it, or dataset) at `object_path` of the
+  /// HDF5 file `source_file` to the same path here (intermediate groups created). Throws if it
+  /// is missing there or already exists here.
+  void copy_object(const std::string& source_file, const std::string& object_path);
+  /// Creates the group at `group_path` and any missing parents (no-op if it exists).
+  void create_group(const std::string& group_path);
+  /// Unlinks the object at `object_path` if it exists (HDF5 does not reclaim the space).
+  void remove(const std::string& object_path);
   /// H5Fflush: data written so far survives a crash (in the .tmp file).
   void flush();
   /// Closes the file, then atomically renames .tmp -> final_path. Idempotent. Throws (leaving

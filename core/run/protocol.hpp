@@ -23,6 +23,10 @@ struct RunOptions {
   int domains = 1;                ///< event-driven strips (serial engine: any count, same result)
   double initial_temperature = 1.0;
   bool verbose = false;           ///< say on stderr how the threads are used
+  /// Stream of the first realization: realization k of this run uses stream
+  /// first_realization + k of scene.seed, so runs with disjoint stream ranges can be merged
+  /// into one ensemble (`shaker merge`) that equals a single run over all of them.
+  int first_realization = 0;
 };
 
 /// How a run uses its threads (issue: parallel engine, "Choosing"): an ensemble runs one

@@ -62,14 +62,25 @@ struct SoftParams {
   double skin = 0.3;                       ///< Verlet-list skin (sigma)
 };
 
-/// Which measurements run (issue: measurements). Off costs nothing.
+/// Which measurements run (issue: measurements; core/observe/). Off costs nothing: an observer
+/// that is off is never constructed and adds no stop to the run.
 struct Observers {
   bool time_series = true;     ///< T, T_z, P_int, P_wall, event counts per bin
   int density_profile_bins = 0;    ///< rho_z(z) bins; 0 = off
   std::vector<double> correlation_times;  ///< h(r,t) at these production times
   double correlation_dr = 0.1;
-  bool structure_factor = false;
+  double correlation_window = 0.0;  ///< h(r,t): width of the time bin around each t (tau0)
+  int correlation_samples = 1;      ///< h(r,t): snapshots per time bin, evenly spread
+  bool structure_factor = false;    ///< S(k), S(k -> 0) (periodic box only)
+  double structure_factor_interval = 1.0;  ///< tau0 between S(k) snapshots
+  double structure_factor_k_max = 6.283185307179586;  ///< largest |k| (1/sigma)
+  bool dynamic_structure_factor = false;  ///< S(k, omega), c_s (periodic box only)
+  double dynamic_interval = 0.1;  ///< sampling interval of rho_k(t) (tau0)
+  int dynamic_shells = 3;         ///< number of smallest |k| shells sampled
   bool msd = false;
+  double msd_interval = 0.5;      ///< tau0 between MSD frames
+  int msd_particles = 10000;      ///< MSD of spheres 0 .. msd_particles-1 (all if fewer)
+  bool collisions = true;         ///< r_c and s with errors (free: from the tallies)
   bool voronoi = false;        ///< Voronoi local density with every snapshot
 };
 

@@ -296,14 +296,46 @@ Scene build(FieldReader& in) {
   require(ob.density_profile_bins >= 0 && ob.density_profile_bins <= 100000,
           "observers.density_profile_bins", ob.density_profile_bins, "[0, 100000]");
   ob.correlation_times = in.numbers("observers.correlation_times");
+  std::sort(ob.correlation_times.begin(), ob.correlation_times.end());
   for (double t : ob.correlation_times)
     require(t >= 0 && t <= pr.time, "observers.correlation_times", t, "[0, protocol.time]");
   ob.correlation_dr = in.number("observers.correlation_dr", 0.1);
   require(ob.correlation_dr > 0 && ob.correlation_dr <= 10, "observers.correlation_dr",
           ob.correlation_dr, "(0, 10] sigma");
+  ob.correlation_window = in.number("observers.correlation_window", 0.0);
+  require(ob.correlation_window >= 0 && ob.correlation_window <= pr.time,
+          "observers.correlation_window", ob.correlation_window, "[0, protocol.time]");
+  ob.correlation_samples = static_cast<int>(in.integer("observers.correlation_samples", 1));
+  require(ob.correlation_samples >= 1 && ob.correlation_samples <= 10000,
+          "observers.correlation_samples", ob.correlation_samples, "[1, 10000]");
   ob.structure_factor = in.boolean("observers.structure_factor", false);
+  ob.structure_factor_interval = in.number("observers.structure_factor_interval", 1.0);
+  require(ob.structure_factor_interval > 0 &&
+              (!ob.structure_factor || ob.structure_factor_interval <= pr.time),
+          "observers.structure_factor_interval", ob.structure_factor_interval, "(0, protocol.time]");
+  ob.structure_factor_k_max = in.number("observers.structure_factor_k_max", 2 * std::numbers::pi);
+  require(ob.structure_factor_k_max > 0 && ob.structure_factor_k_max <= 50,
+          "observers.structure_factor_k_max", ob.structure_factor_k_max, "(0, 50] per sigma");
+  ob.dynamic_structure_factor = in.boolean("observers.dynamic_structure_factor", false);
+  ob.dynamic_interval = in.number("observers.dynamic_interval", 0.1);
+  require(ob.dynamic_interval > 0 &&
+              (!ob.dynamic_structure_factor || ob.dynamic_interval <= pr.time / 8),
+          "observers.dynamic_interval",
+          ob.dynamic_interval, "(0, protocol.time / 8] (at least 8 samples)");
+  ob.dynamic_shells = static_cast<int>(in.integer("observers.dynamic_shells", 3));
+  require(ob.dynamic_shells >= 1 && ob.dynamic_shells <= 20, "observers.dynamic_shells",
+          ob.dynamic_shells, "[1, 20]");
   ob.msd = in.boolean("observers.msd", false);
+  ob.msd_interval = in.number("observers.msd_interval", 0.5);
+  require(ob.msd_interval > 0 && (!ob.msd || ob.msd_interval <= pr.time / 4), "observers.msd_interval",
+          ob.msd_interval, "(0, protocol.time / 4] (at least 4 frames)");
+  ob.msd_particles = static_cast<int>(in.integer("observers.msd_particles", 10000));
+  require(ob.msd_particles >= 1, "observers.msd_particles", ob.msd_particles, ">= 1");
+  ob.collisions = in.boolean("observers.collisions", true);
   ob.voronoi = in.boolean("observers.voronoi", false);
+  if (s.geometry != Geometry::bulk && (ob.structure_factor || ob.dynamic_structure_factor))
+    throw SceneError("scene fields 'observers.structure_factor' and "
+                     "'observers.dynamic_structure_factor' need a periodic (bulk) box");
 
   in.reject_unknown();
   return s;
@@ -390,8 +422,18 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
   f.emplace_back("observers.density_profile_bins", std::to_string(s.observers.density_profile_bins));
   arr("observers.correlation_times", s.observers.correlation_times);
   num("observers.correlation_dr", s.observers.correlation_dr);
+  num("observers.correlation_window", s.observers.correlation_window);
+  f.emplace_back("observers.correlation_samples", std::to_string(s.observers.correlation_samples));
   boolean("observers.structure_factor", s.observers.structure_factor);
+  num("observers.structure_factor_interval", s.observers.structure_factor_interval);
+  num("observers.structure_factor_k_max", s.observers.structure_factor_k_max);
+  boolean("observers.dynamic_structure_factor", s.observers.dynamic_structure_factor);
+  num("observers.dynamic_interval", s.observers.dynamic_interval);
+  f.emplace_back("observers.dynamic_shells", std::to_string(s.observers.dynamic_shells));
   boolean("observers.msd", s.observers.msd);
+  num("observers.msd_interval", s.observers.msd_interval);
+  f.emplace_back("observers.msd_particles", std::to_string(s.observers.msd_particles));
+  boolean("observers.collisions", s.observers.collisions);
   boolean("observers.voronoi", s.observers.voronoi);
   return f;
 }

@@ -1,0 +1,126 @@
+// Events per second of the parallel event-driven engine against the serial one (issue 5,
+// "Benchmarks"): bulk boxes L = 100, 200, 400 at A1 = 0.002 and A3 = 0.05 and the strong-cooling
+// quench A3 -> A1, for
+//   serial   the serial engine (what threads = 1 gives: the factory returns it),
+//   p1d1     the parallel engine on 1 thread with 1 strip: the cost of its window machinery,
+//   p1d2     1 thread running 2 strips: all the work of the 2-strip scheme on one core
+//            (halo, journal, checks), so p1d2/serial is the work overhead, independent of
+//            how busy the machine is,
+//   p2d2     2 threads, 2 strips: the real thing.
+// Each case equilibrates (untimed), then times a production window of about 3e6 events
+// (SHAKER_BENCH_EVENTS overrides).
+// Counters: events_per_second = (pair + plate + wall) per wall second (the issue's definition),
+// all_events_per_second includes cell crossings; halo/zone/rerun fractions of the events a
+// thread executed; failed_windows, rebalances; and the seconds (summed over threads) spent
+// running, waiting at the barrier after the run (imbalance), checking, re-running, refreshing.
+//
+//   build-par/benchmarks/bench_parallel_edmd --benchmark_filter='L:400'
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <string>
+
+#include "core/edmd/edmd_engine.hpp"
+#include "core/engine/initial_state.hpp"
+#include "core/pedmd/parallel_engine.hpp"
+#include "core/scene/scene_toml.hpp"
+
+namespace {
+
+using namespace shaker;
+
+constexpr double kA1 = 0.002, kA3 = 0.05;
+
+enum Variant { serial = 0, p1d1 = 1, p1d2 = 2, p2d2 = 3 };
+const char* kVariant[] = {"serial", "p1d1", "p1d2", "p2d2"};
+
+void run_case(benchmark::State& state, double L, int regime, Variant variant) {
+  // regime 0: A1 steady, 1: A3 steady, 2: quench A3 -> A1 at t = 0.
+  const double amplitude = regime == 0 ? kA1 : kA3;
+  std::vector<std::string> set = {"driving.amplitude=" + std::to_string(amplitude)};
+  if (regime == 2) set.push_back("driving.quench_to=" + std::to_string(kA1));
+  const Scene s = parse_scene("[geometry]\nL = " + std::to_string(L) + "\n", "bench", set);
+  const double phase = 1.0;
+  // Events per sphere per tau0 in steady state (pair + plate + cell): ~3.3 at A1, ~35 at A3.
+  const double per_sphere = regime == 0 ? 3.3 : regime == 1 ? 35.0 : 12.0;
+  const char* env = std::getenv("SHAKER_BENCH_EVENTS");  // production events (default 3e6)
+  const double production = (env ? std::atof(env) : 3e6) / (per_sphere * static_cast<double>(s.N));
+  const double equilibrate = regime == 0 ? 3.0 : 1.0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    ParticleSnapshot init =
+        initial_state(s, amplitude * std::sin(s.driving.omega * -equilibrate + phase), 1.0, 17);
+    init.time = -equilibrate;
+    std::unique_ptr<Engine> e;
+    pedmd::ParallelEventDrivenEngine* par = nullptr;
+    if (variant == serial) {
+      e = std::make_unique<edmd::EventDrivenEngine<edmd::MinHeapQueue>>(s, init, phase);
+    } else {
+      pedmd::ParallelOptions o;
+      o.threads = variant == p2d2 ? 2 : 1;
+      o.domains = variant == p1d1 ? 1 : 2;
+      auto p = std::make_unique<pedmd::ParallelEventDrivenEngine>(s, init, phase, o);
+      par = p.get();
+      e = std::move(p);
+    }
+    e->advance_to(0.0);
+    if (regime == 2) e->set_amplitude(kA1);
+    e->take_tally();
+    const pedmd::ParallelStats before = par ? par->stats() : pedmd::ParallelStats{};
+    const int steps = 20;
+    state.ResumeTiming();
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 1; k <= steps; ++k) e->advance_to(production * k / steps);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    state.PauseTiming();
+    const Tally t = e->take_tally();
+    const double physical = static_cast<double>(t.pair + t.plate + t.wall);
+    state.counters["N"] = static_cast<double>(s.N);
+    state.counters["wall_s"] = wall;
+    state.counters["events_per_second"] = physical / wall;
+    state.counters["all_events_per_second"] = (physical + static_cast<double>(t.cell)) / wall;
+    state.counters["threads"] = e->threads();
+    state.counters["domains"] = e->domains();
+    if (par) {
+      const pedmd::ParallelStats& a = par->stats();
+      const double ev = std::max(1.0, static_cast<double>(a.work.events - before.work.events));
+      state.counters["halo_fraction"] = (a.work.halo_events - before.work.halo_events) / ev;
+      state.counters["zone_fraction"] = (a.work.zone_events - before.work.zone_events) / ev;
+      state.counters["rerun_fraction"] = (a.work.rerun_events - before.work.rerun_events) / ev;
+      state.counters["windows"] = static_cast<double>(a.windows - before.windows);
+      // Events the busiest strip executed beyond the mean, per event: the imbalance in events.
+      state.counters["excess_fraction"] = (a.excess_events - before.excess_events) * e->domains() / ev;
+      state.counters["failed_windows"] = static_cast<double>(a.failed_windows - before.failed_windows);
+      state.counters["rebalances"] = static_cast<double>(a.rebalances - before.rebalances);
+      state.counters["s_run"] = a.run_s - before.run_s;
+      state.counters["s_run_cpu"] = a.run_cpu_s - before.run_cpu_s;
+      state.counters["s_wait"] = a.imbalance_wait_s - before.imbalance_wait_s;
+      state.counters["s_check"] = a.check_s - before.check_s;
+      state.counters["s_rerun"] = a.rerun_s - before.rerun_s;
+      state.counters["s_sync"] = a.sync_s - before.sync_s;
+      state.counters["s_rebalance"] = a.rebalance_s - before.rebalance_s;
+    }
+    state.ResumeTiming();
+  }
+}
+
+const int registered = [] {
+  const char* regime[] = {"A1", "A3", "quench_A3_A1"};
+  for (double L : {100.0, 200.0, 400.0})
+    for (int r = 0; r < 3; ++r)
+      for (int v = 0; v < 4; ++v) {
+        const std::string name = std::string("parallel_edmd/L:") + std::to_string(static_cast<int>(L)) + "/" +
+                                 regime[r] + "/" + kVariant[v];
+        benchmark::RegisterBenchmark(name.c_str(), [L, r, v](benchmark::State& st) {
+          run_case(st, L, r, static_cast<Variant>(v));
+        })->Iterations(1)->UseRealTime()->Unit(benchmark::kSecond);
+      }
+  return 0;
+}();
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,98 @@
+#include "core/observe/msd_observer.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/analysis/msd.hpp"
+#include "core/io/h5md_writer.hpp"
+
+namespace shaker::observe {
+
+namespace {
+analysis::MsdOptions msd_options(const Scene& s, std::size_t frames) {
+  analysis::MsdOptions o;
+  o.dt = s.observers.msd_interval;
+  o.max_lag = (frames - 1) / 2;
+  const double t_max = o.max_lag * o.dt;
+  o.fit_t_min = 0.25 * t_max;
+  o.fit_t_max = t_max * (1 + 1e-9);
+  return o;
+}
+}  // namespace
+
+MsdObserver::MsdObserver(const Scene& scene)
+    : scene_(scene),
+      particles_(
+          std::min<std::size_t>(scene.N, static_cast<std::size_t>(scene.observers.msd_particles))) {
+  frames_ = snapshot_times().size();
+  x_.assign(frames_ * particles_, 0.0);
+  y_.assign(frames_ * particles_, 0.0);
+}
+
+std::vector<double> MsdObserver::snapshot_times() const {
+  const double dt = scene_.observers.msd_interval;
+  const auto n = static_cast<std::size_t>(std::floor(scene_.protocol.time / dt + 1e-9)) + 1;
+  std::vector<double> t;
+  for (std::size_t j = 0; j < n; ++j) t.push_back(j * dt);
+  return t;
+}
+
+void MsdObserver::on_snapshot(const ParticleSnapshot& snap) {
+  if (next_ >= frames_) return;
+  const std::size_t off = next_ * particles_;
+  for (std::size_t i = 0; i < particles_; ++i) {
+    x_[off + i] = snap.x[i] + snap.image_x[i] * scene_.Lx;
+    y_[off + i] = snap.y[i] + snap.image_y[i] * scene_.Ly;
+  }
+  ++next_;
+}
+
+void MsdObserver::save(ensemble::EnsembleData& out) const {
+  const analysis::MsdOptions o = msd_options(scene_, frames_);
+  analysis::Msd m;
+#pragma omp critical(shaker_fftw)
+  m = analysis::mean_squared_displacement(x_, y_, frames_, o);
+  std::vector<double> m2(m.msd.size()), e2(m.msd.size());
+  for (std::size_t j = 0; j < m.msd.size(); ++j) {
+    m2[j] = m.msd[j] * m.msd[j];
+    e2[j] = m.msd_error[j] * m.msd_error[j];
+  }
+  out.add_sum("msd/sum", m.msd, "sigma^2");
+  out.add_sum("msd/sum_squares", m2, "sigma^4");
+  out.add_sum("msd/error_squares", e2, "sigma^4");
+  out.append_row("msd/diffusion", std::vector<double>{m.d, m.d_error, m.intercept},
+                 "sigma^2 / tau0, sigma^2 / tau0, sigma^2");
+}
+
+void MsdObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,
+                        nlohmann::json& summary) const {
+  const auto& sum = data.at("msd/sum").data;
+  const auto& e2 = data.at("msd/error_squares").data;
+  const auto& dk = data.at("msd/diffusion").data;
+  const analysis::MsdOptions o = msd_options(scene_, frames_);
+  std::vector<double> t(sum.size()), value(sum.size()), error(sum.size());
+  for (std::size_t j = 0; j < sum.size(); ++j) {
+    t[j] = j * o.dt;
+    value[j] = sum[j] / K;
+    error[j] = std::sqrt(e2[j]) / K;
+  }
+  double d = 0, d2 = 0;
+  for (int r = 0; r < K; ++r) {
+    d += dk[3 * r] / K;
+    d2 += dk[3 * r + 1] * dk[3 * r + 1];
+  }
+  const double d_error = std::sqrt(d2) / K;
+  const std::string g = "/observables/msd/";
+  w.write_array(g + "time", t, {t.size()}, "tau0");
+  w.write_array(g + "value", value, {value.size()}, "sigma^2");
+  w.write_array(g + "error", error, {error.size()}, "sigma^2");
+  w.write_array(g + "d", std::vector<double>{d}, {}, "sigma^2 / tau0");
+  w.write_array(g + "d_error", std::vector<double>{d_error}, {}, "sigma^2 / tau0");
+  w.write_array(g + "fit_t_min", std::vector<double>{o.fit_t_min}, {}, "tau0");
+  w.write_array(g + "fit_t_max", std::vector<double>{o.max_lag * o.dt}, {}, "tau0");
+  w.set_attribute(g + "value", "definition",
+                  "MSD(t) = <|r_i(t0 + t) - r_i(t0)|^2>, projected, unwrapped; -> 4 D t");
+  summary["diffusion"] = {{"mean", json_number(d)}, {"stderr", json_number(d_error)}};
+}
+
+}  // namespace shaker::observe

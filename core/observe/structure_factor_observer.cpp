@@ -1,0 +1,224 @@
+#include "core/observe/structure_factor_observer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "core/io/h5md_writer.hpp"
+
+namespace shaker::observe {
+
+analysis::StructureFactorOptions StructureFactorObserver::options(const Scene& scene) {
+  analysis::StructureFactorOptions o;
+  o.lx = scene.Lx;
+  o.ly = scene.Ly;
+  o.k_max = scene.observers.structure_factor_k_max;
+  return o;
+}
+
+StructureFactorObserver::StructureFactorObserver(const Scene& scene)
+    : scene_(scene),
+      options_(options(scene)),
+      sums_(analysis::make_structure_factor_sums(options_)) {}
+
+std::vector<double> StructureFactorObserver::snapshot_times() const {
+  const double dt = scene_.observers.structure_factor_interval;
+  std::vector<double> t;
+  const auto n = static_cast<std::size_t>(std::floor(scene_.protocol.time / dt + 1e-9));
+  for (std::size_t j = 0; j < n; ++j) t.push_back((j + 0.5) * dt);
+  return t;
+}
+
+void StructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
+#pragma omp critical(shaker_fftw)
+  analysis::accumulate_structure_factor(snap.x, snap.y, options_, sums_);
+}
+
+void StructureFactorObserver::save(ensemble::EnsembleData& out) const {
+  std::vector<double> modes(sums_.modes.begin(), sums_.modes.end());
+  out.add_sum("structure_factor/sum_s", sums_.sum_s, "1");
+  out.add_sum("structure_factor/sum_s2", sums_.sum_s2, "1");
+  out.add_sum("structure_factor/sum_k", sums_.sum_k, "1 / sigma");
+  out.add_sum("structure_factor/modes", modes, "1");
+  out.add_sum("structure_factor/snapshots", std::vector<double>{double(sums_.snapshots)}, "1");
+}
+
+void StructureFactorObserver::write(const ensemble::EnsembleData& data, int, io::H5mdWriter& w,
+                                    nlohmann::json& summary) const {
+  analysis::StructureFactorSums s = analysis::make_structure_factor_sums(options_);
+  s.sum_s = data.at("structure_factor/sum_s").data;
+  s.sum_s2 = data.at("structure_factor/sum_s2").data;
+  s.sum_k = data.at("structure_factor/sum_k").data;
+  const auto& m = data.at("structure_factor/modes").data;
+  s.modes.assign(m.size(), 0);
+  for (std::size_t i = 0; i < m.size(); ++i) s.modes[i] = static_cast<std::size_t>(m[i]);
+  s.snapshots = static_cast<std::size_t>(data.at("structure_factor/snapshots").data.at(0));
+  const analysis::StructureFactor f = analysis::finish_structure_factor(s, options_);
+  const std::string g = "/observables/structure_factor/";
+  std::vector<double> modes(f.modes.begin(), f.modes.end());
+  w.write_array(g + "k", f.k, {f.k.size()}, "1 / sigma");
+  w.write_array(g + "value", f.s, {f.s.size()}, "1");
+  w.write_array(g + "error", f.s_error, {f.s_error.size()}, "1");
+  w.write_array(g + "modes", modes, {modes.size()}, "1");
+  w.write_array(g + "s0", std::vector<double>{f.s0}, {}, "1");
+  w.write_array(g + "s0_error", std::vector<double>{f.s0_error}, {}, "1");
+  w.set_attribute(g + "value", "definition", "S(k) = <|rho_k|^2> / N, projected positions");
+  summary["structure_factor_k0"] = {{"mean", json_number(f.s0)},
+                                    {"stderr", json_number(f.s0_error)}};
+}
+
+std::vector<WaveVector> smallest_shells(double lx, double ly, std::size_t shells) {
+  const double two_pi = 2 * std::numbers::pi;
+  std::vector<WaveVector> all;
+  const int n = static_cast<int>(shells) + 2;
+  for (int nx = 0; nx <= n; ++nx)
+    for (int ny = -n; ny <= n; ++ny) {
+      if (nx == 0 && ny <= 0) continue;
+      all.push_back({nx, ny, std::hypot(two_pi * nx / lx, two_pi * ny / ly), 0});
+    }
+  std::stable_sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.k < b.k; });
+  std::vector<WaveVector> out;
+  std::size_t shell = 0;
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    if (i > 0 && all[i].k > all[i - 1].k * (1 + 1e-9)) ++shell;
+    if (shell >= shells) break;
+    all[i].shell = shell;
+    out.push_back(all[i]);
+  }
+  return out;
+}
+
+double current_peak(const std::vector<double>& omega, const std::vector<double>& s, double* error) {
+  const std::size_t n = omega.size();
+  if (n < 4) return 0.0;
+  // C_L = omega^2 S(k, omega) (up to 1/k^2): the central (Rayleigh) line is suppressed and the
+  // sound peak remains; running mean over +-m bins, m = n/100, before the search.
+  std::vector<double> c(n), sm(n);
+  for (std::size_t j = 0; j < n; ++j) c[j] = omega[j] * omega[j] * s[j];
+  const std::size_t m = std::max<std::size_t>(1, n / 100);
+  for (std::size_t j = 0; j < n; ++j) {
+    const std::size_t lo = j >= m ? j - m : 0, hi = std::min(n - 1, j + m);
+    double sum = 0;
+    for (std::size_t i = lo; i <= hi; ++i) sum += c[i];
+    sm[j] = sum / double(hi - lo + 1);
+  }
+  std::size_t best = 1;
+  for (std::size_t j = 1; j + 1 < n; ++j)
+    if (sm[j] > sm[best]) best = j;
+  if (best == 0 || best + 1 >= n || !(sm[best] > 0)) return 0.0;
+  const double y0 = sm[best - 1], y1 = sm[best], y2 = sm[best + 1], den = y0 - 2 * y1 + y2;
+  const double shift = den < 0 ? std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5) : 0.0;
+  const double d_omega = omega[1] - omega[0];
+  if (error) *error = double(2 * m + 1) * d_omega / std::sqrt(12.0);
+  return (double(best) + shift) * d_omega + omega[0];
+}
+
+DynamicStructureFactorObserver::DynamicStructureFactorObserver(const Scene& scene)
+    : scene_(scene),
+      modes_(smallest_shells(scene.Lx, scene.Ly,
+                             static_cast<std::size_t>(scene.observers.dynamic_shells))) {
+  samples_ = snapshot_times().size();
+  series_.assign(modes_.size() * samples_ * 2, 0.0);
+}
+
+std::vector<double> DynamicStructureFactorObserver::snapshot_times() const {
+  const double dt = scene_.observers.dynamic_interval;
+  const auto n = static_cast<std::size_t>(std::floor(scene_.protocol.time / dt + 1e-9));
+  std::vector<double> t;
+  for (std::size_t j = 0; j < n; ++j) t.push_back(j * dt);
+  return t;
+}
+
+void DynamicStructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
+  if (next_ >= samples_) return;
+  // rho_k = sum_j ex_j^nx ey_j^ny with ex = exp(-2 pi i x/Lx), ey = exp(-2 pi i y/Ly): two
+  // sincos per sphere for all modes instead of one per mode (the powers are small, |n| <= 7).
+  int nx_max = 0, ny_max = 0;
+  for (const auto& m : modes_) {
+    nx_max = std::max(nx_max, m.nx);
+    ny_max = std::max(ny_max, std::abs(m.ny));
+  }
+  using cplx = std::complex<double>;
+  std::vector<cplx> sum(modes_.size(), 0.0), px(nx_max + 1), py(ny_max + 1);
+  const double kx = 2 * std::numbers::pi / scene_.Lx, ky = 2 * std::numbers::pi / scene_.Ly;
+  for (std::size_t i = 0; i < snap.size(); ++i) {
+    const cplx ex = std::polar(1.0, -kx * snap.x[i]), ey = std::polar(1.0, -ky * snap.y[i]);
+    px[0] = py[0] = 1.0;
+    for (int n = 1; n <= nx_max; ++n) px[n] = px[n - 1] * ex;
+    for (int n = 1; n <= ny_max; ++n) py[n] = py[n - 1] * ey;
+    for (std::size_t m = 0; m < modes_.size(); ++m) {
+      const int ny = modes_[m].ny;
+      sum[m] += px[modes_[m].nx] * (ny >= 0 ? py[ny] : std::conj(py[-ny]));
+    }
+  }
+  for (std::size_t m = 0; m < modes_.size(); ++m) {
+    series_[(m * samples_ + next_) * 2] = sum[m].real();
+    series_[(m * samples_ + next_) * 2 + 1] = sum[m].imag();
+  }
+  ++next_;
+}
+
+void DynamicStructureFactorObserver::save(ensemble::EnsembleData& out) const {
+  out.append_row("dynamic_structure_factor/rho_k", series_, {modes_.size(), samples_, 2}, "1");
+}
+
+void DynamicStructureFactorObserver::write(const ensemble::EnsembleData& data, int K,
+                                           io::H5mdWriter& w, nlohmann::json& summary) const {
+  const auto& rows = data.at("dynamic_structure_factor/rho_k").data;
+  const std::size_t nm = modes_.size(), nt = samples_;
+  const std::size_t shells = modes_.empty() ? 0 : modes_.back().shell + 1;
+  std::vector<double> k(shells), peak(shells), peak_s(shells), found(shells), cs(shells), omega,
+      value;
+  double num = 0, den = 0, resolution = 0;
+  for (std::size_t sh = 0; sh < shells; ++sh) {
+    std::vector<std::complex<double>> series;
+    for (int r = 0; r < K; ++r)
+      for (std::size_t m = 0; m < nm; ++m) {
+        if (modes_[m].shell != sh) continue;
+        k[sh] = modes_[m].k;
+        const double* p = rows.data() + (static_cast<std::size_t>(r) * nm + m) * nt * 2;
+        for (std::size_t j = 0; j < nt; ++j) series.emplace_back(p[2 * j], p[2 * j + 1]);
+      }
+    analysis::DynamicStructureFactorOptions o;
+    o.dt = scene_.observers.dynamic_interval;
+    o.k = k[sh];
+    o.n_particles = scene_.N;
+    // No smoothing and only the omega = 0 bin excluded: in small boxes the Brillouin peak
+    // sits a few bins from omega = 0, and smoothing over them would erase it.
+    o.smooth_bins = 1;
+    o.omega_min = 0.5 * 2 * std::numbers::pi / (nt * o.dt);
+    const analysis::DynamicStructureFactor d = analysis::dynamic_structure_factor(series, nt, o);
+    if (sh == 0) omega = d.omega;
+    value.insert(value.end(), d.s.begin(), d.s.end());
+    peak_s[sh] = d.found ? d.omega_peak : 0.0;
+    double err = 0.0;
+    const double w = current_peak(d.omega, d.s, &err);
+    resolution = std::max(resolution, err);
+    found[sh] = w > 0 ? 1.0 : 0.0;
+    peak[sh] = w;
+    cs[sh] = w / k[sh];
+    if (w > 0) {
+      num += k[sh] * w;
+      den += k[sh] * k[sh];
+    }
+  }
+  const double c_s = den > 0 ? num / den : 0.0;
+  const double c_s_error = den > 0 ? resolution / std::sqrt(den) : 0.0;
+  const std::string g = "/observables/dynamic_structure_factor/";
+  w.write_array(g + "k", k, {shells}, "1 / sigma");
+  w.write_array(g + "omega_peak", peak, {shells}, "1 / tau0");
+  w.write_array(g + "omega_peak_s", peak_s, {shells}, "1 / tau0");
+  w.write_array(g + "found", found, {shells}, "1");
+  w.write_array(g + "c_s_shell", cs, {shells}, "sigma / tau0");
+  w.write_array(g + "omega", omega, {omega.size()}, "1 / tau0");
+  w.write_array(g + "value", value, {shells, omega.size()}, "tau0");
+  w.write_array(g + "c_s", std::vector<double>{c_s}, {}, "sigma / tau0");
+  w.write_array(g + "c_s_error", std::vector<double>{c_s_error}, {}, "sigma / tau0");
+  w.set_attribute(g + "value", "definition",
+                  "S(k, omega) folded, Hann window over the whole series, per |k| shell");
+  summary["speed_of_sound"] = {
+      {"mean", den > 0 ? json_number(c_s) : nlohmann::json(nullptr)},
+      {"stderr", den > 0 ? json_number(c_s_error) : nlohmann::json(nullptr)}};
+}
+
+}  // namespace shaker::observe

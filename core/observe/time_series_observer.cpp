@@ -1,0 +1,165 @@
+#include "core/observe/time_series_observer.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/io/h5md_writer.hpp"
+#include "core/run/statistics.hpp"
+
+namespace shaker::observe {
+
+std::vector<double> bin_centres(const Scene& scene) {
+  const double dt = scene.protocol.sample_interval;
+  std::vector<double> t;
+  if (!(dt > 0)) return t;
+  const auto n = static_cast<std::size_t>(std::floor(scene.protocol.time / dt + 1e-9));
+  for (std::size_t b = 0; b < n; ++b) t.push_back(b * dt + 0.5 * dt);
+  return t;
+}
+
+TimeSeriesObserver::TimeSeriesObserver(const Scene& scene)
+    : scene_(scene), bins_(bin_centres(scene).size()), dt_(scene.protocol.sample_interval) {
+  temperature_.assign(bins_, 0.0);
+  temperature_z_.assign(bins_, 0.0);
+  tallies_.assign(bins_, Tally{});
+}
+
+std::vector<std::pair<std::string, std::string>> TimeSeriesObserver::series(const Scene& s) {
+  const bool slit = s.geometry == Geometry::slit;
+  std::vector<std::pair<std::string, std::string>> out = {{"collision_rate", "1 / tau0"},
+                                                          {"events/cell", "1"},
+                                                          {"events/pair", "1"},
+                                                          {"events/plate", "1"}};
+  if (slit) out.emplace_back("events/wall", "1");
+  out.emplace_back("pressure_internal", "m / tau0^2");
+  if (slit) out.emplace_back("pressure_wall", "m / tau0^2");
+  out.emplace_back("temperature", "m sigma^2 / tau0^2");
+  out.emplace_back("temperature_z", "m sigma^2 / tau0^2");
+  return out;
+}
+
+std::vector<double> TimeSeriesObserver::snapshot_times() const {
+  return bin_centres(scene_);
+}
+
+std::vector<double> TimeSeriesObserver::tally_times() const {
+  std::vector<double> t;
+  for (std::size_t b = 0; b < bins_; ++b) t.push_back(b * dt_ + dt_);
+  return t;
+}
+
+void TimeSeriesObserver::on_tally(double t_begin, double t_end, const Tally& tally) {
+  // Stops include every bin end, so (t_begin, t_end] lies inside one bin; the tail after the
+  // last bin is not part of the series.
+  const double mid = 0.5 * (t_begin + t_end);
+  const auto b = static_cast<std::size_t>(std::floor(mid / dt_));
+  if (b < bins_) tallies_[b] += tally;
+}
+
+void TimeSeriesObserver::on_snapshot(const ParticleSnapshot& snap) {
+  if (next_ >= bins_) return;
+  double sxy = 0, sz = 0;
+  for (std::size_t i = 0; i < snap.size(); ++i) {
+    sxy += snap.vx[i] * snap.vx[i] + snap.vy[i] * snap.vy[i];
+    sz += snap.vz[i] * snap.vz[i];
+  }
+  const double n = static_cast<double>(scene_.N);
+  // Equipartition temperature of the projected motion, T = m <v_xy^2> / d with d = 2.
+  temperature_[next_] = scene_.mass * sxy / (2.0 * n);
+  temperature_z_[next_] = scene_.mass * sz / n;
+  ++next_;
+}
+
+void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
+  const double n = static_cast<double>(scene_.N), area = scene_.area();
+  const bool slit = scene_.geometry == Geometry::slit;
+  std::map<std::string, std::vector<double>> v;
+  for (std::size_t b = 0; b < bins_; ++b) {
+    const Tally& t = tallies_[b];
+    v["temperature"].push_back(temperature_[b]);
+    v["temperature_z"].push_back(temperature_z_[b]);
+    // P_int = sum dp_i . r_ij / (d A dt); P_wall = sum dp . n_w / (2 Ly dt) (PHYSICS.md).
+    v["pressure_internal"].push_back(t.virial / (2.0 * area * dt_));
+    if (slit) v["pressure_wall"].push_back(t.wall_impulse / (2.0 * scene_.Ly * dt_));
+    v["events/pair"].push_back(static_cast<double>(t.pair));
+    v["events/plate"].push_back(static_cast<double>(t.plate));
+    if (slit) v["events/wall"].push_back(static_cast<double>(t.wall));
+    v["events/cell"].push_back(static_cast<double>(t.cell));
+    v["collision_rate"].push_back(2.0 * t.pair / (n * dt_));
+  }
+  for (const auto& [name, unit] : series(scene_)) {
+    std::vector<double>& x = v[name];
+    std::vector<double> x2(x.size());
+    for (std::size_t b = 0; b < x.size(); ++b) x2[b] = x[b] * x[b];
+    out.add_sum(name + "/sum", x, unit);
+    out.add_sum(name + "/sum_squares", x2, unit + " squared");
+  }
+}
+
+void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,
+                               nlohmann::json& summary) const {
+  const std::vector<double> time = bin_centres(scene_);
+  for (const auto& [name, unit] : series(scene_)) {
+    const auto& sum = data.at(name + "/sum").data;
+    const auto& sum2 = data.at(name + "/sum_squares").data;
+    const std::size_t nb = sum.size();
+    std::vector<double> m(nb), err;
+    if (K > 1) err.resize(nb);
+    for (std::size_t b = 0; b < nb; ++b) {
+      m[b] = sum[b] / K;
+      if (K > 1) err[b] = std::sqrt(std::max(0.0, (sum2[b] / K - m[b] * m[b]) / (K - 1)));
+    }
+    w.write_observable_series(name, time, m, err, unit);
+    if (name == "temperature" || name == "temperature_z" || name == "pressure_internal" ||
+        name == "pressure_wall") {
+      const MeanError me = block_average(m);
+      summary[name] = {{"mean", json_number(me.mean)}, {"stderr", json_number(me.stderr_)}};
+    }
+  }
+  w.set_attribute("/observables/temperature/value", "definition",
+                  "equipartition temperature of the projected motion, T = m <vx^2 + vy^2> / 2");
+  w.set_attribute("/observables/temperature_z/value", "definition",
+                  "T_z = m <vz^2> (z components)");
+}
+
+DensityProfileObserver::DensityProfileObserver(const Scene& scene)
+    : scene_(scene), counts_(static_cast<std::size_t>(scene.observers.density_profile_bins), 0.0) {}
+
+std::vector<double> DensityProfileObserver::snapshot_times() const {
+  return bin_centres(scene_);
+}
+
+void DensityProfileObserver::on_snapshot(const ParticleSnapshot& snap) {
+  const int zbins = scene_.observers.density_profile_bins;
+  const double z_lo = -0.5 * scene_.Lz + 0.5 * scene_.diameter;
+  const double band = scene_.Lz - scene_.diameter;
+  const double off =
+      scene_.amplitude_at(snap.time) * std::sin(scene_.driving.omega * snap.time + phase_);
+  for (std::size_t i = 0; i < snap.size(); ++i) {
+    const int kz = static_cast<int>((snap.z[i] - off - z_lo) / band * zbins);
+    counts_[static_cast<std::size_t>(std::clamp(kz, 0, zbins - 1))] += 1.0;
+  }
+  samples_ += 1.0;
+}
+
+void DensityProfileObserver::save(ensemble::EnsembleData& out) const {
+  out.add_sum("density_profile/counts", counts_, "1");
+  out.add_sum("density_profile/samples", std::vector<double>{samples_}, "1");
+}
+
+void DensityProfileObserver::write(const ensemble::EnsembleData& data, int, io::H5mdWriter& w,
+                                   nlohmann::json&) const {
+  const auto& counts = data.at("density_profile/counts").data;
+  const double samples = data.at("density_profile/samples").data.at(0);
+  const std::size_t zb = counts.size();
+  const double band = scene_.Lz - scene_.diameter, dz = band / static_cast<double>(zb);
+  std::vector<double> z(zb), rho(zb);
+  for (std::size_t b = 0; b < zb; ++b) {
+    z[b] = -0.5 * band + (b + 0.5) * dz;
+    rho[b] = samples > 0 ? counts[b] / samples / dz * scene_.Lz / scene_.area() : 0.0;
+  }
+  w.write_array("/observables/density_profile/z", z, {zb}, "sigma");
+  w.write_array("/observables/density_profile/value", rho, {zb}, "1 / sigma^2");
+}
+
+}  // namespace shaker::observe

@@ -1,0 +1,618 @@
+#include "core/pedmd/domain.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "kernels/pair_collision.hpp"
+#include "kernels/wall_contact.hpp"
+
+namespace shaker::pedmd {
+
+using edmd::CellGrid;
+using edmd::EventKind;
+using edmd::Plan;
+using edmd::Sphere;
+
+namespace {
+constexpr double inf = std::numeric_limits<double>::infinity();
+/// As in the serial engine: this many consecutive events at one instant means a stall.
+constexpr std::uint64_t stall_limit = 50'000'000;
+
+bool same_bits(double a, double b) { return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b); }
+bool same_sphere(const Sphere& a, const Sphere& b) {
+  return same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.z, b.z) && same_bits(a.vx, b.vx) &&
+         same_bits(a.vy, b.vy) && same_bits(a.vz, b.vz) && same_bits(a.t, b.t) && a.count == b.count &&
+         a.cell == b.cell;
+}
+bool same_plan(const Plan& a, const Plan& b) {
+  return same_bits(a.t_plate, b.t_plate) && same_bits(a.t_wall, b.t_wall) && same_bits(a.t_cell, b.t_cell) &&
+         same_bits(a.t_pair, b.t_pair) && same_bits(a.t_pair2, b.t_pair2) &&
+         same_bits(a.last_collision, b.last_collision) && a.partner == b.partner &&
+         a.partner_count == b.partner_count && a.partner2 == b.partner2 &&
+         a.partner2_count == b.partner2_count && a.second_known == b.second_known && a.plate_side == b.plate_side &&
+         a.wall_side == b.wall_side && a.cell_dir == b.cell_dir && a.next == b.next;
+}
+}  // namespace
+
+Domain::Domain(const Scene& scene, double phase, double origin, int index, std::size_t n)
+    : scene_(scene), index_(index) {
+  // The serial engine's local clock: times relative to `origin`, phase reduced likewise.
+  drive_ = {scene.driving.amplitude, scene.driving.omega,
+            std::remainder(phase + scene.driving.omega * origin, 2.0 * M_PI)};
+  sigma_ = scene.diameter;
+  sigma2_ = sigma_ * sigma_;
+  g_ = scene.driving.gravity;
+  mass_ = scene.mass;
+  tc_ = scene.collapse.tc;
+  gap_ = {-0.5 * scene.Lz + 0.5 * sigma_, 0.5 * scene.Lz - 0.5 * sigma_};
+  slit_ = scene.geometry == Geometry::slit;
+  wall_lo_ = 0.5 * sigma_;
+  wall_hi_ = scene.Lx - 0.5 * sigma_;
+  grid_ = CellGrid(scene.Lx, scene.Ly, sigma_, !slit_, n);
+  queue_.reset(n);
+  spheres_.resize(n);
+  plans_.resize(n);
+  image_x_.assign(n, 0);
+  image_y_.assign(n, 0);
+  known_.assign(n, 0);
+  epoch_.assign(n, 0);
+  band_stamp_.assign(n, 0);
+  column_events_.assign(grid_.nx(), 0);
+}
+
+void Domain::set_roles(const std::vector<std::uint8_t>& column_roles) {
+  column_role_ = column_roles;
+  const int nx = grid_.nx(), ny = grid_.ny();
+  cell_role_.resize(static_cast<std::size_t>(nx) * ny);
+  for (int cy = 0; cy < ny; ++cy)
+    for (int cx = 0; cx < nx; ++cx) cell_role_[grid_.index(cx, cy)] = column_roles[cx];
+}
+
+void Domain::load(const ParticleSnapshot& initial, double now, const std::vector<std::uint8_t>& column_roles) {
+  set_roles(column_roles);
+  const std::size_t n = spheres_.size();
+  image_x_ = initial.image_x;
+  image_y_ = initial.image_y;
+  // The serial engine's construction, in its order (cell lists are built by insertion at the
+  // head, so the same order gives the same lists).
+  for (std::uint32_t i = 0; i < n; ++i) {
+    Sphere& s = spheres_[i];
+    s = {initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i], initial.vz[i], now, 0, 0};
+    s.cell = grid_.locate(s.x, s.y);
+    grid_.insert(s.cell, i);
+    plans_[i] = {};
+    plans_[i].last_collision = -inf;
+    known_[i] = (cell_role_[s.cell] & role_known) ? 1 : 0;
+  }
+  for (std::uint32_t i = 0; i < n; ++i)
+    if (known_[i]) predict_all(i, now);
+  for (std::uint32_t i = 0; i < n; ++i)
+    if (!known_[i]) grid_.remove(spheres_[i].cell, i);
+}
+
+// ---- the serial engine's dynamics (core/edmd/edmd_engine.cpp), unchanged ----------------
+
+void Domain::advance_sphere(Sphere& s, double t) const {
+  const double dt = t - s.t;
+  s.x += s.vx * dt;
+  s.y += s.vy * dt;
+  s.z += (s.vz - 0.5 * g_ * dt) * dt;
+  s.vz -= g_ * dt;
+  s.t = t;
+}
+
+void Domain::predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
+                                    int dy_last) {
+  const Sphere& si = spheres_[i];
+  Plan& p = plans_[i];
+  const double dti = t - si.t;
+  const double xi = si.x + si.vx * dti, yi = si.y + si.vy * dti;
+  const double zi = si.z + (si.vz - 0.5 * g_ * dti) * dti;
+  const double vzi = si.vz - g_ * dti;
+  const int cx = grid_.cx(si.cell), cy = grid_.cy(si.cell);
+  const int nx = grid_.nx(), ny = grid_.ny();
+  for (int ddy = dy_first; ddy <= dy_last; ++ddy) {
+    int jy = cy + ddy;
+    double shift_y = 0.0;
+    if (jy < 0) {
+      jy += ny;
+      shift_y = -scene_.Ly;
+    } else if (jy >= ny) {
+      jy -= ny;
+      shift_y = scene_.Ly;
+    }
+    for (int ddx = dx_first; ddx <= dx_last; ++ddx) {
+      int jx = cx + ddx;
+      double shift_x = 0.0;
+      if (jx < 0 || jx >= nx) {
+        if (slit_) continue;
+        shift_x = jx < 0 ? -scene_.Lx : scene_.Lx;
+        jx = jx < 0 ? jx + nx : jx - nx;
+      }
+      for (std::int32_t j = grid_.head(grid_.index(jx, jy)); j != CellGrid::empty; j = grid_.next(j)) {
+        if (static_cast<std::uint32_t>(j) == i) continue;
+        const Sphere& sj = spheres_[j];
+        const double dtj = t - sj.t;
+        const double dx = xi - (sj.x + sj.vx * dtj + shift_x);
+        const double dy = yi - (sj.y + sj.vy * dtj + shift_y);
+        const double dz = zi - (sj.z + (sj.vz - 0.5 * g_ * dtj) * dtj);
+        const double uz = vzi - (sj.vz - g_ * dtj);
+        const double s = kernels::predict_pair_collision(dx, dy, dz, si.vx - sj.vx, si.vy - sj.vy, uz, sigma2_);
+        const double tc = t + s;
+        if (tc < p.t_pair) {
+          p.t_pair2 = p.t_pair;
+          p.partner2 = p.partner;
+          p.partner2_count = p.partner_count;
+          p.t_pair = tc;
+          p.partner = static_cast<std::uint32_t>(j);
+          p.partner_count = sj.count;
+        } else if (tc < p.t_pair2) {
+          p.t_pair2 = tc;
+          p.partner2 = static_cast<std::uint32_t>(j);
+          p.partner2_count = sj.count;
+        }
+      }
+    }
+  }
+}
+
+void Domain::predict_pairs(std::uint32_t i, double t) {
+  Plan& p = plans_[i];
+  p.t_pair = p.t_pair2 = inf;
+  predict_pairs_in_cells(i, t, -1, 1, -1, 1);
+  p.second_known = true;
+}
+
+void Domain::predict_cell_crossing(std::uint32_t i) {
+  const Sphere& s = spheres_[i];
+  Plan& p = plans_[i];
+  const int cx = grid_.cx(s.cell), cy = grid_.cy(s.cell);
+  const double xlo = (slit_ && cx == 0) ? -inf : cx * grid_.wx();
+  const double xhi = (slit_ && cx == grid_.nx() - 1) ? inf : (cx + 1) * grid_.wx();
+  const double ylo = cy * grid_.wy(), yhi = (cy + 1) * grid_.wy();
+  std::uint8_t side_x = 0, side_y = 0;
+  const double tx = kernels::predict_interval_exit(s.x, s.vx, xlo, xhi, side_x);
+  const double ty = kernels::predict_interval_exit(s.y, s.vy, ylo, yhi, side_y);
+  if (tx <= ty) {
+    p.t_cell = s.t + tx;
+    p.cell_dir = side_x;
+  } else {
+    p.t_cell = s.t + ty;
+    p.cell_dir = static_cast<std::uint8_t>(2 + side_y);
+  }
+}
+
+void Domain::schedule(std::uint32_t i) {
+  Plan& p = plans_[i];
+  double t = p.t_pair;
+  p.next = EventKind::pair;
+  if (p.t_plate < t) {
+    t = p.t_plate;
+    p.next = EventKind::plate;
+  }
+  if (p.t_wall < t) {
+    t = p.t_wall;
+    p.next = EventKind::wall;
+  }
+  if (p.t_cell < t) {
+    t = p.t_cell;
+    p.next = EventKind::cell;
+  }
+  if (t == inf) p.next = EventKind::none;
+  queue_.update(i, t);
+}
+
+void Domain::predict_all(std::uint32_t i, double t) {
+  const Sphere& s = spheres_[i];
+  Plan& p = plans_[i];
+  const kernels::PlateContact pc = kernels::predict_plate_contact(s.t, s.z, s.vz, g_, t, gap_, drive_);
+  p.t_plate = pc.time;
+  p.plate_side = static_cast<std::uint8_t>(pc.side);
+  p.t_wall = inf;
+  if (slit_) {
+    std::uint8_t side = 0;
+    p.t_wall = s.t + kernels::predict_interval_exit(s.x, s.vx, wall_lo_, wall_hi_, side);
+    p.wall_side = side;
+  }
+  predict_cell_crossing(i);
+  predict_pairs(i, t);
+  schedule(i);
+}
+
+double Domain::restitution(double e, std::uint32_t i, double t) {
+  if (t - plans_[i].last_collision < tc_) {
+    ++sink_->collapse;
+    return 1.0;
+  }
+  return e;
+}
+
+void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
+  Sphere& a = spheres_[i];
+  Sphere& b = spheres_[j];
+  advance_sphere(a, t);
+  advance_sphere(b, t);
+  double dx = a.x - b.x, dy = a.y - b.y;
+  if (!slit_) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
+  dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
+  const double dz = a.z - b.z;
+  const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
+  if (dx * ux + dy * uy + dz * uz >= 0.0) {
+    predict_pairs(i, t);
+    schedule(i);
+    return;
+  }
+  double e = scene_.restitution.pair;
+  if (t - plans_[i].last_collision < tc_ || t - plans_[j].last_collision < tc_) {
+    ++sink_->collapse;
+    e = 1.0;
+  }
+  const kernels::PairImpulse dv = kernels::pair_collision_impulse(dx, dy, dz, ux, uy, uz, e);
+  a.vx += dv.dvx;
+  a.vy += dv.dvy;
+  a.vz += dv.dvz;
+  b.vx -= dv.dvx;
+  b.vy -= dv.dvy;
+  b.vz -= dv.dvz;
+  sink_->virial += mass_ * (dv.dvx * dx + dv.dvy * dy);
+  sink_->contact_distance += std::sqrt(dx * dx + dy * dy);
+  ++sink_->pair;
+  ++a.count;
+  ++b.count;
+  plans_[i].last_collision = plans_[j].last_collision = t;
+  predict_all(i, t);
+  predict_all(j, t);
+}
+
+void Domain::collide_plate(std::uint32_t i, double t) {
+  Sphere& s = spheres_[i];
+  advance_sphere(s, t);
+  const double vp = kernels::plate_velocity(drive_, t);
+  const double u = s.vz - vp;
+  const bool bottom = plans_[i].plate_side == static_cast<std::uint8_t>(kernels::PlateSide::bottom);
+  if ((bottom && u < 0.0) || (!bottom && u > 0.0)) {
+    const double e = restitution(scene_.restitution.plate, i, t);
+    s.vz = vp - e * u;
+    ++s.count;
+    plans_[i].last_collision = t;
+  }
+  ++sink_->plate;
+  predict_all(i, t);
+}
+
+void Domain::collide_wall(std::uint32_t i, double t) {
+  Sphere& s = spheres_[i];
+  advance_sphere(s, t);
+  const bool low = plans_[i].wall_side == 0;
+  if ((low && s.vx < 0.0) || (!low && s.vx > 0.0)) {
+    const double e = restitution(scene_.restitution.wall, i, t);
+    sink_->wall_impulse += mass_ * (1.0 + e) * std::abs(s.vx);
+    s.vx = kernels::wall_reflect(s.vx, e);
+    ++s.count;
+    plans_[i].last_collision = t;
+  }
+  ++sink_->wall;
+  predict_all(i, t);
+}
+
+bool Domain::cross_cell(std::uint32_t i, double t) {
+  Sphere& s = spheres_[i];
+  Plan& p = plans_[i];
+  int cx = grid_.cx(s.cell), cy = grid_.cy(s.cell);
+  const std::uint8_t dir = p.cell_dir;
+  switch (dir) {
+    case 0:
+      if (--cx < 0) {
+        cx = grid_.nx() - 1;
+        s.x += scene_.Lx;
+        image_undo_.push_back({i, image_x_[i], image_y_[i]});
+        --image_x_[i];
+      }
+      break;
+    case 1:
+      if (++cx == grid_.nx()) {
+        cx = 0;
+        s.x -= scene_.Lx;
+        image_undo_.push_back({i, image_x_[i], image_y_[i]});
+        ++image_x_[i];
+      }
+      break;
+    case 2:
+      if (--cy < 0) {
+        cy = grid_.ny() - 1;
+        s.y += scene_.Ly;
+        image_undo_.push_back({i, image_x_[i], image_y_[i]});
+        --image_y_[i];
+      }
+      break;
+    default:
+      if (++cy == grid_.ny()) {
+        cy = 0;
+        s.y -= scene_.Ly;
+        image_undo_.push_back({i, image_x_[i], image_y_[i]});
+        ++image_y_[i];
+      }
+      break;
+  }
+  grid_.remove(s.cell, i);
+  s.cell = grid_.index(cx, cy);
+  const std::uint8_t role = cell_role_[s.cell];
+  if (!(role & role_known)) {
+    // Out of the halo: beyond here the domain knows nothing, so it stops simulating the sphere.
+    known_[i] = 0;
+    dropped_.push_back(i);
+    queue_.update(i, inf);
+    ++work_.drops;
+    return false;
+  }
+  grid_.insert(s.cell, i);
+  if (role & role_band) note_band(i);
+  ++sink_->cell;
+  predict_cell_crossing(i);
+  switch (dir) {
+    case 0: predict_pairs_in_cells(i, t, -1, -1, -1, 1); break;
+    case 1: predict_pairs_in_cells(i, t, 1, 1, -1, 1); break;
+    case 2: predict_pairs_in_cells(i, t, -1, 1, -1, -1); break;
+    default: predict_pairs_in_cells(i, t, -1, 1, 1, 1); break;
+  }
+  schedule(i);
+  return true;
+}
+
+// ---- window machinery ----------------------------------------------------------------------
+
+void Domain::drop_in_window(std::uint32_t i) {
+  touch(i);
+  grid_.remove(spheres_[i].cell, i);
+  known_[i] = 0;
+  dropped_.push_back(i);
+  queue_.update(i, inf);
+  ++work_.drops;
+}
+
+void Domain::log_zone(std::uint8_t roles, double t, std::uint32_t i, std::uint32_t j, EventKind kind) {
+  ZoneEvent e{t, i, j, kind, spheres_[i], {}};
+  if (j != i) e.after_j = spheres_[j];
+  if (roles & role_zone_left) zone_left_.push_back(e);
+  if (roles & role_zone_right) zone_right_.push_back(e);
+  ++work_.zone_events;
+}
+
+void Domain::process_next() {
+  const std::uint32_t i = queue_.top();
+  const double t = queue_.top_time();
+  Plan& p = plans_[i];
+  const EventKind kind = p.next;
+  const std::uint32_t cell_before = spheres_[i].cell;
+  std::uint8_t roles = cell_role_[cell_before];
+  const bool owned = (roles & role_owned) != 0;
+  sink_ = owned ? &tally_ : &halo_tally_;
+  ++window_events_;
+  ++work_.events;
+  if (!owned) ++work_.halo_events;
+  if (rerun_) ++work_.rerun_events;
+  std::uint32_t j = i;
+  switch (kind) {
+    case EventKind::pair:
+      j = p.partner;
+      if (!known_[j]) {
+        // The partner is beyond the halo: this sphere's future is not computable here.
+        drop_in_window(i);
+        return;
+      }
+      if (spheres_[j].count != p.partner_count) {
+        // The serial engine's rule: the runner-up of the last full scan if still valid.
+        ++stale_;
+        touch(i);
+        if (p.second_known && p.t_pair2 < inf && !known_[p.partner2]) {
+          drop_in_window(i);
+          return;
+        }
+        if (p.second_known && p.t_pair2 < inf && spheres_[p.partner2].count == p.partner2_count) {
+          p.t_pair = p.t_pair2;
+          p.partner = p.partner2;
+          p.partner_count = p.partner2_count;
+          p.t_pair2 = inf;
+          p.second_known = false;
+        } else {
+          predict_pairs(i, t);
+        }
+        schedule(i);
+        return;
+      }
+      roles |= cell_role_[spheres_[j].cell];
+      touch(i);
+      touch(j);
+      collide_pair(i, j, t);
+      break;
+    case EventKind::plate:
+      touch(i);
+      collide_plate(i, t);
+      break;
+    case EventKind::wall:
+      touch(i);
+      collide_wall(i, t);
+      break;
+    case EventKind::cell:
+      touch(i);
+      if (!cross_cell(i, t)) return;
+      roles |= cell_role_[spheres_[i].cell];
+      break;
+    case EventKind::none: return;
+  }
+  if (roles & (role_zone_left | role_zone_right)) log_zone(roles, t, i, j, kind);
+  if (owned) {
+    if (log_events_) event_log_.push_back({origin_ + t, i, j, kind});
+    if ((++sample_ & 7u) == 0) ++column_events_[grid_.cx(cell_before)];
+  }
+}
+
+void Domain::next_epoch() {
+  if (++epoch_now_ == 0) {  // the 8-bit stamps wrapped: clear them once every 255 windows
+    std::fill(epoch_.begin(), epoch_.end(), 0);
+    std::fill(band_stamp_.begin(), band_stamp_.end(), 0);
+    epoch_now_ = 1;
+  }
+}
+
+void Domain::begin_window() {
+  work_.journal += undo_.size();
+  next_epoch();
+  undo_.clear();
+  dropped_.clear();
+  image_undo_.clear();
+  band_.clear();
+  zone_left_.clear();
+  zone_right_.clear();
+  tally_saved_ = tally_;
+  stale_saved_ = stale_;
+  event_log_saved_ = event_log_.size();
+  window_events_ = 0;
+  rerun_ = false;
+}
+
+void Domain::finish_window() {
+  band_owned_.resize(band_.size());
+  for (std::size_t k = 0; k < band_.size(); ++k) {
+    const std::uint32_t i = band_[k];
+    band_owned_[k] = known_[i] && (cell_role_[spheres_[i].cell] & role_owned) ? 1 : 0;
+  }
+}
+
+void Domain::run_until(double t_end, double origin) {
+  origin_ = origin;
+  double last = -inf;
+  std::uint64_t same = 0;
+  for (;;) {
+    const double t = queue_.top_time();
+    if (!(t < t_end)) break;
+    if (t == last) {
+      if (++same > stall_limit)
+        throw std::runtime_error("parallel event-driven engine stalled: " + std::to_string(same) +
+                                 " events at t = " + std::to_string(origin + t) + "; raise collapse.tc");
+    } else {
+      same = 0;
+      last = t;
+    }
+    process_next();
+  }
+}
+
+void Domain::restore() {
+  _mm_sfence();  // the journal was written with streaming stores
+  // Every sphere modified in the window is journalled (once, with its state at the start);
+  // spheres dropped in it were known at the start; image counts changed only at wraps.
+  for (const UndoEntry& e : undo_) {
+    const std::uint32_t i = e.index();
+    if (known_[i]) grid_.remove(spheres_[i].cell, i);
+  }
+  for (const std::uint32_t i : dropped_) known_[i] = 1;
+  for (const UndoEntry& e : undo_) {
+    const std::uint32_t i = e.index();
+    e.read(spheres_[i], plans_[i]);
+    if (known_[i]) {
+      grid_.insert(spheres_[i].cell, i);
+      schedule(i);
+    } else {
+      queue_.update(i, inf);
+    }
+  }
+  for (auto it = image_undo_.rbegin(); it != image_undo_.rend(); ++it) {
+    image_x_[it->index] = it->image_x;
+    image_y_[it->index] = it->image_y;
+  }
+  work_.journal += undo_.size();
+  next_epoch();
+  undo_.clear();
+  dropped_.clear();
+  image_undo_.clear();
+  band_.clear();
+  zone_left_.clear();
+  zone_right_.clear();
+  tally_ = tally_saved_;
+  stale_ = stale_saved_;
+  event_log_.resize(event_log_saved_);
+  window_events_ = 0;
+}
+
+void Domain::set_amplitude(double amplitude, double now) {
+  const double phase = drive_.omega * now + drive_.phase;
+  const double delta = (amplitude - drive_.amplitude) * std::sin(phase);
+  drive_.amplitude = amplitude;
+  const std::size_t n = spheres_.size();
+  for (std::uint32_t i = 0; i < n; ++i)
+    if (known_[i]) spheres_[i].z += delta;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    if (!known_[i]) continue;
+    const Sphere& s = spheres_[i];
+    const kernels::PlateContact pc = kernels::predict_plate_contact(s.t, s.z, s.vz, g_, now, gap_, drive_);
+    plans_[i].t_plate = pc.time;
+    plans_[i].plate_side = static_cast<std::uint8_t>(pc.side);
+    schedule(i);
+  }
+}
+
+void Domain::rebase(double delta) {
+  drive_.phase = std::remainder(drive_.phase + drive_.omega * delta, 2.0 * M_PI);
+  const std::size_t n = spheres_.size();
+  for (std::uint32_t i = 0; i < n; ++i) {
+    if (!known_[i]) continue;
+    spheres_[i].t -= delta;
+    Plan& p = plans_[i];
+    p.t_plate -= delta;
+    p.t_wall -= delta;
+    p.t_cell -= delta;
+    p.t_pair -= delta;
+    p.t_pair2 -= delta;
+    p.last_collision -= delta;
+    schedule(i);
+  }
+}
+
+bool Domain::adopt(std::uint32_t i, const Sphere& s, const Plan& p, std::int32_t image_x, std::int32_t image_y) {
+  if (known_[i]) {
+    if (same_sphere(spheres_[i], s) && same_plan(plans_[i], p) && image_x_[i] == image_x &&
+        image_y_[i] == image_y)
+      return false;
+    if (spheres_[i].cell != s.cell) {
+      grid_.remove(spheres_[i].cell, i);
+      grid_.insert(s.cell, i);
+    }
+  } else {
+    grid_.insert(s.cell, i);
+  }
+  spheres_[i] = s;
+  plans_[i] = p;
+  image_x_[i] = image_x;
+  image_y_[i] = image_y;
+  known_[i] = 1;
+  schedule(i);
+  ++work_.adopted;
+  return true;
+}
+
+void Domain::forget(std::uint32_t i) {
+  if (!known_[i]) return;
+  grid_.remove(spheres_[i].cell, i);
+  known_[i] = 0;
+  queue_.update(i, inf);
+}
+
+Tally Domain::take_tally() {
+  Tally t = tally_;
+  tally_ = {};
+  tally_saved_ = {};
+  return t;
+}
+
+std::vector<std::uint64_t> Domain::take_column_profile() {
+  std::vector<std::uint64_t> out(column_events_.size(), 0);
+  out.swap(column_events_);
+  return out;
+}
+
+}  // namespace shaker::pedmd

@@ -1,0 +1,179 @@
+#pragma once
+/// \file
+/// One strip of the parallel event-driven engine: a complete event-driven simulation of the
+/// spheres in the columns the strip *knows* (its own columns plus a halo on each side), run by
+/// one thread through a time window without any communication (docs/parallel.md).
+///
+/// The event rules are those of the serial engine (core/edmd/edmd_engine.cpp), statement for
+/// statement, so that a domain computes bit for bit what the serial engine computes from the
+/// same state. What a domain adds:
+///   - cells outside its known columns are empty; a sphere that flies out of them, or whose
+///     pair partner is not known, is dropped (its simulation there would be guesswork; the
+///     halo is wide enough that such guesses never reach the owned columns unnoticed);
+///   - a copy-on-first-write journal, so a window can be undone (undo_log.hpp);
+///   - zone logs, for the exactness check at the boundaries (zone_log.hpp);
+///   - a list of the spheres it touched near a boundary, for the halo refresh;
+///   - tallies only for events whose sphere it owns, so every event is counted once.
+
+#include <cstdint>
+#include <vector>
+
+#include "core/edmd/cell_grid.hpp"
+#include "core/edmd/event_queue.hpp"
+#include "core/edmd/sphere.hpp"
+#include "core/engine/engine.hpp"
+#include "core/pedmd/strip_partition.hpp"
+#include "core/pedmd/undo_log.hpp"
+#include "core/pedmd/zone_log.hpp"
+#include "core/scene/scene.hpp"
+#include "kernels/plate_contact.hpp"
+
+namespace shaker::pedmd {
+
+/// Cumulative work of one domain, first runs and re-runs alike (diagnostics; never undone).
+struct DomainWork {
+  std::uint64_t events = 0;        ///< events popped from the calendar (stale ones included)
+  std::uint64_t halo_events = 0;   ///< of which the sphere was not owned (redundant work)
+  std::uint64_t zone_events = 0;   ///< events logged for the exactness check
+  std::uint64_t journal = 0;       ///< spheres journalled (first writes in a window)
+  std::uint64_t drops = 0;         ///< spheres dropped at the outer halo edge
+  std::uint64_t adopted = 0;       ///< halo spheres refreshed from their owner
+  std::uint64_t rerun_events = 0;  ///< events executed again after a rollback
+};
+
+class Domain {
+ public:
+  /// `origin`: the absolute time of local time 0 (the serial engine's local clock).
+  Domain(const Scene& scene, double phase, double origin, int index, std::size_t n);
+
+  /// Starts from `initial` at time `now`: every sphere is binned, the known ones are predicted
+  /// against all others (so their plans are those of the serial engine), the rest are dropped.
+  void load(const ParticleSnapshot& initial, double now, const std::vector<std::uint8_t>& column_roles);
+  /// New column roles (after a repartition). Spheres are not added or dropped here.
+  void set_roles(const std::vector<std::uint8_t>& column_roles);
+
+  /// Window protocol: begin, run, and (rarely) restore to the beginning.
+  void begin_window();
+  /// Executes every event with local time < t_end, in (time, sphere) order; `origin` only
+  /// labels the event log and error messages.
+  void run_until(double t_end, double origin);
+  void restore();
+  bool rerunning() const { return rerun_; }
+  void set_rerun(bool r) { rerun_ = r; }
+
+  /// Moves local time 0 forward by delta (the serial engine's rebase).
+  void rebase(double delta);
+  /// The quench rule of the serial engine, applied to every known sphere.
+  void set_amplitude(double amplitude, double now);
+
+  /// Makes sphere i known with exactly this state (halo refresh, repartition). Returns whether
+  /// anything changed.
+  bool adopt(std::uint32_t i, const edmd::Sphere& s, const edmd::Plan& p, std::int32_t image_x,
+             std::int32_t image_y);
+  /// Forgets sphere i (outside a window).
+  void forget(std::uint32_t i);
+
+  int index() const { return index_; }
+  const edmd::Sphere& sphere(std::uint32_t i) const { return spheres_[i]; }
+  const edmd::Plan& plan(std::uint32_t i) const { return plans_[i]; }
+  std::int32_t image_x(std::uint32_t i) const { return image_x_[i]; }
+  std::int32_t image_y(std::uint32_t i) const { return image_y_[i]; }
+  bool known(std::uint32_t i) const { return known_[i] != 0; }
+  std::uint8_t cell_role(std::uint32_t cell) const { return cell_role_[cell]; }
+  const std::vector<std::uint8_t>& column_roles() const { return column_role_; }
+  const edmd::CellGrid& grid() const { return grid_; }
+  const kernels::PlateDrive& drive() const { return drive_; }
+
+  /// Spheres touched this window while in (or on entering) a band column, and for each
+  /// whether it ends the window in an owned column (set by finish_window()).
+  const std::vector<std::uint32_t>& band_touched() const { return band_; }
+  const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
+  /// Marks which band spheres end the window owned (after run_until, before the barrier).
+  void finish_window();
+  const std::vector<ZoneEvent>& zone_left() const { return zone_left_; }
+  const std::vector<ZoneEvent>& zone_right() const { return zone_right_; }
+
+  /// Counts of owned events since the last take (restored by a rollback).
+  Tally take_tally();
+  std::uint64_t stale_events() const { return stale_; }
+  const DomainWork& work() const { return work_; }
+  /// Owned events per column, sampled 1 in 8 (load balancing); reset by take.
+  std::vector<std::uint64_t> take_column_profile();
+  /// Events popped in the current window (first run or re-run).
+  std::uint64_t window_events() const { return window_events_; }
+
+  void set_event_log(bool on) { log_events_ = on; }
+  std::vector<edmd::EventRecord>& event_log() { return event_log_; }
+
+ private:
+  void process_next();
+  void advance_sphere(edmd::Sphere& s, double t) const;
+  void predict_all(std::uint32_t i, double t);
+  void predict_pairs(std::uint32_t i, double t);
+  void predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
+                              int dy_last);
+  void predict_cell_crossing(std::uint32_t i);
+  void schedule(std::uint32_t i);
+  void collide_pair(std::uint32_t i, std::uint32_t j, double t);
+  void collide_plate(std::uint32_t i, double t);
+  void collide_wall(std::uint32_t i, double t);
+  /// Returns false if the sphere left the known columns (and was dropped).
+  bool cross_cell(std::uint32_t i, double t);
+  double restitution(double e, std::uint32_t i, double t);
+  void drop_in_window(std::uint32_t i);
+  void log_zone(std::uint8_t roles, double t, std::uint32_t i, std::uint32_t j, edmd::EventKind kind);
+
+  void touch(std::uint32_t i) {
+    if (epoch_[i] == epoch_now_) return;
+    epoch_[i] = epoch_now_;
+    journal_append(undo_, spheres_[i], plans_[i], i);
+    if (cell_role_[spheres_[i].cell] & role_band) note_band(i);
+  }
+  void next_epoch();
+  void note_band(std::uint32_t i) {
+    if (band_stamp_[i] == epoch_now_) return;
+    band_stamp_[i] = epoch_now_;
+    band_.push_back(i);
+  }
+
+  Scene scene_;
+  int index_;
+  kernels::PlateDrive drive_;
+  kernels::PlateGap gap_;
+  double sigma_, sigma2_, g_, mass_, tc_;
+  double wall_lo_, wall_hi_;
+  bool slit_;
+  std::vector<edmd::Sphere> spheres_;
+  std::vector<edmd::Plan> plans_;
+  std::vector<std::int32_t> image_x_, image_y_;
+  std::vector<std::uint8_t> known_;
+  std::vector<std::uint8_t> cell_role_;
+  std::vector<std::uint8_t> column_role_;
+  edmd::CellGrid grid_;
+  edmd::MinHeapQueue queue_;
+
+  // Window state.
+  std::uint8_t epoch_now_ = 1;  ///< small stamps: the per-sphere arrays stay cache-resident
+  std::vector<std::uint8_t> epoch_, band_stamp_;
+  std::vector<UndoEntry> undo_;
+  std::vector<std::uint32_t> dropped_;  ///< spheres dropped this window (known at its start)
+  std::vector<ImageUndo> image_undo_;
+  std::vector<std::uint32_t> band_;
+  std::vector<std::uint8_t> band_owned_;
+  std::vector<ZoneEvent> zone_left_, zone_right_;
+  Tally tally_, halo_tally_, tally_saved_;
+  Tally* sink_ = &tally_;
+  std::uint64_t stale_ = 0, stale_saved_ = 0;
+  std::size_t event_log_saved_ = 0;
+  std::uint64_t window_events_ = 0;
+  bool rerun_ = false;
+
+  bool log_events_ = false;
+  std::vector<edmd::EventRecord> event_log_;
+  std::vector<std::uint64_t> column_events_;
+  std::uint32_t sample_ = 0;
+  double origin_ = 0;  ///< for the event log only
+  DomainWork work_;
+};
+
+}  // namespace shaker::pedmd

@@ -1,0 +1,522 @@
+#include "core/pedmd/parallel_engine.hpp"
+
+#include <omp.h>
+#include <time.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+
+#include "core/edmd/edmd_engine.hpp"
+#include "core/pedmd/load_balancer.hpp"
+
+namespace shaker::pedmd {
+
+using edmd::CellGrid;
+using edmd::Sphere;
+
+namespace {
+constexpr double inf = std::numeric_limits<double>::infinity();
+/// Windows in a row that end where they began before the engine gives up (see docs: a chain of
+/// simultaneous events through the whole halo; never observed).
+constexpr int max_stuck_windows = 64;
+
+int columns_of(const Scene& s) { return std::max(1, static_cast<int>(std::floor(s.Lx / s.diameter))); }
+
+int strips_that_fit(const Scene& s, int wanted, int halo) {
+  return std::max(1, std::min(wanted, columns_of(s) / (2 * halo + 2)));
+}
+}  // namespace
+
+struct ParallelEventDrivenEngine::ThreadClock {
+  alignas(64) double run = 0, wait = 0, check = 0, rerun = 0, sync = 0, rebalance = 0;
+  double run_cpu = 0;  ///< CPU time of this thread in the run phase (robust on a shared machine)
+};
+
+namespace {
+double thread_cpu_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
+ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const ParticleSnapshot& initial,
+                                                     double phase, ParallelOptions options)
+    : scene_(scene), options_(options), origin_(initial.time), now_(0.0) {
+  if (options.halo < 2)
+    throw std::invalid_argument("parallel event-driven engine: halo must be >= 2 columns (got " +
+                                std::to_string(options.halo) + ")");
+  const std::size_t n = initial.size();
+  if (n >= std::numeric_limits<std::uint32_t>::max())
+    throw std::invalid_argument("parallel event-driven engine: too many spheres");
+  const int wanted = options.domains > 0 ? options.domains : std::max(1, options.threads);
+  const int D = strips_that_fit(scene, wanted, options.halo);
+  if (D > 65534) throw std::invalid_argument("parallel event-driven engine: too many domains");
+  threads_ = std::max(1, std::min(options.threads, D));
+  partition_ = StripPartition(columns_of(scene), scene.geometry == Geometry::bulk, options.halo, D);
+  domains_.resize(D);
+  for (int d = 0; d < D; ++d) domains_[d] = std::make_unique<Domain>(scene, phase, origin_, d, n);
+#pragma omp parallel for num_threads(threads_) schedule(static, 1)
+  for (int d = 0; d < D; ++d) {
+    domains_[d]->load(initial, now_, partition_.column_roles(d));
+    domains_[d]->set_event_log(options.event_log);
+  }
+  owner_.resize(n);
+  const CellGrid& g = domains_[0]->grid();
+  for (std::uint32_t i = 0; i < n; ++i)
+    owner_[i] = static_cast<std::uint16_t>(partition_.owner_of_column(g.cx(g.locate(initial.x[i], initial.y[i]))));
+  sync_stamp_.assign(D, std::vector<std::uint32_t>(n, 0));
+  claim_.assign(D, std::vector<std::uint16_t>(n, 0));
+  candidates_.resize(D);
+  sync_epoch_.assign(D, 0);
+  staged_.resize(D);
+  load_since_check_.assign(D, 0.0);
+  max_target_events_ = std::max(
+      100.0, std::min(options.window_events, options.window_events_per_sphere * static_cast<double>(n) / D));
+  target_events_ = max_target_events_;
+  clocks_.resize(threads_);
+}
+
+ParallelEventDrivenEngine::~ParallelEventDrivenEngine() = default;
+
+void ParallelEventDrivenEngine::advance_to(double t_abs) {
+  if (now_ > rebase_interval) {
+    const double delta = now_;
+    const int D = static_cast<int>(domains_.size());
+#pragma omp parallel for num_threads(threads_) schedule(static, 1)
+    for (int d = 0; d < D; ++d) domains_[d]->rebase(delta);
+    origin_ += delta;
+    now_ = 0.0;
+  }
+  const double t_stop = t_abs - origin_;
+  if (t_stop < now_) throw std::invalid_argument("advance_to: time runs forward only");
+  if (now_ < t_stop) {
+    window_start_ = now_;
+    window_end_ = std::min(now_ + dt_, t_stop);
+    std::exception_ptr error;
+    std::mutex error_mutex;
+    std::atomic<bool> error_flag{false};
+    stuck_ = 0;
+#pragma omp parallel num_threads(threads_)
+    {
+      const int tid = omp_get_thread_num(), nt = omp_get_num_threads();
+      auto guarded = [&](auto&& f) {
+        try {
+          f();
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(error_mutex);
+          if (!error) error = std::current_exception();
+          error_flag = true;
+        }
+      };
+      window_loop(tid, nt, t_stop, guarded, error_flag);
+    }
+    if (error) std::rethrow_exception(error);
+  }
+  now_ = t_stop;
+}
+
+template <class Guard>
+void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guard& guarded,
+                                            std::atomic<bool>& error_flag) {
+  const int D = static_cast<int>(domains_.size());
+  ThreadClock& clk = clocks_[tid];
+  auto mine = [&](auto&& f) {
+    for (int d = tid; d < D; d += nt) f(d);
+  };
+  // Two barriers per window: after the run, and between reading the neighbours (halo refresh,
+  // gather) and writing one's own halo (apply).
+  for (;;) {
+    const double T_end = window_end_;
+    const double w0 = omp_get_wtime(), c0 = thread_cpu_seconds();
+    mine([&](int d) {
+      guarded([&] {
+        domains_[d]->begin_window();
+        domains_[d]->run_until(T_end, origin_);
+        domains_[d]->finish_window();
+      });
+    });
+    const double w1 = omp_get_wtime();
+    clk.run += w1 - w0;
+    clk.run_cpu += thread_cpu_seconds() - c0;
+#pragma omp barrier
+    const double w2 = omp_get_wtime();
+    clk.wait += w2 - w1;
+    if (error_flag) break;
+    // Exactness check, boundary d between domain d and its right neighbour. Every thread checks
+    // every boundary (cheap: zone events are a few percent) so no barrier is needed after it.
+    double t_commit = T_end;
+    for (int d = 0; d < D; ++d)
+      if (partition_.has_right(d))
+        t_commit = std::min(t_commit, first_disagreement(domains_[d]->zone_right(),
+                                                         domains_[partition_.right(d)]->zone_left()));
+    const bool failed = t_commit < T_end;
+    const double w3 = omp_get_wtime();
+    clk.check += w3 - w2;
+    if (failed) {
+      // Roll back to the window start and re-run to the first disagreement (exact by the
+      // argument in docs/parallel.md; deterministic, so the re-run repeats the first run there).
+      // The barrier first: other threads may still be reading the zone logs a restore clears.
+#pragma omp barrier
+      mine([&](int d) {
+        guarded([&] {
+          domains_[d]->restore();
+          domains_[d]->set_rerun(true);
+          domains_[d]->run_until(t_commit, origin_);
+          domains_[d]->finish_window();
+        });
+      });
+#pragma omp barrier
+      if (error_flag) break;
+    }
+    const double w4 = omp_get_wtime();
+    clk.rerun += w4 - w3;
+    if (tid == 0) guarded([&] { decide_next_window(t_stop, t_commit, failed); });
+    mine([&](int d) { gather_halo(d); });
+#pragma omp barrier
+    mine([&](int d) { apply_halo(d); });
+    const double w5 = omp_get_wtime();
+    clk.sync += w5 - w4;
+    if (error_flag) break;
+    if (rebalance_due_) {
+#pragma omp barrier
+      mine([&](int d) { gather_columns(d, next_partition_); });
+#pragma omp barrier
+      mine([&](int d) { prune_columns(d, next_partition_); });
+#pragma omp barrier
+      if (tid == 0) {
+        partition_ = next_partition_;
+        rebalance_due_ = false;
+        ++stats_.rebalances;
+      }
+#pragma omp barrier
+      clk.rebalance += omp_get_wtime() - w5;
+    }
+    if (window_start_ >= t_stop) break;
+  }
+}
+
+void ParallelEventDrivenEngine::decide_next_window(double t_stop, double t_commit, bool failed) {
+  const int D = static_cast<int>(domains_.size());
+  ++stats_.windows;
+  if (failed) ++stats_.failed_windows;
+  if (t_commit <= window_start_) {
+    if (++stuck_ > max_stuck_windows)
+      throw std::runtime_error("parallel event-driven engine: no progress at t = " + std::to_string(origin_ + t_commit) +
+                               " (a chain of simultaneous events crosses the halo; use more halo columns)");
+  } else {
+    stuck_ = 0;
+  }
+  std::uint64_t events = 0, busiest = 0;
+  for (int d = 0; d < D; ++d) {
+    events += domains_[d]->window_events();
+    busiest = std::max(busiest, domains_[d]->window_events());
+    load_since_check_[d] += static_cast<double>(domains_[d]->window_events());
+  }
+  stats_.excess_events += static_cast<double>(busiest) - static_cast<double>(events) / D;
+  // Window length: aim at target_events_ per domain, from the event rate just measured (a
+  // deterministic function of the dynamics, so runs repeat exactly). A failed check halves the
+  // target; it recovers slowly.
+  target_events_ = failed ? std::max(0.05 * max_target_events_, 0.5 * target_events_)
+                          : std::min(max_target_events_, 1.05 * target_events_);
+  const double span = t_commit - window_start_;
+  if (events > 0 && span > 0) {
+    const double rate = static_cast<double>(events) / (D * span);
+    dt_ = std::clamp(target_events_ / rate, 0.25 * dt_, 2.0 * dt_);
+  } else if (!failed) {
+    dt_ *= 2.0;
+  }
+  window_start_ = t_commit;
+  window_end_ = std::min(t_commit + dt_, t_stop);
+
+  if (options_.rebalance_every > 0 && D > 1 && ++windows_since_check_ >= options_.rebalance_every) {
+    windows_since_check_ = 0;
+    std::vector<double> profile(partition_.nx(), 0.0);
+    for (int d = 0; d < D; ++d) {
+      const std::vector<std::uint64_t> p = domains_[d]->take_column_profile();
+      for (int c = 0; c < partition_.nx(); ++c) profile[c] += static_cast<double>(p[c]);
+    }
+    const double imb = imbalance(load_since_check_);
+    std::fill(load_since_check_.begin(), load_since_check_.end(), 0.0);
+    last_imbalance_ = imb;
+    if (imb > options_.rebalance_threshold) {
+      const std::vector<int> first = balance_strips(profile, D, partition_.min_width());
+      if (first != partition_.firsts()) {
+        next_partition_ = StripPartition(partition_.nx(), partition_.periodic(), partition_.halo(), first);
+        rebalance_due_ = true;
+      }
+    }
+  }
+}
+
+void ParallelEventDrivenEngine::gather_halo(int d) {
+  // Every sphere that can differ between this domain's halo and the truth was touched near a
+  // boundary this window, here or by a neighbour (docs/parallel.md, "Halo refresh"). For each,
+  // the truth is the copy of the one domain whose simulation has it in an owned column (owned
+  // columns are exact once the window is checked). Band lists carry that flag, so the owner is
+  // found without reading other domains' spheres; only the records to copy are read. They are
+  // staged here and applied after the barrier, so no domain writes what another reads.
+  const Domain& me = *domains_[d];
+  std::vector<std::uint32_t>& stamp = sync_stamp_[d];
+  std::vector<std::uint16_t>& who = claim_[d];
+  std::vector<std::uint32_t>& cand = candidates_[d];
+  constexpr std::uint16_t nobody = 0xffff;
+  const std::uint32_t epoch = ++sync_epoch_[d];
+  cand.clear();
+  const int left = partition_.has_left(d) ? partition_.left(d) : -1;
+  const int right = partition_.has_right(d) ? partition_.right(d) : -1;
+  auto scan = [&](int e) {
+    const std::vector<std::uint32_t>& band = domains_[e]->band_touched();
+    const std::vector<std::uint8_t>& owned = domains_[e]->band_owned();
+    for (std::size_t k = 0; k < band.size(); ++k) {
+      const std::uint32_t i = band[k];
+      if (stamp[i] != epoch) {
+        stamp[i] = epoch;
+        who[i] = nobody;
+        cand.push_back(i);
+      }
+      if (owned[k]) who[i] = static_cast<std::uint16_t>(e);
+    }
+  };
+  scan(d);
+  if (left >= 0) scan(left);
+  if (right >= 0 && right != left) scan(right);
+  auto claims = [&](int x, std::uint32_t i) {
+    const Domain& dom = *domains_[x];
+    return dom.known(i) && (dom.cell_role(dom.sphere(i).cell) & role_owned);
+  };
+  std::vector<Refresh>& out = staged_[d];
+  out.clear();
+  for (const std::uint32_t i : cand) {
+    int o = who[i];
+    if (o == nobody) {
+      // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
+      // unchanged -- if that owner still has it in an owned column (else it went beyond).
+      const int prev = owner_[i];
+      o = (prev == d || prev == left || prev == right) && claims(prev, i) ? prev : -1;
+    }
+    if (o == d) continue;
+    if (o >= 0) {
+      const Domain& src = *domains_[o];
+      const Sphere& s = src.sphere(i);
+      if (me.cell_role(s.cell) & role_known) {
+        out.push_back({s, src.plan(i), src.image_x(i), src.image_y(i), i, true});
+        continue;
+      }
+    }
+    if (me.known(i)) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
+  }
+}
+
+void ParallelEventDrivenEngine::apply_halo(int d) {
+  Domain& me = *domains_[d];
+  for (const Refresh& r : staged_[d]) {
+    if (r.keep)
+      me.adopt(r.index, r.sphere, r.plan, r.image_x, r.image_y);
+    else
+      me.forget(r.index);
+  }
+  // Ownership changes happen only in bands: record them (snapshots, the next refresh).
+  const std::vector<std::uint32_t>& band = me.band_touched();
+  const std::vector<std::uint8_t>& owned = me.band_owned();
+  for (std::size_t k = 0; k < band.size(); ++k)
+    if (owned[k]) owner_[band[k]] = static_cast<std::uint16_t>(d);
+}
+
+void ParallelEventDrivenEngine::gather_columns(int d, const StripPartition& next) {
+  Domain& me = *domains_[d];
+  const std::vector<std::uint8_t>& now_roles = me.column_roles();
+  const std::vector<std::uint8_t> next_roles = next.column_roles(d);
+  const CellGrid& g = me.grid();
+  for (int c = 0; c < g.nx(); ++c) {
+    if (!(next_roles[c] & role_known) || (now_roles[c] & role_known)) continue;
+    const Domain& src = *domains_[partition_.owner_of_column(c)];
+    for (int cy = 0; cy < g.ny(); ++cy)
+      for (std::int32_t j = src.grid().head(g.index(c, cy)); j != CellGrid::empty; j = src.grid().next(j)) {
+        const auto i = static_cast<std::uint32_t>(j);
+        me.adopt(i, src.sphere(i), src.plan(i), src.image_x(i), src.image_y(i));
+      }
+  }
+}
+
+void ParallelEventDrivenEngine::prune_columns(int d, const StripPartition& next) {
+  Domain& me = *domains_[d];
+  const std::vector<std::uint8_t> now_roles = me.column_roles();
+  const std::vector<std::uint8_t> next_roles = next.column_roles(d);
+  const CellGrid& g = me.grid();
+  std::vector<std::uint32_t> gone;
+  for (int c = 0; c < g.nx(); ++c) {
+    const bool lose = (now_roles[c] & role_known) && !(next_roles[c] & role_known);
+    const bool gain_owner = (next_roles[c] & role_owned) && !(now_roles[c] & role_owned);
+    if (!lose && !gain_owner) continue;
+    for (int cy = 0; cy < g.ny(); ++cy)
+      for (std::int32_t j = g.head(g.index(c, cy)); j != CellGrid::empty; j = g.next(j)) {
+        if (lose) gone.push_back(static_cast<std::uint32_t>(j));
+        if (gain_owner) owner_[j] = static_cast<std::uint16_t>(d);
+      }
+  }
+  for (const std::uint32_t i : gone) me.forget(i);
+  me.set_roles(next_roles);
+}
+
+void ParallelEventDrivenEngine::snapshot(ParticleSnapshot& out) const {
+  const std::size_t n = owner_.size();
+  out.resize(n);
+  out.time = origin_ + now_;
+  const double g = scene_.driving.gravity;
+  const bool slit = scene_.geometry == Geometry::slit;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Domain& src = *domains_[owner_[i]];
+    Sphere s = src.sphere(static_cast<std::uint32_t>(i));
+    // The serial engine's advance_sphere and wrapping, so snapshots agree bit for bit.
+    const double dt = now_ - s.t;
+    s.x += s.vx * dt;
+    s.y += s.vy * dt;
+    s.z += (s.vz - 0.5 * g * dt) * dt;
+    s.vz -= g * dt;
+    int ix = src.image_x(static_cast<std::uint32_t>(i)), iy = src.image_y(static_cast<std::uint32_t>(i));
+    if (!slit) {
+      if (s.x < 0.0) { s.x += scene_.Lx; --ix; }
+      else if (s.x >= scene_.Lx) { s.x -= scene_.Lx; ++ix; }
+    }
+    if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
+    else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
+    out.x[i] = s.x; out.y[i] = s.y; out.z[i] = s.z;
+    out.vx[i] = s.vx; out.vy[i] = s.vy; out.vz[i] = s.vz;
+    out.image_x[i] = ix;
+    out.image_y[i] = iy;
+  }
+}
+
+Tally ParallelEventDrivenEngine::take_tally() {
+  Tally t;
+  for (auto& d : domains_) t += d->take_tally();
+  totals_ += t;
+  return t;
+}
+
+void ParallelEventDrivenEngine::set_amplitude(double amplitude) {
+  const int D = static_cast<int>(domains_.size());
+#pragma omp parallel for num_threads(threads_) schedule(static, 1)
+  for (int d = 0; d < D; ++d) domains_[d]->set_amplitude(amplitude, now_);
+}
+
+double ParallelEventDrivenEngine::max_overlap() const {
+  // The serial engine's independent check, on the assembled snapshot.
+  ParticleSnapshot p;
+  snapshot(p);
+  const std::size_t n = p.size();
+  const bool slit = scene_.geometry == Geometry::slit;
+  const double sigma = scene_.diameter;
+  CellGrid grid(scene_.Lx, scene_.Ly, sigma, !slit, n);
+  for (std::uint32_t i = 0; i < n; ++i) grid.insert(grid.locate(p.x[i], p.y[i]), i);
+  double worst = 0.0;
+  const kernels::PlateDrive& drive = domains_[0]->drive();
+  const double off = kernels::plate_offset(drive, now_);
+  const double z_lo = -0.5 * scene_.Lz + 0.5 * sigma, z_hi = 0.5 * scene_.Lz - 0.5 * sigma;
+  const double wall_lo = 0.5 * sigma, wall_hi = scene_.Lx - 0.5 * sigma;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    worst = std::max(worst, z_lo + off - p.z[i]);
+    worst = std::max(worst, p.z[i] - (z_hi + off));
+    if (slit) worst = std::max({worst, wall_lo - p.x[i], p.x[i] - wall_hi});
+    const std::uint32_t c = grid.locate(p.x[i], p.y[i]);
+    const int cx = grid.cx(c), cy = grid.cy(c);
+    for (int ddy = -1; ddy <= 1; ++ddy)
+      for (int ddx = -1; ddx <= 1; ++ddx) {
+        int jx = cx + ddx;
+        const int jy = (cy + ddy + grid.ny()) % grid.ny();
+        if (jx < 0 || jx >= grid.nx()) {
+          if (slit) continue;
+          jx = (jx + grid.nx()) % grid.nx();
+        }
+        for (std::int32_t j = grid.head(grid.index(jx, jy)); j != CellGrid::empty; j = grid.next(j)) {
+          if (static_cast<std::uint32_t>(j) <= i) continue;
+          double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j];
+          if (!slit) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
+          dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
+          const double dz = p.z[i] - p.z[j];
+          worst = std::max(worst, sigma - std::sqrt(dx * dx + dy * dy + dz * dz));
+        }
+      }
+  }
+  return worst;
+}
+
+std::vector<edmd::EventRecord> ParallelEventDrivenEngine::event_log() const {
+  std::vector<edmd::EventRecord> all;
+  for (const auto& d : domains_) all.insert(all.end(), d->event_log().begin(), d->event_log().end());
+  std::sort(all.begin(), all.end(), [](const edmd::EventRecord& a, const edmd::EventRecord& b) {
+    if (a.time != b.time) return a.time < b.time;
+    if (a.i != b.i) return a.i < b.i;
+    if (a.j != b.j) return a.j < b.j;
+    return a.kind < b.kind;
+  });
+  return all;
+}
+
+const ParallelStats& ParallelEventDrivenEngine::stats() const {
+  stats_cache_ = stats_;
+  stats_cache_.work = {};
+  for (const auto& d : domains_) {
+    const DomainWork& w = d->work();
+    stats_cache_.work.events += w.events;
+    stats_cache_.work.halo_events += w.halo_events;
+    stats_cache_.work.zone_events += w.zone_events;
+    stats_cache_.work.journal += w.journal;
+    stats_cache_.work.drops += w.drops;
+    stats_cache_.work.adopted += w.adopted;
+    stats_cache_.work.rerun_events += w.rerun_events;
+  }
+  for (const auto& c : clocks_) {
+    stats_cache_.run_s += c.run;
+    stats_cache_.run_cpu_s += c.run_cpu;
+    stats_cache_.imbalance_wait_s += c.wait;
+    stats_cache_.check_s += c.check;
+    stats_cache_.rerun_s += c.rerun;
+    stats_cache_.sync_s += c.sync;
+    stats_cache_.rebalance_s += c.rebalance;
+  }
+  return stats_cache_;
+}
+
+std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_stats() const {
+  const ParallelStats& s = stats();
+  const double ev = std::max<double>(1.0, static_cast<double>(s.work.events));
+  std::uint64_t stale = 0;
+  for (const auto& d : domains_) stale += d->stale_events();
+  return {{"stale_predictions", static_cast<double>(stale)},
+          {"cells_x", static_cast<double>(partition_.nx())},
+          {"halo_columns", static_cast<double>(partition_.halo())},
+          {"windows", static_cast<double>(s.windows)},
+          {"failed_windows", static_cast<double>(s.failed_windows)},
+          {"rebalances", static_cast<double>(s.rebalances)},
+          {"halo_event_fraction", s.work.halo_events / ev},
+          {"zone_event_fraction", s.work.zone_events / ev},
+          {"rerun_event_fraction", s.work.rerun_events / ev},
+          {"imbalance_event_fraction", s.excess_events * domains() / ev},
+          {"halo_refreshes", static_cast<double>(s.work.adopted)},
+          {"last_imbalance", last_imbalance_},
+          {"seconds_run", s.run_s},
+          {"cpu_seconds_run", s.run_cpu_s},
+          {"seconds_imbalance_wait", s.imbalance_wait_s},
+          {"seconds_check", s.check_s},
+          {"seconds_rerun", s.rerun_s},
+          {"seconds_sync", s.sync_s},
+          {"seconds_rebalance", s.rebalance_s}};
+}
+
+std::unique_ptr<Engine> make_parallel_event_driven_engine(const Scene& scene, const ParticleSnapshot& initial,
+                                                          double phase, int threads) {
+  ParallelOptions o;
+  o.threads = threads;
+  if (threads <= 1 || strips_that_fit(scene, threads, o.halo) <= 1)
+    return std::make_unique<edmd::EventDrivenEngine<edmd::MinHeapQueue>>(scene, initial, phase);
+  return std::make_unique<ParallelEventDrivenEngine>(scene, initial, phase, o);
+}
+
+}  // namespace shaker::pedmd

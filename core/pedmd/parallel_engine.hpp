@@ -1,0 +1,135 @@
+#pragma once
+/// \file
+/// The parallel exact event-driven engine (issue 5; design and argument in docs/parallel.md).
+///
+/// The box is cut into strips of cell columns, one per domain (domain.hpp); each domain also
+/// simulates a halo of its neighbours' columns. Time advances in windows [T, T + dt): every
+/// domain runs its own calendar through the window with no communication at all, cross-
+/// boundary collisions and crossings included (both sides compute them). At the barrier the
+/// two simulations of every boundary's zone columns are compared event by event; they agree
+/// up to time t_c only if both are the serial dynamics up to t_c. If they disagree (an error
+/// from the outer halo edge reached the boundary) every domain is rolled back to T and re-run
+/// to t_c. Then each domain refreshes its halo from the owners and the next window starts.
+/// Strip boundaries move to equalise events per domain.
+///
+/// With exact arithmetic replicated from the serial engine, the executed events are those of
+/// the serial engine (tests/test_parallel_edmd.cpp compares event logs). With threads == 1 the
+/// factory returns the serial engine itself.
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/edmd/sphere.hpp"
+#include "core/engine/engine.hpp"
+#include "core/pedmd/domain.hpp"
+#include "core/pedmd/strip_partition.hpp"
+#include "core/scene/scene.hpp"
+
+namespace shaker::pedmd {
+
+struct ParallelOptions {
+  int threads = 2;
+  int domains = 0;                 ///< strips; 0 = one per thread. Results depend on this only.
+  int halo = 4;                    ///< halo columns on each side of a strip
+  double window_events = 16000;    ///< target events per domain per window, at most ...
+  double window_events_per_sphere = 0.4;  ///< ... this many per sphere of the domain: the error
+                                          ///< from the halo edge spreads with events per sphere
+  int rebalance_every = 32;        ///< windows between load checks; 0 = fixed strips
+  double rebalance_threshold = 0.02;  ///< relative imbalance of events that triggers a move
+  bool event_log = false;          ///< keep every executed event (tests)
+};
+
+/// Where the time goes (seconds summed over threads) and what the scheme did.
+struct ParallelStats {
+  std::uint64_t windows = 0, failed_windows = 0, rebalances = 0;
+  /// Sum over windows of (events of the busiest strip - mean events per strip): the imbalance
+  /// in events that the barrier after each window waits for.
+  double excess_events = 0;
+  double run_s = 0, run_cpu_s = 0, imbalance_wait_s = 0, check_s = 0, rerun_s = 0, sync_s = 0, rebalance_s = 0;
+  DomainWork work;  ///< summed over domains
+};
+
+class ParallelEventDrivenEngine final : public Engine {
+ public:
+  ParallelEventDrivenEngine(const Scene& scene, const ParticleSnapshot& initial, double phase,
+                            ParallelOptions options = {});
+  ~ParallelEventDrivenEngine() override;
+
+  std::string name() const override { return "event-driven"; }
+  std::size_t size() const override { return owner_.size(); }
+  double time() const override { return origin_ + now_; }
+  void advance_to(double t) override;
+  void snapshot(ParticleSnapshot& out) const override;
+  Tally take_tally() override;
+  void set_amplitude(double amplitude) override;
+  double max_overlap() const override;
+  int threads() const override { return threads_; }
+  int domains() const override { return static_cast<int>(domains_.size()); }
+  std::vector<std::pair<std::string, double>> extra_stats() const override;
+
+  /// Counters and per-phase times so far (times summed over threads).
+  const ParallelStats& stats() const;
+  const StripPartition& partition() const { return partition_; }
+  /// Every owned event executed so far, sorted by (time, sphere, partner, kind); needs
+  /// options.event_log.
+  std::vector<edmd::EventRecord> event_log() const;
+  /// Events (pair, plate, wall, cell) executed so far, all windows.
+  Tally totals() const { return totals_; }
+
+ private:
+  struct ThreadClock;
+  template <class Guard>
+  void window_loop(int tid, int nthreads, double t_stop, Guard& guarded, std::atomic<bool>& error_flag);
+  void gather_halo(int d);
+  void apply_halo(int d);
+  void decide_next_window(double t_stop, double t_commit, bool failed);
+  void gather_columns(int d, const StripPartition& next);
+  void prune_columns(int d, const StripPartition& next);
+
+  Scene scene_;
+  ParallelOptions options_;
+  int threads_;
+  /// The serial engine's clock: absolute time = origin_ + local time; every rebase_interval of
+  /// local time the origin moves forward (same moments as the serial engine, so same roundoff).
+  static constexpr double rebase_interval = 100.0;
+  double origin_;
+  double now_;
+  StripPartition partition_, next_partition_;
+  std::vector<std::unique_ptr<Domain>> domains_;
+  std::vector<std::uint16_t> owner_;  ///< domain that owns each sphere (authoritative copy)
+  std::vector<std::vector<std::uint32_t>> sync_stamp_, candidates_;
+  std::vector<std::vector<std::uint16_t>> claim_;
+  std::vector<std::uint32_t> sync_epoch_;
+
+  // Window decisions, written by thread 0 between barriers.
+  double window_start_ = 0, window_end_ = 0, dt_ = 1e-4, target_events_ = 0, max_target_events_ = 0;
+  struct Refresh {
+    edmd::Sphere sphere;
+    edmd::Plan plan;
+    std::int32_t image_x, image_y;
+    std::uint32_t index;
+    bool keep;  ///< false: forget the sphere
+  };
+  std::vector<std::vector<Refresh>> staged_;
+  bool rebalance_due_ = false, failed_ = false;
+  std::vector<double> load_since_check_;
+  int windows_since_check_ = 0;
+
+  int stuck_ = 0;
+  double last_imbalance_ = 0;
+
+  ParallelStats stats_;
+  mutable ParallelStats stats_cache_;
+  std::vector<ThreadClock> clocks_;
+  Tally totals_;
+};
+
+/// The engine for `threads` threads: the serial engine for threads <= 1 (bit-identical by
+/// construction), the parallel engine otherwise. A box too narrow for that many strips (each
+/// needs 2 halo + 2 columns) gets fewer; if only one fits, the serial engine.
+std::unique_ptr<Engine> make_parallel_event_driven_engine(const Scene& scene, const ParticleSnapshot& initial,
+                                                          double phase, int threads);
+
+}  // namespace shaker::pedmd

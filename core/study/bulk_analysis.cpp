@@ -1,0 +1,293 @@
+#include "core/study/bulk_analysis.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/observe/observer.hpp"
+
+namespace shaker::study {
+
+using observe::json_number;
+
+double relaxation_time(const analysis::RelaxationFit& fit, double* error) {
+  // exponential: |Y - Y_inf| ~ exp(-t/tau) -> 1/e at tau. Haff: (1 + t/t0)^-2 = 1/e at
+  // t = t0 (sqrt(e) - 1).
+  const double f =
+      fit.model == analysis::RelaxationModel::exponential ? 1.0 : std::sqrt(std::exp(1.0)) - 1.0;
+  if (error) *error = f * fit.p_error[2];
+  return f * fit.p[2];
+}
+
+RelaxationResult analyse_relaxation(const Series& s, double t_min) {
+  RelaxationResult out;
+  std::vector<double> t, y, e;
+  const bool has_err = s.error.size() == s.t.size();
+  for (std::size_t i = 0; i < s.t.size(); ++i) {
+    if (s.t[i] < t_min || !std::isfinite(s.value[i])) continue;
+    t.push_back(s.t[i]);
+    y.push_back(s.value[i]);
+    if (has_err) e.push_back(s.error[i]);
+  }
+  if (t.size() < 6) return out;
+  // Zero errors (a bin with identical realizations) would get infinite weight.
+  if (has_err) {
+    double mean_err = 0;
+    for (double x : e) mean_err += x / e.size();
+    if (!(mean_err > 0)) e.clear();
+    for (double& x : e) x = std::max(x, 1e-3 * mean_err);
+  }
+  out.choice = analysis::classify_relaxation(t, y, e);
+  const analysis::RelaxationFit& best = out.choice.best == analysis::RelaxationModel::exponential
+                                            ? out.choice.exponential
+                                            : out.choice.haff;
+  out.model = out.choice.best == analysis::RelaxationModel::exponential ? "exponential" : "haff";
+  out.time = relaxation_time(best, &out.time_error);
+  // A relaxation time far beyond the window (a flat or noisy series) is no measurement.
+  const double window = t.back() - t.front();
+  out.ok = best.converged && std::isfinite(out.time) && std::isfinite(out.time_error) &&
+           out.time > 0 && out.time < 10 * window;
+  out.y_inf = best.p[0];
+  out.y_inf_error = best.p_error[0];
+  return out;
+}
+
+ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o) {
+  ExtremumTrack e;
+  for (std::size_t i = 0; i < c.t.size(); ++i) {
+    std::vector<double> h = c.h[i], err = c.error[i];
+    if (o.subtract_offset)
+      for (double& x : h) x -= c.offset[i];
+    // Bins without any spread over realizations (empty bins at r < sigma) get the smallest
+    // positive error of the row: the fit needs sigma > 0.
+    double floor = std::numeric_limits<double>::infinity();
+    for (double x : err)
+      if (x > 0) floor = std::min(floor, x);
+    if (!std::isfinite(floor)) continue;
+    for (double& x : err) x = x > 0 ? x : floor;
+    const analysis::Extremum x =
+        analysis::rightmost_extremum(c.r, h, err, o.r_min, o.half_width, o.n_sigma);
+    if (!x.found || !(x.r > 0)) continue;
+    e.t.push_back(c.t[i]);
+    e.r.push_back(x.r);
+    e.r_error.push_back(x.r_error);
+    e.h.push_back(x.h);
+    e.h_error.push_back(x.h_error);
+    e.is_maximum.push_back(x.is_maximum ? 1 : 0);
+  }
+  return e;
+}
+
+std::size_t best_split(const std::vector<double>& x, const std::vector<double>& y,
+                       const std::vector<double>& sigma) {
+  const std::size_t n = x.size();
+  if (n < 6) return 0;
+  std::size_t best = 0;
+  double best_chi2 = std::numeric_limits<double>::infinity();
+  for (std::size_t b = 3; b + 3 <= n; ++b) {
+    auto part = [&](std::size_t lo, std::size_t hi) {
+      std::vector<double> xs(x.begin() + lo, x.begin() + hi), ys(y.begin() + lo, y.begin() + hi),
+          ss;
+      if (!sigma.empty()) ss.assign(sigma.begin() + lo, sigma.begin() + hi);
+      return analysis::fit_power_law(xs, ys, ss, 0.0, std::numeric_limits<double>::infinity()).chi2;
+    };
+    const double chi2 = part(0, b) + part(b, n);
+    if (chi2 < best_chi2) {
+      best_chi2 = chi2;
+      best = b;
+    }
+  }
+  return best;
+}
+
+namespace {
+analysis::PowerLawFit power_fit(const std::vector<double>& x, const std::vector<double>& y,
+                                const std::vector<double>& s) {
+  analysis::PowerLawFit f;
+  std::vector<double> xs, ys, ss;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (x[i] > 0 && y[i] > 0) {
+      xs.push_back(x[i]);
+      ys.push_back(y[i]);
+      if (!s.empty()) ss.push_back(std::max(s[i], 1e-12 * y[i]));
+    }
+  if (xs.size() < 2) return f;
+  std::vector<double> distinct(xs);
+  std::sort(distinct.begin(), distinct.end());
+  if (distinct.front() == distinct.back()) return f;
+  return analysis::fit_power_law(xs, ys, ss, 0.0, std::numeric_limits<double>::infinity());
+}
+}  // namespace
+
+PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min, double ve_t_max,
+                                      double crossover) {
+  PropagationResult out;
+  if (e.size() < 2) return out;
+  std::vector<double> t, r, s;
+  for (std::size_t i = 0; i < e.size(); ++i)
+    if (e.t[i] >= ve_t_min && e.t[i] <= ve_t_max) {
+      t.push_back(e.t[i]);
+      r.push_back(e.r[i]);
+      s.push_back(std::max(e.r_error[i], 1e-6));
+    }
+  if (t.size() < 2) {
+    t = e.t;
+    r = e.r;
+    s.clear();
+    for (double x : e.r_error) s.push_back(std::max(x, 1e-6));
+  }
+  out.window_min = t.front();
+  out.window_max = t.back();
+  if (t.front() != t.back()) {
+    out.ve_fit = analysis::fit_linear(t, r, s);
+    out.v_e = out.ve_fit.b;
+    out.v_e_error = out.ve_fit.b_error;
+    out.ok = true;
+  }
+  // Regimes.
+  const std::size_t n = e.size();
+  std::vector<double> habs(n);
+  for (std::size_t i = 0; i < n; ++i) habs[i] = std::abs(e.h[i]);
+  std::size_t split = 0;
+  if (crossover > 0) {
+    split =
+        static_cast<std::size_t>(std::lower_bound(e.t.begin(), e.t.end(), crossover) - e.t.begin());
+    if (split < 2 || split + 2 > n)
+      split = 0;
+    else
+      out.crossover = crossover;
+  } else {
+    split = best_split(e.t, e.r, e.r_error);
+    if (split > 0) out.crossover = std::sqrt(e.t[split - 1] * e.t[split]);
+  }
+  auto regime = [&](const std::string& name, std::size_t lo, std::size_t hi) {
+    Regime g;
+    g.name = name;
+    g.t_min = e.t[lo];
+    g.t_max = e.t[hi - 1];
+    g.points = hi - lo;
+    const std::vector<double> tt(e.t.begin() + lo, e.t.begin() + hi),
+        rr(e.r.begin() + lo, e.r.begin() + hi), re(e.r_error.begin() + lo, e.r_error.begin() + hi),
+        hh(habs.begin() + lo, habs.begin() + hi),
+        he(e.h_error.begin() + lo, e.h_error.begin() + hi);
+    g.alpha = power_fit(tt, rr, re);
+    g.beta = power_fit(rr, hh, he);
+    return g;
+  };
+  if (split == 0) {
+    out.regimes.push_back(regime("all", 0, n));
+  } else {
+    out.regimes.push_back(regime("short", 0, split));
+    out.regimes.push_back(regime("long", split, n));
+  }
+  return out;
+}
+
+RescaledCorrelation rescale(const CorrelationData& c, const ExtremumTrack& e,
+                            bool subtract_offset) {
+  RescaledCorrelation out;
+  for (std::size_t j = 0; j < e.size(); ++j) {
+    const auto it = std::find(c.t.begin(), c.t.end(), e.t[j]);
+    if (it == c.t.end()) continue;
+    const std::size_t i = static_cast<std::size_t>(it - c.t.begin());
+    std::vector<double> x(c.r.size()), y(c.r.size());
+    for (std::size_t b = 0; b < c.r.size(); ++b) {
+      x[b] = c.r[b] / e.r[j];
+      y[b] = (c.h[i][b] - (subtract_offset ? c.offset[i] : 0.0)) / std::abs(e.h[j]);
+    }
+    out.t.push_back(e.t[j]);
+    out.x.push_back(std::move(x));
+    out.y.push_back(std::move(y));
+  }
+  return out;
+}
+
+BrownianReference brownian_reference(const CorrelationData& c, double s_i, double s_f, double rho,
+                                     double d_f) {
+  BrownianReference b;
+  b.s_i = s_i;
+  b.s_f = s_f;
+  b.rho = rho;
+  b.d_f = d_f;
+  for (std::size_t i = 0; i < c.t.size(); ++i) {
+    const double t = c.t[i];
+    b.t.push_back(t);
+    if (!(t > 0) || !(d_f > 0)) {
+      b.r_d.push_back(0.0);
+      b.h_d_at_r_d.push_back(0.0);
+      b.h.emplace_back(c.r.size(), 0.0);
+      continue;
+    }
+    b.r_d.push_back(analysis::brownian_r_d(d_f, t));
+    b.h_d_at_r_d.push_back(analysis::brownian_h_at_r_d(t, s_i, s_f, rho, d_f));
+    std::vector<double> h(c.r.size());
+    for (std::size_t k = 0; k < c.r.size(); ++k)
+      h[k] = analysis::brownian_h(c.r[k], t, s_i, s_f, rho, d_f);
+    b.h.push_back(std::move(h));
+  }
+  return b;
+}
+
+nlohmann::json to_json(const RelaxationResult& r) {
+  nlohmann::json j;
+  j["ok"] = r.ok;
+  if (!r.ok && r.model.empty()) return j;
+  j["model"] = r.model;
+  j["relaxation_time"] = {{"value", json_number(r.time)}, {"error", json_number(r.time_error)}};
+  j["final_value"] = {{"value", json_number(r.y_inf)}, {"error", json_number(r.y_inf_error)}};
+  j["delta_aic"] = json_number(r.choice.delta_aic);
+  auto fit = [](const analysis::RelaxationFit& f) {
+    return nlohmann::json{
+        {"p", {json_number(f.p[0]), json_number(f.p[1]), json_number(f.p[2])}},
+        {"p_error",
+         {json_number(f.p_error[0]), json_number(f.p_error[1]), json_number(f.p_error[2])}},
+        {"chi2_per_dof", json_number(f.chi2_per_dof())},
+        {"aic", json_number(f.aic)},
+        {"converged", f.converged}};
+  };
+  j["exponential"] = fit(r.choice.exponential);
+  j["exponential"]["parameters"] = "Y_inf, Y_0, tau";
+  j["haff"] = fit(r.choice.haff);
+  j["haff"]["parameters"] = "T_inf, T0, t0";
+  return j;
+}
+
+nlohmann::json to_json(const ExtremumTrack& e) {
+  return {{"t", e.t},
+          {"r_E", e.r},
+          {"r_E_error", e.r_error},
+          {"h_E", e.h},
+          {"h_E_error", e.h_error},
+          {"is_maximum", e.is_maximum}};
+}
+
+nlohmann::json to_json(const analysis::PowerLawFit& f) {
+  return {{"value", json_number(f.exponent)},
+          {"error", json_number(f.exponent_error)},
+          {"prefactor", json_number(f.prefactor)},
+          {"chi2", json_number(f.chi2)},
+          {"dof", f.dof}};
+}
+
+nlohmann::json to_json(const PropagationResult& p, double plate_speed) {
+  nlohmann::json j;
+  j["ok"] = p.ok;
+  j["v_E"] = {{"value", json_number(p.v_e)}, {"error", json_number(p.v_e_error)}};
+  if (plate_speed > 0)
+    j["v_E_over_AF_omega"] = {{"value", json_number(p.v_e / plate_speed)},
+                              {"error", json_number(p.v_e_error / plate_speed)}};
+  j["window"] = {p.window_min, p.window_max};
+  j["crossover_time"] = p.crossover > 0 ? json_number(p.crossover) : nlohmann::json(nullptr);
+  nlohmann::json regimes = nlohmann::json::array();
+  for (const auto& g : p.regimes)
+    regimes.push_back({{"name", g.name},
+                       {"t_min", g.t_min},
+                       {"t_max", g.t_max},
+                       {"points", g.points},
+                       {"alpha", to_json(g.alpha)},
+                       {"beta", to_json(g.beta)}});
+  j["regimes"] = regimes;
+  return j;
+}
+
+}  // namespace shaker::study

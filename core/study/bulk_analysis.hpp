@@ -1,0 +1,95 @@
+#pragma once
+/// \file
+/// Analyses of one bulk run (PHYSICS.md "Analyses"), on top of the fits of core/analysis/fits:
+///  - relaxation of T(t), P_int(t) after a quench: exponential vs Haff's law (AIC choice) and
+///    the relaxation time t_rel, the time at which the fitted |Y - Y_inf| has fallen to 1/e of
+///    its jump (exponential: tau; Haff: t0 (sqrt(e) - 1)), comparable across models;
+///  - the rightmost extremum of h(r, t) beyond r_min at each correlation time: r_E(t), h_E(t);
+///  - v_E from a straight-line fit of r_E(t) over a time window; alpha (r_E ~ t^alpha) and beta
+///    (|h_E| ~ r_E^beta) in a short- and a long-time regime split at a crossover time (given,
+///    or the split minimising the total chi^2 of the two power-law fits of r_E(t));
+///  - the rescaled collapse h/|h_E| versus r/r_E;
+///  - the Brownian reference h_D(r, t), r_D(t) = sqrt(4 D_F t), h_D(r_D) (S_I, S_F, D_F from
+///    steady-state runs at A_I and A_F).
+/// Results are plain structs with their errors, plus to_json for the CLI and the files.
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/analysis/fits.hpp"
+#include "core/study/run_data.hpp"
+
+namespace shaker::study {
+
+struct RelaxationResult {
+  bool ok = false;
+  analysis::RelaxationChoice choice;
+  std::string model;                      ///< "exponential" or "haff"
+  double time = 0.0, time_error = 0.0;    ///< t_rel (tau0)
+  double y_inf = 0.0, y_inf_error = 0.0;  ///< fitted final value
+};
+/// 1/e time of a fitted relaxation law and its error.
+double relaxation_time(const analysis::RelaxationFit& fit, double* error = nullptr);
+/// Fits both laws to s over t >= t_min; `ok` false when there are fewer than 6 points, the
+/// better fit did not converge, or its t_rel is not in (0, 10 x the time window).
+RelaxationResult analyse_relaxation(const Series& s, double t_min = 0.0);
+
+struct ExtremumOptions {
+  double r_min = 5.0;           ///< sigma: only beyond the liquid structure
+  double half_width = 2.0;      ///< sigma: smoothing and quadratic-fit half width
+  double n_sigma = 4.0;         ///< significance of a candidate
+  bool subtract_offset = true;  ///< remove the O(1/N) offset of h first
+};
+struct ExtremumTrack {
+  std::vector<double> t, r, r_error, h, h_error;  ///< only correlation times with an extremum
+  std::vector<int> is_maximum;
+  std::size_t size() const { return t.size(); }
+};
+ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o = {});
+
+struct Regime {
+  std::string name;  ///< "short", "long" or "all"
+  double t_min = 0.0, t_max = 0.0;
+  std::size_t points = 0;
+  analysis::PowerLawFit alpha;  ///< r_E ~ t^alpha
+  analysis::PowerLawFit beta;   ///< |h_E| ~ r_E^beta
+};
+struct PropagationResult {
+  bool ok = false;
+  analysis::LinearFit ve_fit;  ///< r_E = a + v_E t
+  double v_e = 0.0, v_e_error = 0.0;
+  double window_min = 0.0, window_max = 0.0;
+  double crossover = 0.0;  ///< tau0; 0 = a single regime
+  std::vector<Regime> regimes;
+};
+/// v_E over [ve_t_min, ve_t_max] (all points when the window holds fewer than 2); regimes
+/// split at `crossover` (> 0) or automatically (>= 6 points; else one regime "all").
+PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min = 0.0,
+                                      double ve_t_max = 1e300, double crossover = 0.0);
+/// Index b (3 <= b <= n-3) of the split of the power-law fits of y(x) into [0, b), [b, n)
+/// with the smallest total chi^2; 0 when n < 6.
+std::size_t best_split(const std::vector<double>& x, const std::vector<double>& y,
+                       const std::vector<double>& sigma);
+
+struct RescaledCorrelation {
+  std::vector<double> t;
+  std::vector<std::vector<double>> x, y;  ///< r/r_E and h/|h_E| per time of the track
+};
+RescaledCorrelation rescale(const CorrelationData& c, const ExtremumTrack& e,
+                            bool subtract_offset = true);
+
+struct BrownianReference {
+  double s_i = 0.0, s_f = 0.0, rho = 0.0, d_f = 0.0;
+  std::vector<double> t, r_d, h_d_at_r_d;  ///< at each correlation time
+  std::vector<std::vector<double>> h;      ///< h_D(r, t) on the r bins
+};
+BrownianReference brownian_reference(const CorrelationData& c, double s_i, double s_f, double rho,
+                                     double d_f);
+
+nlohmann::json to_json(const RelaxationResult& r);
+nlohmann::json to_json(const ExtremumTrack& e);
+nlohmann::json to_json(const PropagationResult& p, double plate_speed);
+nlohmann::json to_json(const analysis::PowerLawFit& f);
+
+}  // namespace shaker::study

@@ -1,0 +1,456 @@
+#include "core/study/studies.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+#include <stdexcept>
+
+#include "core/run/protocol.hpp"
+#include "core/scene/scene_toml.hpp"
+#include "core/study/analyze.hpp"
+
+namespace shaker::study {
+
+namespace fs = std::filesystem;
+
+StudyKind parse_study_kind(const std::string& s) {
+  if (s == "bulk-steady") return StudyKind::bulk_steady;
+  if (s == "bulk-quench") return StudyKind::bulk_quench;
+  if (s == "slit-steady") return StudyKind::slit_steady;
+  if (s == "slit-quench") return StudyKind::slit_quench;
+  throw std::invalid_argument("unknown study '" + s +
+                              "': allowed bulk-steady, bulk-quench, slit-steady, slit-quench");
+}
+
+Budget parse_budget(const std::string& s) {
+  if (s == "tiny") return Budget::tiny;
+  if (s == "small") return Budget::small;
+  if (s == "medium") return Budget::medium;
+  if (s == "paper") return Budget::paper;
+  throw std::invalid_argument("unknown budget '" + s + "': allowed tiny, small, medium, paper");
+}
+
+const char* to_string(StudyKind k) {
+  switch (k) {
+    case StudyKind::bulk_steady:
+      return "bulk-steady";
+    case StudyKind::bulk_quench:
+      return "bulk-quench";
+    case StudyKind::slit_steady:
+      return "slit-steady";
+    case StudyKind::slit_quench:
+      return "slit-quench";
+  }
+  return "?";
+}
+
+const char* to_string(Budget b) {
+  switch (b) {
+    case Budget::tiny:
+      return "tiny";
+    case Budget::small:
+      return "small";
+    case Budget::medium:
+      return "medium";
+    case Budget::paper:
+      return "paper";
+  }
+  return "?";
+}
+
+double events_per_sphere_time(double a) {
+  // Measured at rho = 0.5, L = 40, every event kind (pair, plate, wall, cell crossing) per
+  // sphere per tau0: 2.2 at A1, 3.4 at A2, 34.7 at A3; linear in between (the rate follows
+  // the temperature, roughly (A omega)^2 at strong driving).
+  const double a1 = amplitudes[0], a2 = amplitudes[1], a3 = amplitudes[2];
+  if (a <= a1) return 2.2;
+  if (a <= a2) return 2.2 + (a - a1) / (a2 - a1) * 1.2;
+  if (a <= a3) return 3.4 + (a - a2) / (a3 - a2) * 31.3;
+  return 34.7 * (a / a3) * (a / a3);
+}
+
+namespace {
+
+struct Params {
+  double L, equilibrate, steady_time, quench_time, slit_time, slit_quench_time, ly;
+  int k_steady, k_quench, k_slit, k_slit_quench, corr_times;
+  double corr_window;
+  int corr_samples;
+  std::vector<double> lx;
+  std::vector<std::pair<int, int>> slit_protocols;  // indices into amplitudes
+};
+
+Params params(Budget b) {
+  const std::vector<std::pair<int, int>> strong = {{0, 2}, {2, 0}};
+  const std::vector<std::pair<int, int>> every = {{0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}};
+  switch (b) {
+    case Budget::tiny:
+      return {20, 8, 16, 8, 16, 8, 20, 2, 2, 1, 2, 5, 0.5, 2, {5, 10, 20}, strong};
+    case Budget::small:
+      return {40, 40, 300, 30, 100, 40, 40, 2, 32, 4, 8, 8, 2.0, 2, {5, 10, 20, 40}, strong};
+    case Budget::medium:
+      return {100,  100, 200, 100, 200, 100, 100, 4, 16, 2, 8, 12, 2.0, 5, {5, 10, 20, 50, 100},
+              every};
+    case Budget::paper:
+      return {
+          400,  200, 200, 100, 200, 100, 400, 4, 10, 2, 10, 16, 2.0, 5, {5, 10, 20, 50, 100, 200},
+          every};
+  }
+  throw std::logic_error("budget");
+}
+
+std::string num(double v) {
+  std::ostringstream os;
+  os.precision(17);
+  os << v;
+  return os.str();
+}
+
+std::string label(int i) {
+  return "A" + std::to_string(i + 1);
+}
+
+std::string array(const std::vector<double>& v) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+  return s + "]";
+}
+
+std::vector<double> log_times(double t1, double t2, int n) {
+  std::vector<double> t;
+  for (int i = 0; i < n; ++i)
+    t.push_back(t1 * std::pow(t2 / t1, n > 1 ? double(i) / (n - 1) : 0.0));
+  return t;
+}
+
+std::vector<double> even_times(double t_end, int n) {
+  std::vector<double> t;
+  for (int i = 0; i < n; ++i) t.push_back(t_end * (i + 1) / n);
+  return t;
+}
+
+}  // namespace
+
+StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads) {
+  StudyPlan plan;
+  plan.kind = kind;
+  plan.budget = budget;
+  plan.out_dir = out_dir;
+  plan.threads = std::max(1, threads);
+  const Params p = params(budget);
+  int seed = 1;
+  auto add = [&](const std::string& name, const std::string& role, std::vector<std::string> sets) {
+    sets.push_back("run.name=\"" + name + "\"");
+    sets.push_back("run.output=\"" + (fs::path(out_dir) / "runs" / (name + ".h5")).string() + "\"");
+    sets.push_back("run.seed=" + std::to_string(seed++));
+    sets.push_back("run.threads=" + std::to_string(plan.threads));
+    plan.runs.push_back({name, role, parse_scene("", "study " + name, sets)});
+    // One realization of a small system gains nothing from engine threads (measured 10x
+    // slower on 2 threads at N = 200): those run serially.
+    Scene& sc = plan.runs.back().scene;
+    if (sc.protocol.realizations == 1 && sc.N < 20000) sc.threads = 1;
+  };
+  // Steady bulk run at amplitude index a with every observer (the references of the quench
+  // and slit studies use the same, so they are full steady-state measurements too).
+  // Sampling intervals scale with the decorrelation time sigma / v_T of each amplitude
+  // (v_T = 0.29, 0.72, 7.6 at A1, A2, A3), which also scales the engine time per tau0, so the
+  // observers cost about the same fraction of the engine time at every amplitude (see
+  // benchmarks/bench_observers.cpp): S(k) every 10 sigma / v_T, rho_k(t) every sigma / v_T
+  // (Nyquist pi v_T / sigma, about 4 times the sound frequency c_s k of the third shell).
+  const double tau_d[3] = {2.5, 1.4, 0.15};
+  auto bulk_steady = [&](int a, const std::string& name, const std::string& role, double time,
+                         int k) {
+    const double amp = amplitudes[a];
+    const double dsf_dt = std::min(time / 16, tau_d[a]), sk_dt = std::min(time / 8, 10 * tau_d[a]);
+    add(name, role,
+        {"geometry.kind=bulk", "geometry.L=" + num(p.L), "driving.amplitude=" + num(amp),
+         "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(time),
+         "protocol.sample_interval=0.5", "protocol.realizations=" + std::to_string(k),
+         "protocol.snapshots=" + array({time}), "observers.density_profile_bins=40",
+         "observers.correlation_times=" + array(even_times(time, p.corr_times)),
+         "observers.structure_factor=true", "observers.structure_factor_interval=" + num(sk_dt),
+         "observers.dynamic_structure_factor=true", "observers.dynamic_interval=" + num(dsf_dt),
+         "observers.msd=true", "observers.msd_interval=0.5", "observers.voronoi=true"});
+  };
+  switch (kind) {
+    case StudyKind::bulk_steady:
+      for (int a = 0; a < 3; ++a)
+        bulk_steady(a, "bulk_" + label(a), "main", p.steady_time, p.k_steady);
+      break;
+    case StudyKind::bulk_quench: {
+      const std::vector<std::pair<int, int>> every = {{0, 1}, {0, 2}, {1, 0},
+                                                      {1, 2}, {2, 0}, {2, 1}};
+      const double t = p.quench_time;
+      for (const auto& [i, f] : every)
+        add("quench_" + label(i) + "_" + label(f), "main",
+            {"geometry.kind=bulk", "geometry.L=" + num(p.L),
+             "driving.amplitude=" + num(amplitudes[i]), "driving.quench_to=" + num(amplitudes[f]),
+             "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(t),
+             "protocol.sample_interval=" + num(budget == Budget::tiny ? 0.5 : 0.25),
+             "protocol.realizations=" + std::to_string(p.k_quench),
+             "protocol.snapshots=" + array({0.0, 0.1 * t, t}),
+             "observers.correlation_times=" +
+                 array(log_times(std::max(0.5, 0.5 * p.corr_window), t, p.corr_times)),
+             "observers.correlation_window=" + num(p.corr_window),
+             "observers.correlation_samples=" + std::to_string(p.corr_samples),
+             "observers.voronoi=true"});
+      for (int a = 0; a < 3; ++a)
+        bulk_steady(a, "ref_" + label(a), "reference", p.steady_time / 2, p.k_steady);
+      break;
+    }
+    case StudyKind::slit_steady:
+      for (int a = 0; a < 3; ++a)
+        for (double lx : p.lx)
+          add("slit_" + label(a) + "_Lx" + num(lx), "main",
+              {"geometry.kind=slit", "geometry.Lx=" + num(lx), "geometry.Ly=" + num(p.ly),
+               "driving.amplitude=" + num(amplitudes[a]),
+               "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(p.slit_time),
+               "protocol.sample_interval=0.5", "protocol.realizations=" + std::to_string(p.k_slit),
+               "protocol.snapshots=" + array({p.slit_time}), "observers.density_profile_bins=40",
+               "observers.voronoi=true"});
+      for (int a = 0; a < 3; ++a)
+        add("bulk_" + label(a), "reference",
+            {"geometry.kind=bulk", "geometry.L=" + num(p.ly),
+             "driving.amplitude=" + num(amplitudes[a]),
+             "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(p.slit_time),
+             "protocol.sample_interval=0.5", "protocol.realizations=" + std::to_string(p.k_slit),
+             "observers.density_profile_bins=40"});
+      break;
+    case StudyKind::slit_quench:
+      for (const auto& [i, f] : p.slit_protocols)
+        for (double lx : p.lx)
+          add("slitq_" + label(i) + "_" + label(f) + "_Lx" + num(lx), "main",
+              {"geometry.kind=slit", "geometry.Lx=" + num(lx), "geometry.Ly=" + num(p.ly),
+               "driving.amplitude=" + num(amplitudes[i]), "driving.quench_to=" + num(amplitudes[f]),
+               "protocol.equilibrate=" + num(p.equilibrate),
+               "protocol.time=" + num(p.slit_quench_time),
+               "protocol.sample_interval=" + num(budget == Budget::tiny ? 0.5 : 0.25),
+               "protocol.realizations=" + std::to_string(p.k_slit_quench)});
+      break;
+  }
+  for (const auto& r : plan.runs) {
+    const Scene& s = r.scene;
+    plan.estimated_events += s.protocol.realizations * static_cast<double>(s.N) *
+                             (s.protocol.equilibrate * events_per_sphere_time(s.driving.amplitude) +
+                              s.protocol.time * events_per_sphere_time(s.amplitude_at(0.0)));
+  }
+  double parallel = 0.0;  // realizations run one per thread: a run with K < threads uses K
+  for (const auto& r : plan.runs) {
+    const Scene& s = r.scene;
+    const double ev = s.protocol.realizations * static_cast<double>(s.N) *
+                      (s.protocol.equilibrate * events_per_sphere_time(s.driving.amplitude) +
+                       s.protocol.time * events_per_sphere_time(s.amplitude_at(0.0)));
+    parallel += ev / std::max(1, std::min(s.threads, s.protocol.realizations));
+  }
+  plan.estimated_seconds = parallel / events_per_second_per_thread;
+  return plan;
+}
+
+std::string describe_cost(const StudyPlan& plan) {
+  std::ostringstream os;
+  os << "shaker study " << to_string(plan.kind) << " --budget " << to_string(plan.budget) << ": "
+     << plan.runs.size() << " runs, about " << std::scientific << std::setprecision(2)
+     << plan.estimated_events << " events, estimated " << std::fixed << std::setprecision(1);
+  const double sec = std::max(1.0, plan.estimated_seconds);
+  if (sec < 120)
+    os << std::setprecision(0) << sec << " s";
+  else if (sec < 7200)
+    os << sec / 60 << " min";
+  else if (sec < 3 * 86400)
+    os << sec / 3600 << " h";
+  else
+    os << sec / 86400 << " days";
+  os << " of simulation on " << plan.threads << " thread" << (plan.threads > 1 ? "s" : "")
+     << " (+ analysis and figures)\n";
+  for (const auto& r : plan.runs) {
+    const Scene& s = r.scene;
+    os << "  " << r.name << " (" << r.role << "): " << to_string(s.geometry) << " " << s.Lx << " x "
+       << s.Ly << ", N = " << s.N << ", K = " << s.protocol.realizations
+       << ", t = " << s.protocol.equilibrate << " + " << s.protocol.time << "\n";
+  }
+  return os.str();
+}
+
+std::string find_script_dir() {
+  if (const char* env = std::getenv("SHAKER_PYTHON_DIR"); env && *env) return env;
+  std::error_code ec;
+  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec)
+    for (fs::path d = exe.parent_path(); !d.empty() && d != d.root_path(); d = d.parent_path())
+      if (fs::exists(d / "python" / "plot_study.py", ec)) return (d / "python").string();
+  return "python";
+}
+
+nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
+                              const StudyPlan& plan) {
+  nlohmann::json h;
+  h["study"] = to_string(kind);
+  h["budget"] = to_string(plan.budget);
+  const nlohmann::json& files = analysis.at("files");
+  auto file = [&](const StudyRun& r) -> const nlohmann::json& { return files.at(r.scene.output); };
+  switch (kind) {
+    case StudyKind::bulk_steady: {
+      nlohmann::json list = nlohmann::json::array();
+      for (const auto& r : plan.runs)
+        if (r.role == "main") {
+          nlohmann::json s = file(r).at("steady");
+          s["run"] = r.name;
+          list.push_back(s);
+        }
+      h["amplitudes"] = list;
+      break;
+    }
+    case StudyKind::bulk_quench: {
+      nlohmann::json list = nlohmann::json::array();
+      for (const auto& r : plan.runs) {
+        if (r.role != "main") continue;
+        const nlohmann::json& f = file(r);
+        nlohmann::json p = {{"run", r.name},
+                            {"A_I", f.at("A_I")},
+                            {"A_F", f.at("A_F")},
+                            {"A_F_omega", r.scene.amplitude_at(0.0) * r.scene.driving.omega}};
+        for (const char* q : {"temperature", "pressure_internal"}) {
+          const nlohmann::json& rel = f.at("relaxation").value(q, nlohmann::json::object());
+          p["relaxation"][q] = {{"model", rel.value("model", "")},
+                                {"time", rel.value("relaxation_time", nlohmann::json(nullptr))},
+                                {"ok", rel.value("ok", false)}};
+        }
+        if (f.contains("correlation")) {
+          const nlohmann::json& pr = f["correlation"]["propagation"];
+          p["v_E"] = pr["v_E"];
+          p["v_E_over_AF_omega"] = pr.value("v_E_over_AF_omega", nlohmann::json(nullptr));
+          p["crossover_time"] = pr["crossover_time"];
+          nlohmann::json reg = nlohmann::json::array();
+          for (const auto& g : pr["regimes"])
+            reg.push_back(
+                {{"name", g["name"]},
+                 {"t_min", g["t_min"]},
+                 {"t_max", g["t_max"]},
+                 {"alpha", {{"value", g["alpha"]["value"]}, {"error", g["alpha"]["error"]}}},
+                 {"beta", {{"value", g["beta"]["value"]}, {"error", g["beta"]["error"]}}}});
+          p["regimes"] = reg;
+          p["extrema_found"] = f["correlation"]["t"].size();
+        }
+        list.push_back(p);
+      }
+      h["protocols"] = list;
+      break;
+    }
+    case StudyKind::slit_steady: {
+      nlohmann::json list = nlohmann::json::array();
+      for (const auto& g : analysis.at("slit_steady")) {
+        nlohmann::json a = {{"amplitude", g["amplitude"]}};
+        const std::pair<const char*, const char*> names[] = {
+            {"temperature", "a_T"}, {"pressure_internal", "a_Pint"}, {"pressure_wall", "a_Pwall"}};
+        for (const auto& [q, key] : names)
+          if (g.contains(q)) {
+            a[key] = g[q]["a"];
+            a[std::string(key) + "_Y_bulk"] = g[q]["Y_bulk"];
+            if (g[q].contains("pull")) a[std::string(key) + "_pull_vs_bulk_run"] = g[q]["pull"];
+          }
+        list.push_back(a);
+      }
+      h["amplitudes"] = list;
+      break;
+    }
+    case StudyKind::slit_quench: {
+      nlohmann::json list = nlohmann::json::array();
+      for (const auto& g : analysis.at("slit_quench")) {
+        nlohmann::json p = {{"A_I", g["A_I"]}, {"A_F", g["A_F"]}};
+        for (const char* q : {"temperature", "pressure_wall"})
+          if (g.contains(q))
+            p[q] = {{"a_t", g[q].value("a_t", nlohmann::json(nullptr))},
+                    {"a_Y", g[q].value("a_Y", nlohmann::json(nullptr))}};
+        nlohmann::json te = nlohmann::json::array();
+        for (const auto& x : g["t_E"]) {
+          nlohmann::json times = nlohmann::json::array();
+          for (const auto& e : x["extrema"])
+            times.push_back({{"value", e["t_E"]}, {"error", e["t_E_error"]}});
+          te.push_back({{"lx", x["lx"]}, {"t_E", times}});
+        }
+        p["t_E"] = te;
+        list.push_back(p);
+      }
+      h["protocols"] = list;
+      break;
+    }
+  }
+  return h;
+}
+
+nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
+  const fs::path dir(plan.out_dir);
+  fs::create_directories(dir / "runs");
+  fs::create_directories(dir / "figures");
+  const auto start = std::chrono::steady_clock::now();
+
+  nlohmann::json manifest = {{"study", to_string(plan.kind)},
+                             {"budget", to_string(plan.budget)},
+                             {"runs", nlohmann::json::array()}};
+  for (const auto& r : plan.runs) {
+    const Scene& s = r.scene;
+    manifest["runs"].push_back({{"name", r.name},
+                                {"role", r.role},
+                                {"path", s.output},
+                                {"geometry", to_string(s.geometry)},
+                                {"Lx", s.Lx},
+                                {"Ly", s.Ly},
+                                {"N", s.N},
+                                {"A_I", s.driving.amplitude},
+                                {"A_F", s.amplitude_at(0.0)},
+                                {"quench", s.driving.quench_amplitude.has_value()},
+                                {"realizations", s.protocol.realizations}});
+  }
+  std::ofstream(dir / "study.json") << manifest.dump(2) << "\n";
+
+  std::vector<std::string> main, refs;
+  for (std::size_t i = 0; i < plan.runs.size(); ++i) {
+    const StudyRun& r = plan.runs[i];
+    if (!options.quiet)
+      std::fprintf(stderr, "shaker study: [%zu/%zu] %s\n", i + 1, plan.runs.size(), r.name.c_str());
+    RunOptions ro;
+    ro.overwrite = true;
+    run_scene(r.scene, ro);
+    (r.role == "main" ? main : refs).push_back(r.scene.output);
+  }
+  AnalyzeOptions ao;
+  ao.references = refs;
+  if (plan.kind == StudyKind::bulk_steady) {
+    main.insert(main.end(), refs.begin(), refs.end());
+    ao.references.clear();
+  }
+  const nlohmann::json analysis = analyze_files(main, ao);
+  std::ofstream(dir / "analysis.json") << analysis.dump(2) << "\n";
+  nlohmann::json headline = study_headline(plan.kind, analysis, plan);
+
+  if (options.figures) {
+    const std::string scripts = options.script_dir.empty() ? find_script_dir() : options.script_dir;
+    const std::string cmd = "'" + options.python + "' '" +
+                            (fs::path(scripts) / "plot_study.py").string() + "' '" + dir.string() +
+                            "'" + (options.quiet ? " > /dev/null" : " >&2");
+    if (!options.quiet) std::fprintf(stderr, "shaker study: figures: %s\n", cmd.c_str());
+    const int rc = std::system(cmd.c_str());
+    if (rc != 0)
+      throw std::runtime_error("plot script failed (" + cmd + ", status " + std::to_string(rc) +
+                               ")");
+    nlohmann::json figs = nlohmann::json::array();
+    for (const auto& e : fs::directory_iterator(dir / "figures"))
+      figs.push_back(e.path().filename().string());
+    std::sort(figs.begin(), figs.end());
+    headline["figures"] = figs;
+  }
+  headline["wall_seconds"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  headline["estimated_seconds"] = plan.estimated_seconds;
+  std::ofstream(dir / "headline.json") << headline.dump(2) << "\n";
+  return headline;
+}
+
+}  // namespace shaker::study

@@ -1,0 +1,73 @@
+#!/usr/bin/python3
+"""Draws every figure of one study directory written by `shaker study` (study.json, runs/*.h5
+with /analysis) into DIR/figures as PNG and PDF.
+
+    /usr/bin/python3 python/plot_study.py DIR
+"""
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import shaker_figures as sf  # noqa: E402
+
+
+def main(directory):
+    with open(os.path.join(directory, "study.json")) as f:
+        study = json.load(f)
+    fig_dir = os.path.join(directory, "figures")
+    os.makedirs(fig_dir, exist_ok=True)
+    main_runs = [sf.Run(r["path"]) for r in study["runs"] if r["role"] == "main"]
+    refs = [sf.Run(r["path"]) for r in study["runs"] if r["role"] == "reference"]
+    kind = study["study"]
+    out = []
+
+    def stem(name):
+        return os.path.join(fig_dir, name)
+
+    def name(r):
+        return r.label.replace("→", "_to_")
+
+    if kind == "bulk-steady":
+        out += sf.steady_profiles(main_runs, stem("steady_rho_z_and_h"))
+        out += sf.steady_dynamics(main_runs, stem("steady_structure_msd"))
+        for r in main_runs:
+            out += sf.snapshots(r, stem("snapshot_" + name(r)))
+    elif kind == "bulk-quench":
+        out += sf.relaxation(main_runs, stem("relaxation"))
+        for r in main_runs:
+            out += sf.correlation_series(r, stem("correlation_" + name(r)))
+            if (sf.amp_label(r.a_i), sf.amp_label(r.a_f)) in (("A1", "A3"), ("A3", "A1")):
+                out += sf.snapshots(r, stem("snapshots_" + name(r)))
+        out += sf.extremum_scaling(main_runs, stem("extremum_scaling"))
+        out += sf.collapse(main_runs, stem("collapse"))
+        if refs:
+            out += sf.steady_profiles(refs, stem("reference_steady_rho_z_and_h"))
+    elif kind == "slit-steady":
+        out += sf.slit_steady(main_runs, refs, stem("slit_steady_vs_inverse_Lx"))
+        profiles = [r for r in main_runs if r.rho_z is not None]
+        if profiles:
+            widest = max(r.lx for r in profiles)
+            out += sf.steady_profiles([r for r in profiles if r.lx == widest], stem("slit_steady_rho_z"))
+            out += sf.snapshots(max(profiles, key=lambda r: (r.lx, r.a_i)), stem("slit_snapshot"))
+    elif kind == "slit-quench":
+        groups = {}
+        for r in main_runs:
+            groups.setdefault((r.a_i, r.a_f), []).append(r)
+        results = []
+        for key, runs in sorted(groups.items()):
+            label = runs[0].label
+            out += sf.slit_quench_series(runs, stem("slit_quench_" + name(runs[0])))
+            results.append((label, runs[0].analysis.get("slit_quench", {})))
+        out += sf.slit_quench_scaling(results, stem("slit_quench_scaling"))
+        out += sf.slit_quench_te(results, stem("slit_quench_tE"))
+    else:
+        raise SystemExit("unknown study kind %r" % kind)
+    for path in out:
+        print(path)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        raise SystemExit(__doc__)
+    main(sys.argv[1])

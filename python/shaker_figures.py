@@ -1,0 +1,497 @@
+#!/usr/bin/python3
+"""Figures of PHYSICS.md "The figures a user will want to regenerate", drawn from shaker output
+files (H5MD, see docs/analysis.md) with matplotlib (Agg) and h5py from Debian's packages.
+
+Every function takes run files (paths) and an output stem; it writes STEM.png and STEM.pdf and
+returns the list of files written. Figures whose data are missing (for example no extremum of
+h(r, t) was found in a tiny run) are still drawn, with a note, so that a study always produces
+its full set of figures.
+
+Units: sigma = m = g = 1 (lengths in sigma, times in tau0 = sqrt(sigma/g)).
+"""
+import json
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import h5py  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.collections import EllipseCollection  # noqa: E402
+import numpy as np  # noqa: E402
+
+AMPLITUDES = {0.002: "A1", 0.005: "A2", 0.05: "A3"}
+
+
+def amp_label(a):
+    for v, name in AMPLITUDES.items():
+        if abs(a - v) < 1e-12:
+            return name
+    return "A=%g" % a
+
+
+class Run:
+    """The parts of one run file the figures use."""
+
+    def __init__(self, path):
+        self.path = path
+        with h5py.File(path, "r") as f:
+            p = f["parameters"]
+            self.geometry = p["geometry"].attrs["kind"].decode().strip('"') if isinstance(
+                p["geometry"].attrs["kind"], bytes) else str(p["geometry"].attrs["kind"]).strip('"')
+            self.lx = float(f["particles/all/box/edges"][0])
+            self.ly = float(f["particles/all/box/edges"][1])
+            drv = p["driving"].attrs
+            self.a_i = float(drv["amplitude"])
+            self.quench = "quench_to" in drv
+            self.a_f = float(drv["quench_to"]) if self.quench else self.a_i
+            self.omega = float(drv["omega"])
+            self.series = {}
+            for name in ("temperature", "temperature_z", "pressure_internal", "pressure_wall"):
+                g = "observables/" + name
+                if g + "/value" in f:
+                    t = f[g + "/time"][()]
+                    v = f[g + "/value"][()]
+                    e = f[g + "/error"][()] if g + "/error" in f else np.zeros_like(v)
+                    self.series[name] = (t, v, e)
+            self.h = None
+            if "observables/pair_correlation/value" in f:
+                g = f["observables/pair_correlation"]
+                self.h = dict(r=g["r"][()], t=g["time"][()], value=g["value"][()], error=g["error"][()],
+                              offset=g["offset"][()])
+            self.rho_z = None
+            if "observables/density_profile/value" in f:
+                self.rho_z = (f["observables/density_profile/z"][()], f["observables/density_profile/value"][()])
+            self.sk = None
+            if "observables/structure_factor/value" in f:
+                g = f["observables/structure_factor"]
+                self.sk = (g["k"][()], g["value"][()], g["error"][()])
+            self.dsf = None
+            if "observables/dynamic_structure_factor/value" in f:
+                g = f["observables/dynamic_structure_factor"]
+                self.dsf = (g["k"][()], g["omega"][()], g["value"][()], g["omega_peak"][()], g["found"][()])
+            self.msd = None
+            if "observables/msd/value" in f:
+                g = f["observables/msd"]
+                self.msd = (g["time"][()], g["value"][()], g["error"][()], float(g["d"][()]))
+            self.snapshots = []
+            if "particles/all/position/value" in f:
+                pos = f["particles/all/position/value"]
+                times = f["particles/all/position/time"][()]
+                vor = f["particles/all/voronoi_density/value"] if "particles/all/voronoi_density/value" in f else None
+                for i, t in enumerate(times):
+                    xy = pos[i][:, :2]
+                    d = vor[i] if vor is not None else None
+                    self.snapshots.append((float(t), xy, d))
+            self.analysis = {}
+            self.analysis_arrays = {}
+            if "analysis" in f:
+                a = f["analysis"]
+                if "json" in a.attrs:
+                    raw = a.attrs["json"]
+                    self.analysis = json.loads(raw.decode() if isinstance(raw, bytes) else raw)
+
+                def grab(name, obj):
+                    if isinstance(obj, h5py.Dataset):
+                        self.analysis_arrays[name] = obj[()]
+
+                a.visititems(grab)
+
+    @property
+    def label(self):
+        if self.quench:
+            return "%s→%s" % (amp_label(self.a_i), amp_label(self.a_f))
+        return amp_label(self.a_i)
+
+
+def rebin(r, h, e, width, r_min):
+    """Means of h over bins of `width` (sigma) for r >= r_min, errors combined in quadrature
+    (independent bins): the tail of h(r) is read at a coarser resolution than it is stored."""
+    sel = r >= r_min
+    r, h, e = r[sel], h[sel], e[sel]
+    if len(r) == 0:
+        return r, h, e
+    dr = r[1] - r[0] if len(r) > 1 else width
+    m = max(1, int(round(width / dr)))
+    n = len(r) // m
+    if n == 0:
+        return r, h, e
+    r = r[: n * m].reshape(n, m).mean(axis=1)
+    hh = h[: n * m].reshape(n, m).mean(axis=1)
+    ee = np.sqrt((e[: n * m].reshape(n, m) ** 2).sum(axis=1)) / m
+    return r, hh, ee
+
+
+def save(fig, stem):
+    os.makedirs(os.path.dirname(stem) or ".", exist_ok=True)
+    out = []
+    for ext in ("png", "pdf"):
+        path = "%s.%s" % (stem, ext)
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+        out.append(path)
+    plt.close(fig)
+    return out
+
+
+def note(ax, text):
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.4")
+
+
+# ---------------------------------------------------------------- quenches (bulk)
+
+def relaxation(runs, stem):
+    """T(t) and P_int(t) after each quench with the fitted exponential / Haff laws."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, name, ylabel in zip(axes, ("temperature", "pressure_internal"), ("T", "P_int")):
+        for k, r in enumerate(runs):
+            if name not in r.series:
+                continue
+            t, v, e = r.series[name]
+            c = "C%d" % (k % 10)
+            ax.errorbar(t, v, yerr=e, fmt=".", ms=3, color=c, label=r.label, alpha=0.8)
+            rel = r.analysis.get("relaxation", {}).get(name, {})
+            model = rel.get("model")
+            key = "relaxation/%s/%s" % (name, model)
+            if model and key in r.analysis_arrays:
+                ax.plot(r.analysis_arrays["relaxation/%s/t" % name], r.analysis_arrays[key], "-", color=c, lw=1)
+        ax.set_yscale("log")
+        ax.set_xlabel("t / τ0")
+        ax.set_ylabel(ylabel + " (lines: best of exponential / Haff fits)")
+        ax.legend(fontsize=7, ncol=2)
+    fig.suptitle("Relaxation after the quench")
+    return save(fig, stem)
+
+
+def snapshots(run, stem, max_points=200000):
+    """Top views of the stored snapshots coloured by Voronoi local density."""
+    snaps = run.snapshots
+    n = max(1, len(snaps))
+    fig, axes = plt.subplots(1, n, figsize=(4 * n, 4 * min(2.5, run.ly / run.lx) if run.lx > 0 else 4),
+                             squeeze=False)
+    vmax = 1.0
+    for ax, (t, xy, d) in zip(axes[0], snaps):
+        sel = slice(None) if len(xy) <= max_points else slice(0, max_points)
+        # Discs of diameter sigma in data units (top view of the spheres).
+        n_disc = len(xy[sel])
+        sc = EllipseCollection(np.ones(n_disc), np.ones(n_disc), np.zeros(n_disc), units="xy",
+                               offsets=xy[sel], offset_transform=ax.transData, cmap="viridis",
+                               linewidths=0)
+        if d is not None:
+            sc.set_array(np.asarray(d[sel]))
+            sc.set_clim(0.2, vmax)
+        else:
+            sc.set_facecolor("0.3")
+        ax.add_collection(sc)
+        ax.set_aspect("equal")
+        ax.set_xlim(0, run.lx)
+        ax.set_ylim(0, run.ly)
+        ax.set_title("%s, t = %g" % (run.label, t), fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    if not snaps:
+        note(axes[0][0], "no snapshots stored")
+    elif snaps[0][2] is not None:
+        fig.colorbar(sc, ax=axes[0].tolist(), label="Voronoi local density ρ_i (σ⁻²)", shrink=0.8)
+    return save(fig, stem)
+
+
+def correlation_series(run, stem, r_min=1.0):
+    """h(r, t) at the correlation times (offset subtracted), with the Brownian reference."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    if run.h is None:
+        note(axes[0], "no h(r, t) in this run")
+        return save(fig, stem)
+    r, times = run.h["r"], run.h["t"]
+    cmap = plt.get_cmap("plasma")
+    bro = run.analysis_arrays.get("brownian/h")
+    for i, t in enumerate(times):
+        h = run.h["value"][i] - run.h["offset"][i]
+        e = run.h["error"][i]
+        c = cmap(i / max(1, len(times) - 1))
+        axes[0].plot(r, h, color=c, lw=0.8, label="t = %.3g" % t)
+        rb, hb, eb = rebin(r, h, e, 0.5, 3.0)
+        axes[1].plot(rb, hb, color=c, lw=0.8)
+        axes[1].fill_between(rb, hb - eb, hb + eb, color=c, alpha=0.2, lw=0)
+        if bro is not None and i < len(bro):
+            sel = r >= 3.0
+            axes[1].plot(r[sel], bro[i][sel], "--", color=c, lw=0.8)
+    axes[0].set_xlim(0, min(10, r[-1]))
+    axes[0].set_xlabel("r / σ")
+    axes[0].set_ylabel("h(r, t)")
+    axes[0].legend(fontsize=7)
+    axes[1].axhline(0, color="0.5", lw=0.5)
+    axes[1].set_xlabel("r / σ")
+    axes[1].set_ylabel("h(r, t), r ≥ 3σ, 0.5σ bins (dashed: Brownian h_D)")
+    fig.suptitle("Total correlation function after the quench %s" % run.label)
+    return save(fig, stem)
+
+
+def extremum_scaling(runs, stem):
+    """r_E versus t A_F ω and |h_E| versus r_E (log-log), with the Brownian lines."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    drawn = False
+    for k, r in enumerate(runs):
+        a = r.analysis_arrays
+        c = "C%d" % (k % 10)
+        if "correlation/t" in a and len(a["correlation/t"]) > 0:
+            t, re, ree = a["correlation/t"], a["correlation/r_E"], a["correlation/r_E_error"]
+            he, hee = np.abs(a["correlation/h_E"]), a["correlation/h_E_error"]
+            x = t * r.a_f * r.omega
+            axes[0].errorbar(x, re, yerr=ree, fmt="o", ms=3, color=c, label=r.label)
+            axes[1].errorbar(re, he, yerr=hee, fmt="o", ms=3, color=c, label=r.label)
+            drawn = True
+        if "brownian/t" in a and len(a["brownian/t"]) > 0:
+            bt, rd, hd = a["brownian/t"], a["brownian/r_d"], np.abs(a["brownian/h_d_at_r_d"])
+            ok = (rd > 0) & (hd > 0)
+            axes[0].plot(bt[ok] * r.a_f * r.omega, rd[ok], "--", color=c, lw=0.8, label=r.label + " (Brownian)")
+            axes[1].plot(rd[ok], hd[ok], "--", color=c, lw=0.8, label=r.label + " (Brownian)")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    axes[0].set_xlabel("t A_F ω")
+    axes[0].set_ylabel("r_E / σ (dashed: r_D = (4 D_F t)^½)")
+    axes[1].set_xlabel("r_E / σ")
+    axes[1].set_ylabel("|h_E| (dashed: h_D(r_D))")
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, ncol=2)
+    if not drawn:
+        note(axes[0], "no significant extremum beyond r = 5σ")
+    return save(fig, stem)
+
+
+def collapse(runs, stem):
+    """Rescaled collapse h / |h_E| versus r / r_E, one panel per quench."""
+    n = max(1, len(runs))
+    cols = min(3, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.3 * rows), squeeze=False)
+    for k, r in enumerate(runs):
+        ax = axes[k // cols][k % cols]
+        a = r.analysis_arrays
+        if "collapse/x" in a and a["collapse/x"].size > 0:
+            cmap = plt.get_cmap("viridis")
+            nt = len(a["collapse/t"])
+            for i in range(nt):
+                ax.plot(a["collapse/x"][i], a["collapse/y"][i], lw=0.8, color=cmap(i / max(1, nt - 1)),
+                        label="t = %.3g" % a["collapse/t"][i])
+            ax.set_xlim(0, 3)
+            ax.set_ylim(-1.5, 1.5)
+            ax.legend(fontsize=6)
+        else:
+            note(ax, "no extremum to rescale")
+        ax.axhline(0, color="0.5", lw=0.5)
+        ax.set_title(r.label, fontsize=9)
+        ax.set_xlabel("r / r_E")
+        ax.set_ylabel("h / |h_E|")
+    for k in range(len(runs), rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    return save(fig, stem)
+
+
+# ---------------------------------------------------------------- steady states (bulk)
+
+def steady_profiles(runs, stem):
+    """Steady-state rho_z(z) and h(r) (time-averaged) at A1, A2, A3."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for k, r in enumerate(runs):
+        c = "C%d" % (k % 10)
+        if r.rho_z is not None:
+            axes[0].plot(r.rho_z[0], r.rho_z[1], "-", color=c, label=r.label)
+        if r.h is not None:
+            h = (r.h["value"] - r.h["offset"][:, None]).mean(axis=0)
+            e = r.h["value"].std(axis=0) / np.sqrt(max(1, len(r.h["t"]))) if len(r.h["t"]) > 1 else r.h["error"][0]
+            axes[1].plot(r.h["r"], h, "-", color=c, lw=0.8, label=r.label)
+            rb, hb, eb = rebin(r.h["r"], h, e, 0.5, 3.0)
+            axes[2].plot(rb, hb, "-", color=c, lw=0.8)
+            axes[2].fill_between(rb, hb - eb, hb + eb, color=c, alpha=0.2, lw=0)
+    axes[0].set_xlabel("z / σ (centre height relative to the plates' midplane)")
+    axes[0].set_ylabel("ρ_z(z) (σ⁻²)")
+    axes[0].legend(fontsize=8)
+    axes[1].set_xlim(0, 8)
+    axes[1].set_xlabel("r / σ")
+    axes[1].set_ylabel("h(r)")
+    axes[1].legend(fontsize=8)
+    axes[2].axhline(0, color="0.5", lw=0.5)
+    axes[2].set_xlabel("r / σ")
+    axes[2].set_ylabel("h(r), r ≥ 3σ, 0.5σ bins")
+    fig.suptitle("Steady states")
+    return save(fig, stem)
+
+
+def steady_dynamics(runs, stem):
+    """S(k), S(k, omega) at the smallest k, and the MSD, at A1, A2, A3."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for k, r in enumerate(runs):
+        c = "C%d" % (k % 10)
+        if r.sk is not None:
+            axes[0].errorbar(r.sk[0], r.sk[1], yerr=r.sk[2], fmt=".-", ms=3, lw=0.6, color=c, label=r.label)
+        if r.dsf is not None and "temperature" in r.series:
+            # Dimensionless: omega / (k v_T) and S k v_T, so that every amplitude fits one panel.
+            kk, om, val, peak, found = r.dsf
+            v_t = np.sqrt(max(1e-300, r.series["temperature"][1].mean()))
+            sc = kk[0] * v_t
+            axes[1].plot(om / sc, val[0] * sc, "-", color=c, lw=0.8, label="%s, kσ = %.3g" % (r.label, kk[0]))
+            if found[0] > 0:
+                axes[1].axvline(peak[0] / sc, color=c, ls=":", lw=0.8)
+        if r.msd is not None:
+            t, m, e, d = r.msd
+            axes[2].plot(t[1:], m[1:], "-", color=c, label="%s, D = %.3g" % (r.label, d))
+            axes[2].plot(t[1:], 4 * d * t[1:], ":", color=c, lw=0.8)
+    axes[0].set_xlabel("k σ")
+    axes[0].set_ylabel("S(k)")
+    axes[0].legend(fontsize=8)
+    axes[1].set_xlim(0, 8)
+    axes[1].set_xlabel("ω / (k v_T)")
+    axes[1].set_ylabel("S(k, ω) k v_T at the smallest k (dotted: c_s / v_T)")
+    axes[1].legend(fontsize=7)
+    axes[2].set_xscale("log")
+    axes[2].set_yscale("log")
+    axes[2].set_xlabel("t / τ0")
+    axes[2].set_ylabel("MSD / σ² (dotted: 4 D t)")
+    axes[2].legend(fontsize=7)
+    return save(fig, stem)
+
+
+# ---------------------------------------------------------------- slits
+
+def slit_steady(runs, bulk_runs, stem):
+    """T, P_int, P_wall versus 1/Lx with the fits Y_bulk (1 + a_Y/Lx); bulk runs at 1/Lx = 0."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    groups = {}
+    for r in runs:
+        groups.setdefault(r.a_i, []).append(r)
+    for k, (a, group) in enumerate(sorted(groups.items())):
+        c = "C%d" % (k % 10)
+        res = group[0].analysis.get("slit_steady", {})
+        for ax, name in zip(axes, ("temperature", "pressure_internal", "pressure_wall")):
+            arr = group[0].analysis_arrays
+            key = "slit_steady/%s/" % name
+            if key + "lx" not in arr:
+                continue
+            lx, v, e = arr[key + "lx"], arr[key + "value"], arr[key + "error"]
+            ax.errorbar(1 / lx, v, yerr=e, fmt="o", ms=4, color=c, label=amp_label(a))
+            fit = res.get(name)
+            if fit and fit["Y_bulk"]["value"] is not None and fit["a"]["value"] is not None:
+                u = np.linspace(0, 1 / lx.min(), 50)
+                ax.plot(u, fit["Y_bulk"]["value"] * (1 + fit["a"]["value"] * u), "-", color=c, lw=0.8)
+            for b in bulk_runs:
+                if abs(b.a_i - a) < 1e-12 and name in b.series and name != "pressure_wall":
+                    t, bv, be = b.series[name]
+                    ax.errorbar([0], [bv.mean()], yerr=[bv.std() / np.sqrt(len(bv))], fmt="s", color=c, mfc="none")
+    for ax, name in zip(axes, ("T", "P_int", "P_wall")):
+        ax.set_xlabel("σ / Lx")
+        ax.set_ylabel(name)
+        ax.set_yscale("log")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Slit steady states (lines: Y_bulk (1 + a_Y σ/Lx); open squares: bulk runs)")
+    return save(fig, stem)
+
+
+def slit_quench_series(runs, stem):
+    """T, P_wall, Delta T, Delta P_wall versus t for several Lx (one quench protocol)."""
+    runs = sorted(runs, key=lambda r: r.lx)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    a = runs[0].analysis_arrays if runs else {}
+    for k, r in enumerate(runs):
+        c = plt.get_cmap("viridis")(k / max(1, len(runs) - 1))
+        for ax, name in ((axes[0][0], "temperature"), (axes[0][1], "pressure_wall")):
+            if name in r.series:
+                t, v, e = r.series[name]
+                ax.plot(t, v, "-", color=c, lw=0.8, label="Lx = %g" % r.lx)
+        for ax, name in ((axes[1][0], "temperature"), (axes[1][1], "pressure_wall")):
+            key = "slit_quench/delta_" + name
+            if key in a and k < len(a[key]):
+                ax.plot(a["slit_quench/t"], a[key][k], "-", color=c, lw=0.8, label="Lx = %g" % r.lx)
+    for ax, name in ((axes[0][0], "temperature"), (axes[0][1], "pressure_wall")):
+        key = "slit_quench/%s_inf" % name
+        if key in a:
+            ax.plot(a["slit_quench/t"], a[key], "k--", lw=1, label="Lx → ∞")
+    te = runs[0].analysis.get("slit_quench", {}).get("t_E", []) if runs else []
+    for k, item in enumerate(te):
+        c = plt.get_cmap("viridis")(k / max(1, len(runs) - 1))
+        for e in item["extrema"]:
+            if e["t_E"] is not None:
+                axes[1][1].axvline(e["t_E"], color=c, ls=":", lw=0.8)
+    for ax, name in zip(axes.flat, ("T", "P_wall", "ΔT = T(∞) − T(Lx)", "ΔP_wall = P_wall(∞) − P_wall(Lx)")):
+        ax.set_xlabel("t / τ0")
+        ax.set_ylabel(name)
+        ax.legend(fontsize=7)
+    for ax in axes[0]:
+        ax.set_yscale("log")
+    for ax in axes[1]:
+        ax.axhline(0, color="0.5", lw=0.5)
+    axes[1][1].set_title("dotted: t_E of the extrema", fontsize=8)
+    fig.suptitle("Slit quench %s" % (runs[0].label if runs else ""))
+    return save(fig, stem)
+
+
+def slit_quench_scaling(groups, stem):
+    """s_t, s_Y versus 1/Lx (per protocol and quantity) and a_Y versus a_t."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    k = 0
+    for label, res in groups:
+        for q, marker in (("temperature", "o"), ("pressure_wall", "s")):
+            if q not in res:
+                continue
+            c = "C%d" % (k % 10)
+            k += 1
+            col = res[q].get("collapse", [])
+            lx = np.array([x["lx"] for x in col])
+            if len(lx) == 0:
+                continue
+            st = np.array([x["s_t"]["value"] for x in col], dtype=float)
+            ste = np.array([x["s_t"]["error"] for x in col], dtype=float)
+            sy = np.array([x["s_Y"]["value"] for x in col], dtype=float)
+            sye = np.array([x["s_Y"]["error"] for x in col], dtype=float)
+            name = "%s %s" % (label, "T" if q == "temperature" else "P_wall")
+            axes[0].errorbar(1 / lx, st, yerr=ste, fmt=marker, ms=4, color=c, label=name)
+            axes[1].errorbar(1 / lx, sy, yerr=sye, fmt=marker, ms=4, color=c, label=name)
+            u = np.linspace(0, 1 / lx.min(), 20)
+            for ax, key in ((axes[0], "a_t"), (axes[1], "a_Y")):
+                fit = res[q].get(key)
+                if fit and fit["value"] is not None:
+                    ax.plot(u, fit["intercept"] + fit["value"] * u, "-", color=c, lw=0.8)
+            at, ay = res[q].get("a_t"), res[q].get("a_Y")
+            if at and ay and at["value"] is not None and ay["value"] is not None:
+                axes[2].errorbar([at["value"]], [ay["value"]], xerr=[at["error"] or 0], yerr=[ay["error"] or 0],
+                                 fmt=marker, color=c, label=name)
+    axes[0].set_xlabel("σ / Lx")
+    axes[0].set_ylabel("s_t")
+    axes[1].set_xlabel("σ / Lx")
+    axes[1].set_ylabel("s_Y")
+    axes[2].set_xlabel("a_t")
+    axes[2].set_ylabel("a_Y")
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    if k == 0:
+        note(axes[0], "no collapse fits")
+    fig.suptitle("Scaling collapse Y(t/s_t, Lx) = s_Y Y(t, ∞)")
+    return save(fig, stem)
+
+
+def slit_quench_te(groups, stem):
+    """Times t_E of the extrema of Delta P_wall versus Lx."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    drawn = False
+    for k, (label, res) in enumerate(groups):
+        c = "C%d" % (k % 10)
+        xs, ys, es = [], [], []
+        for item in res.get("t_E", []):
+            for e in item["extrema"]:
+                if e["t_E"] is not None:
+                    xs.append(item["lx"])
+                    ys.append(e["t_E"])
+                    es.append(e["t_E_error"] or 0)
+        if xs:
+            ax.errorbar(xs, ys, yerr=es, fmt="o", color=c, label=label)
+            drawn = True
+    ax.set_xscale("log")
+    ax.set_xlabel("Lx / σ")
+    ax.set_ylabel("t_E / τ0 (extrema of ΔP_wall)")
+    if drawn:
+        ax.legend(fontsize=8)
+    else:
+        note(ax, "no significant extremum of ΔP_wall")
+    return save(fig, stem)

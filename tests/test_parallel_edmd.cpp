@@ -1,0 +1,348 @@
+// The parallel event-driven engine against the serial one (issue 5): one thread is the serial
+// engine; with two threads the executed events are the serial engine's, bit for bit (rollbacks,
+// strip moves and extra strips included); runs repeat exactly; the measured physics agrees
+// within statistical error; the overlap validator passes.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "core/pedmd/load_balancer.hpp"
+#include "core/pedmd/parallel_engine.hpp"
+#include "core/pedmd/strip_partition.hpp"
+#include "core/run/statistics.hpp"
+#include "edmd_test_util.hpp"
+
+using namespace shaker;
+using namespace shaker::testing;
+using shaker::pedmd::ParallelEventDrivenEngine;
+using shaker::pedmd::ParallelOptions;
+
+namespace {
+
+struct Case {
+  const char* name;
+  const char* geometry;
+  double amplitude;
+  double quench_to;  ///< < 0: no quench
+};
+
+const Case kCases[] = {
+    {"bulk_A1", "[geometry]\nL = 48\n", 0.002, -1},
+    {"bulk_A3", "[geometry]\nL = 48\n", 0.05, -1},
+    {"slit_A1", "[geometry]\nkind = \"slit\"\nLx = 48\nLy = 48\n", 0.002, -1},
+    {"slit_A3", "[geometry]\nkind = \"slit\"\nLx = 48\nLy = 48\n", 0.05, -1},
+    {"bulk_quench_A3_A1", "[geometry]\nL = 48\n", 0.05, 0.002},
+};
+
+Scene scene_of(const Case& c) {
+  std::vector<std::string> set = {"driving.amplitude=" + std::to_string(c.amplitude)};
+  if (c.quench_to >= 0) set.push_back("driving.quench_to=" + std::to_string(c.quench_to));
+  return parse_scene(c.geometry, "t", set);
+}
+
+ParallelOptions options(int threads, bool log) {
+  ParallelOptions o;
+  o.threads = threads;
+  o.event_log = log;
+  return o;
+}
+
+void sort_log(std::vector<edmd::EventRecord>& v) {
+  std::sort(v.begin(), v.end(), [](const edmd::EventRecord& a, const edmd::EventRecord& b) {
+    if (a.time != b.time) return a.time < b.time;
+    if (a.i != b.i) return a.i < b.i;
+    if (a.j != b.j) return a.j < b.j;
+    return a.kind < b.kind;
+  });
+}
+
+/// Runs [t0, t_quench) at A_I, applies the quench (if any) at t_quench, runs to t_end.
+void run(Engine& e, const Case& c, double t_quench, double t_end) {
+  e.advance_to(t_quench);
+  if (c.quench_to >= 0) e.set_amplitude(c.quench_to);
+  for (double t = t_quench + 0.25; t < t_end + 1e-9; t += 0.25) e.advance_to(t);
+}
+
+void expect_same_snapshot(const Engine& a, const Engine& b) {
+  ParticleSnapshot p, q;
+  a.snapshot(p);
+  b.snapshot(q);
+  ASSERT_EQ(p.size(), q.size());
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    ASSERT_EQ(p.x[i], q.x[i]) << "sphere " << i;
+    ASSERT_EQ(p.y[i], q.y[i]) << "sphere " << i;
+    ASSERT_EQ(p.z[i], q.z[i]) << "sphere " << i;
+    ASSERT_EQ(p.vx[i], q.vx[i]) << "sphere " << i;
+    ASSERT_EQ(p.vy[i], q.vy[i]) << "sphere " << i;
+    ASSERT_EQ(p.vz[i], q.vz[i]) << "sphere " << i;
+    ASSERT_EQ(p.image_x[i], q.image_x[i]) << "sphere " << i;
+    ASSERT_EQ(p.image_y[i], q.image_y[i]) << "sphere " << i;
+  }
+}
+
+/// The serial engine and a parallel one with options `o` from the same start; compares the
+/// event logs (sorted by time, sphere) and the final states bit for bit.
+void expect_serial_events(const Case& c, ParallelOptions o, double t_end, std::uint64_t seed,
+                          std::unique_ptr<ParallelEventDrivenEngine>& out) {
+  const Scene s = scene_of(c);
+  const double phase = 0.3 + 0.1 * static_cast<double>(seed);
+  std::vector<edmd::EventRecord> serial_log;
+  edmd::EdmdOptions so;
+  so.event_log = &serial_log;
+  const double t0 = c.quench_to >= 0 ? -1.0 : 0.0;
+  HeapEngine serial(s, start(s, phase, t0, seed), phase, so);
+  o.event_log = true;
+  out = std::make_unique<ParallelEventDrivenEngine>(s, start(s, phase, t0, seed), phase, o);
+  ParallelEventDrivenEngine& par = *out;
+  run(serial, c, 0.0, t_end);
+  run(par, c, 0.0, t_end);
+  std::vector<edmd::EventRecord> a = serial_log, b = par.event_log();
+  sort_log(a);
+  ASSERT_GT(a.size(), 20000u) << c.name;
+  ASSERT_EQ(a.size(), b.size()) << c.name;
+  for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << c.name << ": event " << k;
+  expect_same_snapshot(serial, par);
+  const Tally ts = serial.take_tally(), tp = par.take_tally();
+  EXPECT_EQ(ts.pair, tp.pair);
+  EXPECT_EQ(ts.plate, tp.plate);
+  EXPECT_EQ(ts.wall, tp.wall);
+  EXPECT_EQ(ts.cell, tp.cell);
+  EXPECT_EQ(ts.collapse, tp.collapse);
+  EXPECT_NEAR(ts.virial, tp.virial, 1e-9 * std::abs(ts.virial));  // summed in another order
+  EXPECT_NEAR(ts.wall_impulse, tp.wall_impulse, 1e-9 * std::abs(ts.wall_impulse));
+  EXPECT_LE(par.max_overlap(), 1e-9);
+}
+
+}  // namespace
+
+TEST(StripPartition, RolesOfColumnsAroundPeriodicBoundaries) {
+  using namespace shaker::pedmd;
+  const StripPartition p(40, true, 4, 2);  // strips [0, 20) and [20, 40)
+  ASSERT_TRUE(p.valid());
+  const std::vector<std::uint8_t> r = p.column_roles(0);
+  auto has = [&](int c, std::uint8_t f) { return (r[c] & f) != 0; };
+  for (int c = 0; c < 20; ++c) EXPECT_TRUE(has(c, role_owned) && has(c, role_known)) << c;
+  for (int c : {20, 21, 22, 23, 36, 37, 38, 39}) EXPECT_TRUE(has(c, role_known) && !has(c, role_owned)) << c;
+  for (int c : {24, 30, 35}) EXPECT_FALSE(has(c, role_known)) << c;
+  // Zones: the two columns at each boundary; the left boundary wraps to column 39.
+  for (int c : {39, 0}) EXPECT_TRUE(has(c, role_zone_left)) << c;
+  for (int c : {19, 20}) EXPECT_TRUE(has(c, role_zone_right)) << c;
+  for (int c : {1, 18, 21, 38}) EXPECT_FALSE(has(c, role_zone_left | role_zone_right)) << c;
+  // Bands: within 4 columns of a boundary on either side.
+  for (int c : {36, 39, 0, 3, 16, 19, 20, 23}) EXPECT_TRUE(has(c, role_band)) << c;
+  for (int c : {4, 15, 24, 35}) EXPECT_FALSE(has(c, role_band)) << c;
+  EXPECT_EQ(p.owner_of_column(19), 0);
+  EXPECT_EQ(p.owner_of_column(20), 1);
+}
+
+TEST(StripPartition, SlitStripsEndAtTheWalls) {
+  using namespace shaker::pedmd;
+  const StripPartition p(30, false, 4, 2);
+  const std::vector<std::uint8_t> r = p.column_roles(0);
+  EXPECT_FALSE(p.has_left(0));
+  EXPECT_FALSE(r[29] & role_known);  // no wrap in a slit
+  EXPECT_FALSE(r[0] & role_zone_left);
+  EXPECT_TRUE(r[14] & role_zone_right);
+  EXPECT_TRUE(r[18] & role_known);
+  EXPECT_FALSE(r[19] & role_known);
+}
+
+TEST(LoadBalancer, SplitsTheEventsEvenlyAndKeepsMinimumWidths) {
+  using namespace shaker::pedmd;
+  // A dense cluster in columns [60, 80) of 100: both strips get half the events.
+  std::vector<double> profile(100, 1.0);
+  for (int c = 60; c < 80; ++c) profile[c] = 20.0;
+  const std::vector<int> first = balance_strips(profile, 2, 10);
+  ASSERT_EQ(first.size(), 2u);
+  EXPECT_EQ(first[0], 0);
+  double a = 0, b = 0;
+  for (int c = 0; c < 100; ++c) (c < first[1] ? a : b) += profile[c];
+  EXPECT_LT(std::abs(a - b) / (a + b), 0.05);
+  // All the load in three columns: the minimum widths win.
+  std::vector<double> spike(40, 0.0);
+  spike[5] = spike[6] = spike[7] = 100;
+  const std::vector<int> f4 = balance_strips(spike, 4, 10);
+  for (std::size_t d = 1; d < f4.size(); ++d) EXPECT_GE(f4[d] - f4[d - 1], 10);
+  EXPECT_LE(f4.back(), 30);
+  EXPECT_NEAR(imbalance({1.0, 1.0}), 0.0, 1e-15);
+  EXPECT_NEAR(imbalance({3.0, 1.0}), 0.5, 1e-15);
+}
+
+TEST(ParallelEdmd, OneThreadIsTheSerialEngine) {
+  const Case& c = kCases[1];
+  const Scene s = scene_of(c);
+  std::unique_ptr<Engine> one = pedmd::make_parallel_event_driven_engine(s, start(s, 1.1, 0.0, 4), 1.1, 1);
+  HeapEngine serial(s, start(s, 1.1, 0.0, 4), 1.1);
+  EXPECT_EQ(one->name(), "event-driven");
+  EXPECT_EQ(one->threads(), 1);
+  run(*one, c, 0.0, 3.0);
+  run(serial, c, 0.0, 3.0);
+  expect_same_snapshot(*one, serial);
+  const Tally a = one->take_tally(), b = serial.take_tally();
+  EXPECT_EQ(a.pair, b.pair);
+  EXPECT_EQ(a.virial, b.virial);
+}
+
+TEST(ParallelEdmd, FactoryUsesTwoStripsWhereTheyFit) {
+  const Scene wide = scene_of(kCases[0]);
+  std::unique_ptr<Engine> e = pedmd::make_parallel_event_driven_engine(wide, start(wide, 0.0, 0.0, 1), 0.0, 2);
+  EXPECT_EQ(e->threads(), 2);
+  EXPECT_EQ(e->domains(), 2);
+  // 10 columns cannot hold two strips of 2 x 4 halo + 2 columns: the serial engine.
+  const Scene narrow = parse_scene("[geometry]\nkind = \"slit\"\nLx = 10\nLy = 40\n", "t", {});
+  std::unique_ptr<Engine> f = pedmd::make_parallel_event_driven_engine(narrow, start(narrow, 0.0, 0.0, 1), 0.0, 2);
+  EXPECT_EQ(f->threads(), 1);
+  EXPECT_EQ(f->domains(), 1);
+}
+
+class SerialEvents : public ::testing::TestWithParam<int> {};
+
+TEST_P(SerialEvents, TwoThreadsExecuteExactlyTheSerialEvents) {
+  const Case& c = kCases[GetParam()];
+  std::unique_ptr<ParallelEventDrivenEngine> par;
+  expect_serial_events(c, options(2, true), c.amplitude > 0.01 && c.quench_to < 0 ? 3.0 : 8.0, 7, par);
+  ASSERT_NE(par, nullptr);
+  EXPECT_EQ(par->threads(), 2);
+  EXPECT_EQ(par->domains(), 2);
+  for (auto& [k, v] : par->extra_stats()) std::printf("    %s = %g\n", k.c_str(), v);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, SerialEvents, ::testing::Range(0, 5),
+                         [](const ::testing::TestParamInfo<int>& i) { return std::string(kCases[i.param].name); });
+
+TEST(ParallelEdmd, RollbacksStripMovesAndMoreStripsKeepTheSerialEvents) {
+  // Windows far too long (many failed checks and re-runs), three strips on two threads, the
+  // strips moved at every check: still exactly the serial events.
+  ParallelOptions o = options(2, true);
+  o.domains = 3;
+  o.halo = 2;
+  o.window_events_per_sphere = 6.0;
+  o.window_events = 1e9;
+  o.rebalance_every = 1;
+  o.rebalance_threshold = 0.0;
+  std::unique_ptr<ParallelEventDrivenEngine> par;
+  expect_serial_events(kCases[4], o, 3.0, 3, par);
+  ASSERT_NE(par, nullptr);
+  EXPECT_EQ(par->domains(), 3);
+  EXPECT_GT(par->stats().failed_windows, 0u);
+  EXPECT_GT(par->stats().rebalances, 0u);
+  EXPECT_GT(par->stats().work.rerun_events, 0u);
+}
+
+TEST(ParallelEdmd, RunsWithTwoThreadsAreReproducible) {
+  const Case& c = kCases[4];
+  const Scene s = scene_of(c);
+  ParallelEventDrivenEngine a(s, start(s, 2.0, -1.0, 5), 2.0, options(2, false));
+  ParallelEventDrivenEngine b(s, start(s, 2.0, -1.0, 5), 2.0, options(2, false));
+  run(a, c, 0.0, 4.0);
+  run(b, c, 0.0, 4.0);
+  expect_same_snapshot(a, b);
+  const Tally ta = a.take_tally(), tb = b.take_tally();
+  EXPECT_EQ(ta.pair, tb.pair);
+  EXPECT_EQ(ta.virial, tb.virial);
+  EXPECT_EQ(a.stats().windows, b.stats().windows);
+  EXPECT_EQ(a.stats().failed_windows, b.stats().failed_windows);
+}
+
+namespace {
+
+/// Time series of one run: T, T_z (bin centres), P_int, P_wall, collision rate (bins), and the
+/// density profile rho_z.
+struct Measured {
+  std::vector<double> T, Tz, Pint, Pwall, rc;
+  std::vector<std::vector<double>> rho_z;  ///< per bin of z: fraction of spheres, per sample
+};
+
+Measured measure(Engine& e, const Scene& s, double t_from, double t_to, double bin) {
+  Measured m;
+  const int zb = 8;
+  m.rho_z.assign(zb, {});
+  ParticleSnapshot p;
+  const double n = static_cast<double>(s.N);
+  e.advance_to(t_from);
+  e.take_tally();
+  for (double t = t_from; t + bin <= t_to + 1e-9; t += bin) {
+    e.advance_to(t + 0.5 * bin);
+    e.snapshot(p);
+    double sxy = 0, sz = 0;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      sxy += p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i];
+      sz += p.vz[i] * p.vz[i];
+    }
+    m.T.push_back(s.mass * sxy / (2 * n));
+    m.Tz.push_back(s.mass * sz / n);
+    const double A = s.amplitude_at(t);
+    const double off = A * std::sin(s.driving.omega * (t + 0.5 * bin) + 0.4);
+    const double band = s.Lz - s.diameter, z_lo = -0.5 * band;
+    std::vector<double> h(zb, 0.0);
+    for (std::size_t i = 0; i < p.size(); ++i)
+      h[std::clamp(static_cast<int>((p.z[i] - off - z_lo) / band * zb), 0, zb - 1)] += 1.0 / n;
+    for (int b = 0; b < zb; ++b) m.rho_z[b].push_back(h[b]);
+    e.advance_to(t + bin);
+    const Tally tl = e.take_tally();
+    m.Pint.push_back(tl.virial / (2 * s.area() * bin));
+    m.Pwall.push_back(tl.wall_impulse / (2 * s.Ly * bin));
+    m.rc.push_back(2.0 * tl.pair / (n * bin));
+  }
+  return m;
+}
+
+}  // namespace
+
+TEST(ParallelEdmd, PhysicsAgreesWithTheSerialEngineWithinStatisticalError) {
+  // Independent realizations (different seeds) for the two engines, so this is a genuine
+  // statistical comparison: per realization the block mean and block error of each observable,
+  // then the mean over realizations; the two engines must agree within 4 combined standard
+  // errors. (With the same seed they agree to roundoff: see TwoThreadsExecuteExactly...)
+  const int seeds = 3;
+  for (const Case& c : kCases) {
+    const Scene s = scene_of(c);
+    const bool quench = c.quench_to >= 0;
+    const double t0 = quench ? -1.0 : 0.0, t_from = quench ? 0.0 : 1.0, t_to = t_from + 3.0;
+    std::vector<Measured> ms, mp;
+    for (int k = 0; k < seeds; ++k) {
+      const double phase = 0.4;
+      HeapEngine serial(s, start(s, phase, t0, 100 + k), phase);
+      ParallelEventDrivenEngine par(s, start(s, phase, t0, 200 + k), phase, options(2, false));
+      if (quench) {
+        serial.advance_to(0.0);
+        serial.set_amplitude(c.quench_to);
+        par.advance_to(0.0);
+        par.set_amplitude(c.quench_to);
+      }
+      ms.push_back(measure(serial, s, t_from, t_to, 0.1));
+      mp.push_back(measure(par, s, t_from, t_to, 0.1));
+      EXPECT_LE(par.max_overlap(), 1e-9) << c.name;
+    }
+    auto compare = [&](const std::string& what, auto get) {
+      double ma = 0, mb = 0, ea = 0, eb = 0;
+      for (int k = 0; k < seeds; ++k) {
+        const MeanError x = block_average(get(ms[k]), 6), y = block_average(get(mp[k]), 6);
+        ma += x.mean / seeds;
+        mb += y.mean / seeds;
+        ea += x.stderr_ * x.stderr_;
+        eb += y.stderr_ * y.stderr_;
+      }
+      const double err = std::sqrt((ea + eb) / (seeds * seeds));
+      if (what == "P_wall" && s.geometry == Geometry::bulk) {
+        EXPECT_EQ(ma, 0.0);
+        EXPECT_EQ(mb, 0.0);
+        return;
+      }
+      EXPECT_GT(err, 0.0) << c.name << " " << what;
+      EXPECT_LE(std::abs(ma - mb), 4.0 * err) << c.name << " " << what;
+      if (what.rfind("rho_z", 0) != 0)
+        std::printf("    %-18s %-7s serial %.5g  parallel %.5g  +- %.2g\n", c.name, what.c_str(), ma, mb, err);
+    };
+    compare("T", [](const Measured& m) { return std::span<const double>(m.T); });
+    compare("T_z", [](const Measured& m) { return std::span<const double>(m.Tz); });
+    compare("P_int", [](const Measured& m) { return std::span<const double>(m.Pint); });
+    compare("P_wall", [](const Measured& m) { return std::span<const double>(m.Pwall); });
+    compare("r_c", [](const Measured& m) { return std::span<const double>(m.rc); });
+    for (int b = 0; b < 8; ++b)
+      compare("rho_z[" + std::to_string(b) + "]",
+              [b](const Measured& m) { return std::span<const double>(m.rho_z[b]); });
+  }
+}
