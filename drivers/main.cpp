@@ -26,6 +26,7 @@ struct CommonFlags {
       sample_interval, stiffness, dt, steps_per_contact, max_overlap;
   std::optional<std::int64_t> n;
   std::optional<int> realizations;
+  int first_realization = 0;
 
   void add_to(CLI::App& app) {
     app.add_option("--set", sets, "Override any scene field: key=value (e.g. driving.omega=40)");
@@ -43,6 +44,8 @@ struct CommonFlags {
     app.add_option("--time", time, "Production time (protocol.time)");
     app.add_option("--sample-interval", sample_interval, "Time-series bin (protocol.sample_interval)");
     app.add_option("--realizations", realizations, "Independent realizations (protocol.realizations)");
+    app.add_option("--first-realization", first_realization,
+                   "Stream of the first realization (more realizations later, for shaker merge)");
     app.add_option("--restitution", restitution, "Restitution for pair, plate and wall contacts");
     app.add_option("--density", density, "Area density N/(Lx Ly) (particles.density)");
     app.add_option("--N", n, "Number of spheres (particles.N)");
@@ -84,6 +87,7 @@ int execute(const Scene& scene, const CommonFlags& f) {
   opt.progress = !f.quiet && isatty(STDERR_FILENO);
   opt.verbose = !f.quiet && !f.json;
   if (f.domains) opt.domains = *f.domains;
+  opt.first_realization = f.first_realization;
   const nlohmann::json summary = run_scene(scene, opt);
   if (f.json) {
     std::cout << summary.dump(2) << std::endl;

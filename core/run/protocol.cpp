@@ -174,6 +174,11 @@ Parallelism choose_parallelism(const Scene& scene) {
     p.mode = "realizations";
     p.realization_threads = std::min(threads, K);
     p.engine_threads = 1;
+  } else if (scene.engine == EngineKind::event_driven && scene.N < 20000) {
+    // A small event-driven system is faster on one core: the strips' redundant halo work and
+    // window barriers cost more than a second core gains below ~2e4 spheres.
+    p.mode = "serial";
+    p.note = "single small event-driven system (N < 20000): serial is faster than domains";
   } else {
     p.mode = "engine";
     p.engine_threads = threads;
@@ -185,7 +190,7 @@ std::string Parallelism::describe() const {
   if (mode == "realizations")
     return std::to_string(realization_threads) + " threads, one realization per thread";
   if (mode == "engine") return std::to_string(engine_threads) + " threads inside the engine";
-  return "one thread";
+  return note.empty() ? "one thread" : "one thread (" + note + ")";
 }
 
 nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {

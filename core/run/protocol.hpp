@@ -35,6 +35,7 @@ struct Parallelism {
   std::string mode = "serial";  ///< "serial", "realizations" or "engine"
   int realization_threads = 1;
   int engine_threads = 1;
+  std::string note;             ///< why, when the choice differs from what was asked
   std::string describe() const;
 };
 Parallelism choose_parallelism(const Scene& scene);
