@@ -102,6 +102,12 @@ void run_case(benchmark::State& state, double L, int regime, Variant variant) {
       state.counters["s_rerun"] = a.rerun_s - before.rerun_s;
       state.counters["s_sync"] = a.sync_s - before.sync_s;
       state.counters["s_rebalance"] = a.rebalance_s - before.rebalance_s;
+      for (std::size_t k = 0; k < a.thread_run_s.size(); ++k) {
+        const double b0 = k < before.thread_run_s.size() ? before.thread_run_s[k] : 0.0;
+        const double w0 = k < before.thread_wait_s.size() ? before.thread_wait_s[k] : 0.0;
+        state.counters["s_run_thread" + std::to_string(k)] = a.thread_run_s[k] - b0;
+        state.counters["s_wait_thread" + std::to_string(k)] = a.thread_wait_s[k] - w0;
+      }
     }
     state.ResumeTiming();
   }

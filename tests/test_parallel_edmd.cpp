@@ -49,7 +49,12 @@ ParallelOptions options(int threads, bool log) {
   return o;
 }
 
+/// Sorted by (time, sphere, partner, kind), each pair event named by (smaller, larger) sphere: a
+/// renumbering may break an exact time tie between the two spheres' plans for the same
+/// collision the other way, which changes only which of the two is listed first.
 void sort_log(std::vector<edmd::EventRecord>& v) {
+  for (auto& e : v)
+    if (e.kind == edmd::EventKind::pair && e.i > e.j) std::swap(e.i, e.j);
   std::sort(v.begin(), v.end(), [](const edmd::EventRecord& a, const edmd::EventRecord& b) {
     if (a.time != b.time) return a.time < b.time;
     if (a.i != b.i) return a.i < b.i;
@@ -100,6 +105,7 @@ void expect_serial_events(const Case& c, ParallelOptions o, double t_end, std::u
   run(par, c, 0.0, t_end);
   std::vector<edmd::EventRecord> a = serial_log, b = par.event_log();
   sort_log(a);
+  sort_log(b);
   ASSERT_GT(a.size(), 20000u) << c.name;
   ASSERT_EQ(a.size(), b.size()) << c.name;
   for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << c.name << ": event " << k;
@@ -214,7 +220,8 @@ INSTANTIATE_TEST_SUITE_P(Scenes, SerialEvents, ::testing::Range(0, 5),
 
 TEST(ParallelEdmd, RollbacksStripMovesAndMoreStripsKeepTheSerialEvents) {
   // Windows far too long (many failed checks and re-runs), three strips on two threads, the
-  // strips moved at every check: still exactly the serial events.
+  // strips moved at every check, the spheres renumbered every 5000 events: still exactly the
+  // serial events.
   ParallelOptions o = options(2, true);
   o.domains = 3;
   o.halo = 2;
@@ -222,10 +229,12 @@ TEST(ParallelEdmd, RollbacksStripMovesAndMoreStripsKeepTheSerialEvents) {
   o.window_events = 1e9;
   o.rebalance_every = 1;
   o.rebalance_threshold = 0.0;
+  o.renumber_every = 5000;
   std::unique_ptr<ParallelEventDrivenEngine> par;
   expect_serial_events(kCases[4], o, 3.0, 3, par);
   ASSERT_NE(par, nullptr);
   EXPECT_EQ(par->domains(), 3);
+  EXPECT_GT(par->stats().renumberings, 0u);
   EXPECT_GT(par->stats().failed_windows, 0u);
   EXPECT_GT(par->stats().rebalances, 0u);
   EXPECT_GT(par->stats().work.rerun_events, 0u);

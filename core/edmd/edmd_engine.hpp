@@ -43,6 +43,11 @@ class EventDrivenEngine final : public Engine {
   EventDrivenEngine(const Scene& scene, const ParticleSnapshot& initial, double phase,
                     EdmdOptions options = {});
 
+  /// Internally times run from an origin (absolute time = origin + local time), and the clock
+  /// is moved forward every `rebase_interval` (rebase()): local times stay small, so their
+  /// resolution and the plate phase omega t stay as accurate at t = 1e6 as at t = 0.
+  static constexpr double rebase_interval = 100.0;
+
   std::string name() const override { return "event-driven"; }
   std::size_t size() const override { return spheres_.size(); }
   double time() const override { return origin_ + now_; }
@@ -88,10 +93,6 @@ class EventDrivenEngine final : public Engine {
   double sigma_, sigma2_, g_, mass_, tc_;
   double wall_lo_, wall_hi_;
   bool slit_;
-  /// Internally times run from `origin_` (absolute time = origin_ + local time), and the clock
-  /// is moved forward every `rebase_interval` (rebase()): local times stay small, so their
-  /// resolution and the plate phase omega t stay as accurate at t = 1e6 as at t = 0.
-  static constexpr double rebase_interval = 100.0;
   double origin_;
   double now_;
   std::vector<Sphere> spheres_;

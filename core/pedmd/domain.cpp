@@ -62,14 +62,15 @@ Domain::Domain(const Scene& scene, double phase, double origin, int index, std::
   epoch_.assign(n, 0);
   band_stamp_.assign(n, 0);
   column_events_.assign(grid_.nx(), 0);
+  nx_ = static_cast<std::uint32_t>(grid_.nx());
+  row_magic_ = (std::uint64_t{1} << 40) / nx_ + 1;
+  const std::uint32_t ncell = nx_ * static_cast<std::uint32_t>(grid_.ny());
+  for (std::uint32_t c = 0; c < ncell; ++c)
+    if (column_of(c) != c % nx_) throw std::logic_error("Domain: cell grid too large for the column map");
 }
 
 void Domain::set_roles(const std::vector<std::uint8_t>& column_roles) {
   column_role_ = column_roles;
-  const int nx = grid_.nx(), ny = grid_.ny();
-  cell_role_.resize(static_cast<std::size_t>(nx) * ny);
-  for (int cy = 0; cy < ny; ++cy)
-    for (int cx = 0; cx < nx; ++cx) cell_role_[grid_.index(cx, cy)] = column_roles[cx];
 }
 
 void Domain::load(const ParticleSnapshot& initial, double now, const std::vector<std::uint8_t>& column_roles) {
@@ -86,7 +87,7 @@ void Domain::load(const ParticleSnapshot& initial, double now, const std::vector
     grid_.insert(s.cell, i);
     plans_[i] = {};
     plans_[i].last_collision = -inf;
-    known_[i] = (cell_role_[s.cell] & role_known) ? 1 : 0;
+    known_[i] = (cell_role(s.cell) & role_known) ? 1 : 0;
   }
   for (std::uint32_t i = 0; i < n; ++i)
     if (known_[i]) predict_all(i, now);
@@ -340,7 +341,7 @@ bool Domain::cross_cell(std::uint32_t i, double t) {
   }
   grid_.remove(s.cell, i);
   s.cell = grid_.index(cx, cy);
-  const std::uint8_t role = cell_role_[s.cell];
+  const std::uint8_t role = cell_role(s.cell);
   if (!(role & role_known)) {
     // Out of the halo: beyond here the domain knows nothing, so it stops simulating the sphere.
     known_[i] = 0;
@@ -388,7 +389,7 @@ void Domain::process_next() {
   Plan& p = plans_[i];
   const EventKind kind = p.next;
   const std::uint32_t cell_before = spheres_[i].cell;
-  std::uint8_t roles = cell_role_[cell_before];
+  std::uint8_t roles = cell_role(cell_before);
   const bool owned = (roles & role_owned) != 0;
   sink_ = owned ? &tally_ : &halo_tally_;
   ++window_events_;
@@ -424,7 +425,7 @@ void Domain::process_next() {
         schedule(i);
         return;
       }
-      roles |= cell_role_[spheres_[j].cell];
+      roles |= cell_role(spheres_[j].cell);
       touch(i);
       touch(j);
       collide_pair(i, j, t);
@@ -440,13 +441,13 @@ void Domain::process_next() {
     case EventKind::cell:
       touch(i);
       if (!cross_cell(i, t)) return;
-      roles |= cell_role_[spheres_[i].cell];
+      roles |= cell_role(spheres_[i].cell);
       break;
     case EventKind::none: return;
   }
   if (roles & (role_zone_left | role_zone_right)) log_zone(roles, t, i, j, kind);
   if (owned) {
-    if (log_events_) event_log_.push_back({origin_ + t, i, j, kind});
+    if (log_events_) event_log_.push_back({origin_ + t, (*ids_)[i], (*ids_)[j], kind});
     if ((++sample_ & 7u) == 0) ++column_events_[grid_.cx(cell_before)];
   }
 }
@@ -479,7 +480,7 @@ void Domain::finish_window() {
   band_owned_.resize(band_.size());
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
-    band_owned_[k] = known_[i] && (cell_role_[spheres_[i].cell] & role_owned) ? 1 : 0;
+    band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & role_owned) ? 1 : 0;
   }
 }
 
@@ -600,6 +601,38 @@ void Domain::forget(std::uint32_t i) {
   grid_.remove(spheres_[i].cell, i);
   known_[i] = 0;
   queue_.update(i, inf);
+}
+
+void Domain::renumber(const std::vector<std::uint32_t>& order, const std::vector<std::uint32_t>& new_of_old) {
+  const std::uint32_t n = static_cast<std::uint32_t>(spheres_.size());
+  auto permute = [&](auto& v) {
+    auto copy = v;
+    for (std::uint32_t k = 0; k < n; ++k) v[k] = copy[order[k]];
+  };
+  permute(spheres_);
+  permute(plans_);
+  permute(image_x_);
+  permute(image_y_);
+  permute(known_);
+  for (Plan& p : plans_) {
+    p.partner = new_of_old[p.partner];
+    p.partner2 = new_of_old[p.partner2];
+  }
+  // As the serial engine: cell lists in index order, calendar rebuilt.
+  grid_ = CellGrid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
+  for (std::uint32_t k = n; k-- > 0;)
+    if (known_[k]) grid_.insert(spheres_[k].cell, k);
+  queue_.reset(n);
+  for (std::uint32_t k = 0; k < n; ++k)
+    if (known_[k]) schedule(k);
+  std::fill(epoch_.begin(), epoch_.end(), 0);
+  std::fill(band_stamp_.begin(), band_stamp_.end(), 0);
+  epoch_now_ = 1;
+  undo_.clear();
+  dropped_.clear();
+  image_undo_.clear();
+  band_.clear();
+  band_owned_.clear();
 }
 
 Tally Domain::take_tally() {

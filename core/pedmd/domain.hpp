@@ -79,7 +79,7 @@ class Domain {
   std::int32_t image_x(std::uint32_t i) const { return image_x_[i]; }
   std::int32_t image_y(std::uint32_t i) const { return image_y_[i]; }
   bool known(std::uint32_t i) const { return known_[i] != 0; }
-  std::uint8_t cell_role(std::uint32_t cell) const { return cell_role_[cell]; }
+  std::uint8_t cell_role(std::uint32_t cell) const { return column_role_[column_of(cell)]; }
   const std::vector<std::uint8_t>& column_roles() const { return column_role_; }
   const edmd::CellGrid& grid() const { return grid_; }
   const kernels::PlateDrive& drive() const { return drive_; }
@@ -101,6 +101,12 @@ class Domain {
   std::vector<std::uint64_t> take_column_profile();
   /// Events popped in the current window (first run or re-run).
   std::uint64_t window_events() const { return window_events_; }
+
+  /// Renumbers the spheres: new index k holds old index order[k] (partners remapped through
+  /// new_of_old); cell lists and calendar rebuilt. Outside a window.
+  void renumber(const std::vector<std::uint32_t>& order, const std::vector<std::uint32_t>& new_of_old);
+  /// Original sphere numbers (for the event log), owned by the engine.
+  void set_ids(const std::vector<std::uint32_t>* ids) { ids_ = ids; }
 
   void set_event_log(bool on) { log_events_ = on; }
   std::vector<edmd::EventRecord>& event_log() { return event_log_; }
@@ -126,8 +132,8 @@ class Domain {
   void touch(std::uint32_t i) {
     if (epoch_[i] == epoch_now_) return;
     epoch_[i] = epoch_now_;
-    journal_append(undo_, spheres_[i], plans_[i], i);
-    if (cell_role_[spheres_[i].cell] & role_band) note_band(i);
+    undo_.append(spheres_[i], plans_[i], i);
+    if (cell_role(spheres_[i].cell) & role_band) note_band(i);
   }
   void next_epoch();
   void note_band(std::uint32_t i) {
@@ -147,15 +153,22 @@ class Domain {
   std::vector<edmd::Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
   std::vector<std::uint8_t> known_;
-  std::vector<std::uint8_t> cell_role_;
   std::vector<std::uint8_t> column_role_;
+  /// cell % nx by a multiply and a shift (exact for every cell of the grid, checked): roles
+  /// are per column, and a 400-byte table stays in L1 where a per-cell one would not.
+  std::uint32_t column_of(std::uint32_t cell) const {
+    const auto row = static_cast<std::uint32_t>((static_cast<std::uint64_t>(cell) * row_magic_) >> 40);
+    return cell - row * nx_;
+  }
+  std::uint64_t row_magic_ = 0;
+  std::uint32_t nx_ = 1;
   edmd::CellGrid grid_;
   edmd::MinHeapQueue queue_;
 
   // Window state.
   std::uint8_t epoch_now_ = 1;  ///< small stamps: the per-sphere arrays stay cache-resident
   std::vector<std::uint8_t> epoch_, band_stamp_;
-  std::vector<UndoEntry> undo_;
+  Journal undo_;
   std::vector<std::uint32_t> dropped_;  ///< spheres dropped this window (known at its start)
   std::vector<ImageUndo> image_undo_;
   std::vector<std::uint32_t> band_;
@@ -169,6 +182,7 @@ class Domain {
   bool rerun_ = false;
 
   bool log_events_ = false;
+  const std::vector<std::uint32_t>* ids_ = nullptr;
   std::vector<edmd::EventRecord> event_log_;
   std::vector<std::uint64_t> column_events_;
   std::uint32_t sample_ = 0;

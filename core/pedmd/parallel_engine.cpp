@@ -60,7 +60,14 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   threads_ = std::max(1, std::min(options.threads, D));
   partition_ = StripPartition(columns_of(scene), scene.geometry == Geometry::bulk, options.halo, D);
   domains_.resize(D);
-  for (int d = 0; d < D; ++d) domains_[d] = std::make_unique<Domain>(scene, phase, origin_, d, n);
+  id_.resize(n);
+  for (std::uint32_t i = 0; i < n; ++i) id_[i] = i;
+  renumber_every_ = options.renumber_every ? options.renumber_every
+                    : n >= 10000 ? 50 * static_cast<std::uint64_t>(n) : ~std::uint64_t{0};
+  for (int d = 0; d < D; ++d) {
+    domains_[d] = std::make_unique<Domain>(scene, phase, origin_, d, n);
+    domains_[d]->set_ids(&id_);
+  }
 #pragma omp parallel for num_threads(threads_) schedule(static, 1)
   for (int d = 0; d < D; ++d) {
     domains_[d]->load(initial, now_, partition_.column_roles(d));
@@ -197,6 +204,15 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
 #pragma omp barrier
       clk.rebalance += omp_get_wtime() - w5;
     }
+    if (renumber_due_) {
+#pragma omp barrier
+      if (tid == 0) plan_renumbering();
+#pragma omp barrier
+      mine([&](int d) { domains_[d]->renumber(order_, new_of_old_); });
+#pragma omp barrier
+      if (tid == 0) renumber_due_ = false;
+#pragma omp barrier
+    }
     if (window_start_ >= t_stop) break;
   }
 }
@@ -219,6 +235,8 @@ void ParallelEventDrivenEngine::decide_next_window(double t_stop, double t_commi
     load_since_check_[d] += static_cast<double>(domains_[d]->window_events());
   }
   stats_.excess_events += static_cast<double>(busiest) - static_cast<double>(events) / D;
+  events_since_renumber_ += events;
+  if (events_since_renumber_ >= renumber_every_) renumber_due_ = true;
   // Window length: aim at target_events_ per domain, from the event rate just measured (a
   // deterministic function of the dynamics, so runs repeat exactly). A failed check halves the
   // target; it recovers slowly.
@@ -328,6 +346,39 @@ void ParallelEventDrivenEngine::apply_halo(int d) {
     if (owned[k]) owner_[band[k]] = static_cast<std::uint16_t>(d);
 }
 
+void ParallelEventDrivenEngine::plan_renumbering() {
+  // Spheres sorted by strip, then by cell row, then column (counting sort on a cell rank), so
+  // that each domain's spheres are contiguous and neighbours share cache lines and pages.
+  events_since_renumber_ = 0;
+  ++stats_.renumberings;
+  const std::uint32_t n = static_cast<std::uint32_t>(owner_.size());
+  const CellGrid& g = domains_[0]->grid();
+  const std::size_t ncell = static_cast<std::size_t>(g.nx()) * g.ny();
+  std::vector<std::uint32_t> rank(ncell);
+  std::uint32_t r = 0;
+  for (int d = 0; d < partition_.domains(); ++d)
+    for (int cy = 0; cy < g.ny(); ++cy)
+      for (int cx = partition_.first(d); cx < partition_.end(d); ++cx) rank[g.index(cx, cy)] = r++;
+  std::vector<std::uint32_t> start(ncell + 1, 0), key(n);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    key[i] = rank[domains_[owner_[i]]->sphere(i).cell];
+    ++start[key[i] + 1];
+  }
+  for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
+  order_.resize(n);
+  new_of_old_.resize(n);
+  for (std::uint32_t i = 0; i < n; ++i) order_[start[key[i]]++] = i;
+  for (std::uint32_t k = 0; k < n; ++k) new_of_old_[order_[k]] = k;
+  auto permute = [&](auto& v) {
+    auto copy = v;
+    for (std::uint32_t k = 0; k < n; ++k) v[k] = copy[order_[k]];
+  };
+  permute(owner_);
+  permute(id_);
+  for (auto& s : sync_stamp_) std::fill(s.begin(), s.end(), 0);
+  std::fill(sync_epoch_.begin(), sync_epoch_.end(), 0);
+}
+
 void ParallelEventDrivenEngine::gather_columns(int d, const StripPartition& next) {
   Domain& me = *domains_[d];
   const std::vector<std::uint8_t>& now_roles = me.column_roles();
@@ -386,10 +437,11 @@ void ParallelEventDrivenEngine::snapshot(ParticleSnapshot& out) const {
     }
     if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
     else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
-    out.x[i] = s.x; out.y[i] = s.y; out.z[i] = s.z;
-    out.vx[i] = s.vx; out.vy[i] = s.vy; out.vz[i] = s.vz;
-    out.image_x[i] = ix;
-    out.image_y[i] = iy;
+    const std::uint32_t o = id_[i];
+    out.x[o] = s.x; out.y[o] = s.y; out.z[o] = s.z;
+    out.vx[o] = s.vx; out.vy[o] = s.vy; out.vz[o] = s.vz;
+    out.image_x[o] = ix;
+    out.image_y[o] = iy;
   }
 }
 
@@ -472,7 +524,11 @@ const ParallelStats& ParallelEventDrivenEngine::stats() const {
     stats_cache_.work.adopted += w.adopted;
     stats_cache_.work.rerun_events += w.rerun_events;
   }
+  stats_cache_.thread_run_s.clear();
+  stats_cache_.thread_wait_s.clear();
   for (const auto& c : clocks_) {
+    stats_cache_.thread_run_s.push_back(c.run);
+    stats_cache_.thread_wait_s.push_back(c.wait);
     stats_cache_.run_s += c.run;
     stats_cache_.run_cpu_s += c.run_cpu;
     stats_cache_.imbalance_wait_s += c.wait;
@@ -495,6 +551,7 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
           {"windows", static_cast<double>(s.windows)},
           {"failed_windows", static_cast<double>(s.failed_windows)},
           {"rebalances", static_cast<double>(s.rebalances)},
+          {"renumberings", static_cast<double>(s.renumberings)},
           {"halo_event_fraction", s.work.halo_events / ev},
           {"zone_event_fraction", s.work.zone_events / ev},
           {"rerun_event_fraction", s.work.rerun_events / ev},

@@ -21,6 +21,7 @@
 #include <memory>
 #include <vector>
 
+#include "core/edmd/edmd_engine.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
 #include "core/pedmd/domain.hpp"
@@ -37,18 +38,22 @@ struct ParallelOptions {
   double window_events_per_sphere = 0.4;  ///< ... this many per sphere of the domain: the error
                                           ///< from the halo edge spreads with events per sphere
   int rebalance_every = 32;        ///< windows between load checks; 0 = fixed strips
+  /// Events between renumberings of the spheres by strip and cell (cache locality, as the
+  /// serial engine does); 0 = the serial engine's default (50 N for N >= 10^4, else never).
+  std::uint64_t renumber_every = 0;
   double rebalance_threshold = 0.02;  ///< relative imbalance of events that triggers a move
   bool event_log = false;          ///< keep every executed event (tests)
 };
 
 /// Where the time goes (seconds summed over threads) and what the scheme did.
 struct ParallelStats {
-  std::uint64_t windows = 0, failed_windows = 0, rebalances = 0;
+  std::uint64_t windows = 0, failed_windows = 0, rebalances = 0, renumberings = 0;
   /// Sum over windows of (events of the busiest strip - mean events per strip): the imbalance
   /// in events that the barrier after each window waits for.
   double excess_events = 0;
   double run_s = 0, run_cpu_s = 0, imbalance_wait_s = 0, check_s = 0, rerun_s = 0, sync_s = 0, rebalance_s = 0;
   DomainWork work;  ///< summed over domains
+  std::vector<double> thread_run_s, thread_wait_s;  ///< per thread: run phase, wait after it
 };
 
 class ParallelEventDrivenEngine final : public Engine {
@@ -87,18 +92,23 @@ class ParallelEventDrivenEngine final : public Engine {
   void decide_next_window(double t_stop, double t_commit, bool failed);
   void gather_columns(int d, const StripPartition& next);
   void prune_columns(int d, const StripPartition& next);
+  void plan_renumbering();
 
   Scene scene_;
   ParallelOptions options_;
   int threads_;
   /// The serial engine's clock: absolute time = origin_ + local time; every rebase_interval of
   /// local time the origin moves forward (same moments as the serial engine, so same roundoff).
-  static constexpr double rebase_interval = 100.0;
+  static constexpr double rebase_interval = edmd::EventDrivenEngine<edmd::MinHeapQueue>::rebase_interval;
   double origin_;
   double now_;
   StripPartition partition_, next_partition_;
   std::vector<std::unique_ptr<Domain>> domains_;
   std::vector<std::uint16_t> owner_;  ///< domain that owns each sphere (authoritative copy)
+  std::vector<std::uint32_t> id_;     ///< original number of each (internal) sphere
+  std::vector<std::uint32_t> order_, new_of_old_;  ///< the pending renumbering
+  std::uint64_t renumber_every_ = 0, events_since_renumber_ = 0;
+  bool renumber_due_ = false;
   std::vector<std::vector<std::uint32_t>> sync_stamp_, candidates_;
   std::vector<std::vector<std::uint16_t>> claim_;
   std::vector<std::uint32_t> sync_epoch_;

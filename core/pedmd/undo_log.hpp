@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <vector>
 
 #include "core/edmd/sphere.hpp"
@@ -33,32 +34,52 @@ struct alignas(16) UndoEntry {
   }
 };
 
-/// Appends (s, p, i) to the journal without pulling the journal's lines into the cache.
-inline void journal_append(std::vector<UndoEntry>& log, const edmd::Sphere& s, const edmd::Plan& p,
-                           std::uint32_t i) {
-  log.emplace_back();
-  UndoEntry& e = log.back();
-  auto* dst = reinterpret_cast<__m128i*>(e.bytes);
-  if constexpr (sizeof(edmd::Plan) == 72 && UndoEntry::chunks == 9) {
-    // The usual layout: 4 aligned chunks of the sphere, 4 of the plan, then its last 8 bytes
-    // with the index, straight from the records (which the event is about to modify anyway).
-    const auto* sp = reinterpret_cast<const __m128i*>(&s);
-    const auto* pp = reinterpret_cast<const unsigned char*>(&p);
-    for (int k = 0; k < 4; ++k) _mm_stream_si128(dst + k, _mm_load_si128(sp + k));
-    for (int k = 0; k < 4; ++k)
-      _mm_stream_si128(dst + 4 + k, _mm_loadu_si128(reinterpret_cast<const __m128i*>(pp + 16 * k)));
-    std::uint64_t tail;
-    std::memcpy(&tail, pp + 64, sizeof tail);
-    _mm_stream_si128(dst + 8, _mm_set_epi64x(static_cast<long long>(i), static_cast<long long>(tail)));
-    return;
+/// The journal of one window: entries appended with streaming stores into storage that is
+/// never value-initialised (a std::vector would zero each entry first, through the cache).
+class Journal {
+ public:
+  std::size_t size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  void clear() { size_ = 0; }
+  const UndoEntry* begin() const { return data_.get(); }
+  const UndoEntry* end() const { return data_.get() + size_; }
+
+  void append(const edmd::Sphere& s, const edmd::Plan& p, std::uint32_t i) {
+    if (size_ == capacity_) grow();
+    auto* dst = reinterpret_cast<__m128i*>(data_[size_++].bytes);
+    if constexpr (sizeof(edmd::Plan) == 72 && UndoEntry::chunks == 9) {
+      // The usual layout: 4 aligned chunks of the sphere, 4 of the plan, then its last 8 bytes
+      // with the index, straight from the records (which the event is about to modify).
+      const auto* sp = reinterpret_cast<const __m128i*>(&s);
+      const auto* pp = reinterpret_cast<const unsigned char*>(&p);
+      for (int k = 0; k < 4; ++k) _mm_stream_si128(dst + k, _mm_load_si128(sp + k));
+      for (int k = 0; k < 4; ++k)
+        _mm_stream_si128(dst + 4 + k, _mm_loadu_si128(reinterpret_cast<const __m128i*>(pp + 16 * k)));
+      std::uint64_t tail;
+      std::memcpy(&tail, pp + 64, sizeof tail);
+      _mm_stream_si128(dst + 8, _mm_set_epi64x(static_cast<long long>(i), static_cast<long long>(tail)));
+    } else {
+      alignas(16) unsigned char tmp[16 * UndoEntry::chunks] = {};
+      std::memcpy(tmp, &s, sizeof s);
+      std::memcpy(tmp + sizeof s, &p, UndoEntry::plan_bytes);
+      std::memcpy(tmp + sizeof s + UndoEntry::plan_bytes, &i, sizeof i);
+      for (std::size_t k = 0; k < UndoEntry::chunks; ++k)
+        _mm_stream_si128(dst + k, _mm_load_si128(reinterpret_cast<const __m128i*>(tmp + 16 * k)));
+    }
   }
-  alignas(16) unsigned char tmp[16 * UndoEntry::chunks] = {};
-  std::memcpy(tmp, &s, sizeof s);
-  std::memcpy(tmp + sizeof s, &p, UndoEntry::plan_bytes);
-  std::memcpy(tmp + sizeof s + UndoEntry::plan_bytes, &i, sizeof i);
-  for (std::size_t k = 0; k < UndoEntry::chunks; ++k)
-    _mm_stream_si128(dst + k, _mm_load_si128(reinterpret_cast<const __m128i*>(tmp + 16 * k)));
-}
+
+ private:
+  void grow() {
+    const std::size_t cap = capacity_ ? 2 * capacity_ : 4096;
+    std::unique_ptr<UndoEntry[]> bigger(new UndoEntry[cap]);  // default-initialised: no writes
+    _mm_sfence();
+    if (size_) std::memcpy(bigger.get(), data_.get(), size_ * sizeof(UndoEntry));
+    data_ = std::move(bigger);
+    capacity_ = cap;
+  }
+  std::unique_ptr<UndoEntry[]> data_;
+  std::size_t size_ = 0, capacity_ = 0;
+};
 
 /// A periodic wrap changed a sphere's image counts; their values before it.
 struct ImageUndo {

@@ -174,11 +174,12 @@ Parallelism choose_parallelism(const Scene& scene) {
     p.mode = "realizations";
     p.realization_threads = std::min(threads, K);
     p.engine_threads = 1;
-  } else if (scene.engine == EngineKind::event_driven && scene.N < 20000) {
+  } else if (scene.engine == EngineKind::event_driven && scene.N < 4000) {
     // A small event-driven system is faster on one core: the strips' redundant halo work and
-    // window barriers cost more than a second core gains below ~2e4 spheres.
+    // window barriers outweigh a second core below a few thousand spheres (docs/parallel.md:
+    // 1.4x on 2 threads at N = 5000, halo-bound below).
     p.mode = "serial";
-    p.note = "single small event-driven system (N < 20000): serial is faster than domains";
+    p.note = "single small event-driven system (N < 4000): serial is faster than domains";
   } else {
     p.mode = "engine";
     p.engine_threads = threads;
