@@ -1,3 +1,4 @@
+#include "core/analysis/fft_support.hpp"
 #include "core/analysis/msd.hpp"
 
 #include <fftw3.h>
@@ -91,15 +92,7 @@ class Accumulator {
   double tbar_ = 0.0, d_sum_ = 0.0, d_sum2_ = 0.0;
 };
 
-std::size_t good_fft_size(std::size_t n) {
-  for (std::size_t m = std::max<std::size_t>(n, 1);; ++m) {
-    std::size_t k = m;
-    for (std::size_t f : {2, 3, 5, 7}) {
-      while (k % f == 0) k /= f;
-    }
-    if (k == 1) return m;
-  }
-}
+using detail::good_fft_size;
 
 struct FftwFree {
   void operator()(fftw_complex* p) const { fftw_free(p); }

@@ -1,3 +1,4 @@
+#include "core/analysis/fft_support.hpp"
 #include "core/analysis/pair_correlation.hpp"
 
 #include <fftw3.h>
@@ -181,16 +182,7 @@ void count_cells(const Points& p, const Setup& s, std::size_t b_lim,
 
 // ------------------------------------------------------------------------- grid part
 
-/// Smallest 2^a 3^b 5^c 7^d >= n (fast FFTW sizes).
-std::size_t good_fft_size(std::size_t n) {
-  for (std::size_t m = std::max<std::size_t>(n, 1);; ++m) {
-    std::size_t k = m;
-    for (std::size_t f : {2, 3, 5, 7}) {
-      while (k % f == 0) k /= f;
-    }
-    if (k == 1) return m;
-  }
-}
+using detail::good_fft_size;
 
 /// NGP grid: mx x my cells tile the box exactly (so cell indices of a uniform point are
 /// uniform); px >= mx rows in the FFT (zero padding in the slit to stop wrap-around).
@@ -254,24 +246,8 @@ inline std::size_t lattice_bin(long dmx, long dmy, const Setup& s, const Grid& g
   return std::size_t(std::sqrt(dx * dx + dy * dy) * s.inv_dr);
 }
 
-struct AlignedFree {
-  void operator()(double* p) const { std::free(p); }
-};
-
-/// Zeroed buffer of n doubles for the FFT grid (up to 128 MB). Fresh memory of that size comes
-/// from mmap and costs one page fault per 4 kB page on first touch, which in a VM was half of
-/// the run time; 2 MB alignment plus MADV_HUGEPAGE (Linux, advisory) cuts the faults 512-fold.
-std::unique_ptr<double, AlignedFree> grid_buffer(std::size_t n) {
-  constexpr std::size_t kHuge = std::size_t(2) << 20;
-  const std::size_t bytes = (n * sizeof(double) + kHuge - 1) / kHuge * kHuge;
-  std::unique_ptr<double, AlignedFree> buf(static_cast<double*>(std::aligned_alloc(kHuge, bytes)));
-  if (!buf) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-  madvise(buf.get(), bytes, MADV_HUGEPAGE);
-#endif
-  std::fill(buf.get(), buf.get() + n, 0.0);
-  return buf;
-}
+using detail::AlignedFree;
+using detail::grid_buffer;
 
 /// C(m) = sum_c n(c) n(c + m) by FFT (Wiener-Khinchin): for m != 0 the number of ordered pairs
 /// of points whose cells are displaced by m, i.e. the unordered pairs at +-m. The values are

@@ -1,3 +1,4 @@
+#include "core/analysis/fft_support.hpp"
 #include "core/analysis/structure_factor.hpp"
 
 #include <fftw3.h>
@@ -69,38 +70,14 @@ double sinc(double u) {
   return std::abs(u) < 1e-8 ? 1.0 : std::sin(u) / u;
 }
 
-std::size_t good_fft_size(std::size_t n) {
-  for (std::size_t m = std::max<std::size_t>(n, 1);; ++m) {
-    std::size_t k = m;
-    for (std::size_t f : {2, 3, 5, 7}) {
-      while (k % f == 0) k /= f;
-    }
-    if (k == 1) return m;
-  }
-}
+using detail::good_fft_size;
 
 struct FftwFree {
   void operator()(void* p) const { fftw_free(p); }
 };
 
-struct AlignedFree {
-  void operator()(double* p) const { std::free(p); }
-};
-
-/// Zeroed grid of n doubles, 2 MB aligned with MADV_HUGEPAGE (Linux, advisory): first-touch
-/// page faults of a fresh 80 MB buffer otherwise cost as much as the FFT (as in
-/// pair_correlation.cpp).
-std::unique_ptr<double, AlignedFree> grid_buffer(std::size_t n) {
-  constexpr std::size_t kHuge = std::size_t(2) << 20;
-  const std::size_t bytes = (n * sizeof(double) + kHuge - 1) / kHuge * kHuge;
-  std::unique_ptr<double, AlignedFree> buf(static_cast<double*>(std::aligned_alloc(kHuge, bytes)));
-  if (!buf) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-  madvise(buf.get(), bytes, MADV_HUGEPAGE);
-#endif
-  std::fill(buf.get(), buf.get() + n, 0.0);
-  return buf;
-}
+using detail::AlignedFree;
+using detail::grid_buffer;
 
 /// Cubic B-spline weights of the 4 nodes floor(u)-1 .. floor(u)+2 for t = u - floor(u).
 inline void pcs_weights(double t, double w[4]) {

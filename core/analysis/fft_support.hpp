@@ -1,0 +1,46 @@
+#pragma once
+/// \file
+/// Helpers shared by the FFT-based estimators (h(r), S(k), MSD): FFT-friendly sizes and the
+/// zeroed, huge-page-backed grid buffers.
+
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdlib>
+#include <memory>
+#include <new>
+
+namespace shaker::analysis::detail {
+
+/// Smallest 2^a 3^b 5^c 7^d >= n (sizes FFTW transforms fastest).
+inline std::size_t good_fft_size(std::size_t n) {
+  for (std::size_t m = std::max<std::size_t>(n, 1);; ++m) {
+    std::size_t k = m;
+    for (std::size_t f : {2, 3, 5, 7}) {
+      while (k % f == 0) k /= f;
+    }
+    if (k == 1) return m;
+  }
+}
+
+struct AlignedFree {
+  void operator()(double* p) const { std::free(p); }
+};
+
+/// Zeroed buffer of n doubles for an FFT grid (up to ~128 MB). Fresh memory of that size comes
+/// from mmap and costs one page fault per 4 kB page on first touch, which in a VM was half of
+/// the run time; 2 MB alignment plus MADV_HUGEPAGE (Linux, advisory) cuts the faults 512-fold.
+inline std::unique_ptr<double, AlignedFree> grid_buffer(std::size_t n) {
+  constexpr std::size_t kHuge = std::size_t(2) << 20;
+  const std::size_t bytes = (n * sizeof(double) + kHuge - 1) / kHuge * kHuge;
+  std::unique_ptr<double, AlignedFree> buf(static_cast<double*>(std::aligned_alloc(kHuge, bytes)));
+  if (!buf) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+  madvise(buf.get(), bytes, MADV_HUGEPAGE);
+#endif
+  std::fill(buf.get(), buf.get() + n, 0.0);
+  return buf;
+}
+
+}  // namespace shaker::analysis::detail
