@@ -460,7 +460,7 @@ void Domain::next_epoch() {
   }
 }
 
-void Domain::begin_window() {
+void Domain::clear_window_logs() {
   work_.journal += undo_.size();
   next_epoch();
   undo_.clear();
@@ -469,10 +469,14 @@ void Domain::begin_window() {
   band_.clear();
   zone_left_.clear();
   zone_right_.clear();
+  window_events_ = 0;
+}
+
+void Domain::begin_window() {
+  clear_window_logs();
   tally_saved_ = tally_;
   stale_saved_ = stale_;
   event_log_saved_ = event_log_.size();
-  window_events_ = 0;
   rerun_ = false;
 }
 
@@ -526,18 +530,10 @@ void Domain::restore() {
     image_x_[it->index] = it->image_x;
     image_y_[it->index] = it->image_y;
   }
-  work_.journal += undo_.size();
-  next_epoch();
-  undo_.clear();
-  dropped_.clear();
-  image_undo_.clear();
-  band_.clear();
-  zone_left_.clear();
-  zone_right_.clear();
+  clear_window_logs();
   tally_ = tally_saved_;
   stale_ = stale_saved_;
   event_log_.resize(event_log_saved_);
-  window_events_ = 0;
 }
 
 void Domain::set_amplitude(double amplitude, double now) {

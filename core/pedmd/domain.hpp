@@ -136,6 +136,8 @@ class Domain {
     if (cell_role(spheres_[i].cell) & role_band) note_band(i);
   }
   void next_epoch();
+  /// Empties the per-window journal and logs (start of a window, end of a rollback).
+  void clear_window_logs();
   void note_band(std::uint32_t i) {
     if (band_stamp_[i] == epoch_now_) return;
     band_stamp_[i] = epoch_now_;
