@@ -57,7 +57,7 @@ void run_case(benchmark::State& state, double L, int regime, Variant variant) {
     std::unique_ptr<Engine> e;
     pedmd::ParallelEventDrivenEngine* par = nullptr;
     if (variant == serial) {
-      e = std::make_unique<edmd::EventDrivenEngine<edmd::MinHeapQueue>>(s, init, phase);
+      e = std::make_unique<edmd::EventDrivenEngine<edmd::CalendarQueue>>(s, init, phase);
     } else {
       pedmd::ParallelOptions o;
       o.threads = variant == p2d2 ? 2 : 1;

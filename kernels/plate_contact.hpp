@@ -314,7 +314,8 @@ inline double static_side(double dz, double vz, double g, double s_from, double 
 
 inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, double g,
                                                double t_from, const PlateGap& gap,
-                                               const PlateDrive& drive, int& iterations) {
+                                               const PlateDrive& drive, int& iterations,
+                                               double t_limit = kInf) {
   const double s_from = std::max(t_from - t0, 0.0);
   auto result = [&](double s, PlateSide side) -> PlateContact {
     if (!(s < kInf)) return {kInf, PlateSide::none};
@@ -392,8 +393,10 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
   // the bottom, -|A| for the top) comes once per period and gives F <= 0 there, so a root lies
   // at most one period after the window opens, unless the window closes first.
 
-  // Search the side whose window opens first, then the other one only up to what was found.
-  double best = kInf;
+  // Search the side whose window opens first, then the other one only up to what was found
+  // (or up to the horizon: a window opening at or after it is not searched at all).
+  const double s_limit = t_limit < kInf ? t_limit - t0 : kInf;
+  double best = s_limit;
   PlateSide side = PlateSide::none;
   auto search_bottom = [&]() {
     for (int i = 0; i < nb; ++i) {
@@ -422,6 +425,7 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
     search_bottom();
     search_top();
   }
+  if (side == PlateSide::none) return {t_limit, PlateSide::none};  // none before the horizon
   return result(best, side);
 }
 
@@ -451,6 +455,22 @@ inline PlateContact predict_plate_contact(double t0, double z0, double vz, doubl
                                           const PlateDrive& drive) {
   int iterations = 0;
   return detail::predict_plate_contact_impl(t0, z0, vz, g, t_from, gap, drive, iterations);
+}
+
+/// As predict_plate_contact, but only up to a horizon t_limit >= t_from: the search stops
+/// there, and a window of reach that opens at or after it is not searched at all. Returns the
+/// contact if it comes before t_limit (the same contact predict_plate_contact finds), else
+/// {t_limit, none}: no contact in [t_from, t_limit), search again from t_limit when needed.
+/// Static plates (A = 0 or omega = 0) are solved exactly whatever the horizon.
+/// Why: the engine re-predicts a sphere's plate contact after every collision, and most of
+/// these predictions are discarded by the next collision; a horizon at the sphere's earliest
+/// other event skips their searches (the engine's deferred plate prediction, edmd/plan_rules.hpp).
+inline PlateContact predict_plate_contact_before(double t0, double z0, double vz, double g,
+                                                 double t_from, double t_limit,
+                                                 const PlateGap& gap, const PlateDrive& drive) {
+  int iterations = 0;
+  return detail::predict_plate_contact_impl(t0, z0, vz, g, t_from, gap, drive, iterations,
+                                            t_limit);
 }
 
 }  // namespace shaker::kernels

@@ -8,6 +8,7 @@
 
 namespace shaker::testing {
 
+using CalendarEngine = edmd::EventDrivenEngine<edmd::CalendarQueue>;  // production
 using HeapEngine = edmd::EventDrivenEngine<edmd::MinHeapQueue>;
 using ReferenceEngine = edmd::EventDrivenEngine<edmd::ReferenceQueue>;
 

@@ -27,7 +27,7 @@ TEST(EdmdEngine, BouncingBallOnStaticPlateMatchesAnalyticTimes) {
   std::vector<edmd::EventRecord> log;
   edmd::EdmdOptions opt;
   opt.event_log = &log;
-  HeapEngine engine(s, one_sphere(2.5, 2.5, z_lo + h, 0, 0, 0), 0.0, opt);
+  CalendarEngine engine(s, one_sphere(2.5, 2.5, z_lo + h, 0, 0, 0), 0.0, opt);
   engine.advance_to(12.0);
   // Drop from rest: first contact at sqrt(2h/g); then bounce k lasts 2 v_k / g, v_k = e^k v_0.
   double t = std::sqrt(2 * h), v = std::sqrt(2 * h);
@@ -49,7 +49,7 @@ TEST(EdmdEngine, BallThrownAtTopPlate) {
   std::vector<edmd::EventRecord> log;
   edmd::EdmdOptions opt;
   opt.event_log = &log;
-  HeapEngine engine(s, one_sphere(2.5, 2.5, 0.0, 0, 0, 2.0), 0.0, opt);
+  CalendarEngine engine(s, one_sphere(2.5, 2.5, 0.0, 0, 0, 2.0), 0.0, opt);
   engine.advance_to(0.5);
   ASSERT_FALSE(log.empty());
   EXPECT_EQ(log.front().kind, edmd::EventKind::plate);
@@ -72,7 +72,7 @@ TEST(EdmdEngine, TwoSpheresCollideUnderGravity) {
   std::vector<edmd::EventRecord> log;
   edmd::EdmdOptions opt;
   opt.event_log = &log;
-  HeapEngine engine(s, p, 0.0, opt);
+  CalendarEngine engine(s, p, 0.0, opt);
   engine.advance_to(0.55);
   int pairs = 0;
   for (const auto& ev : log)
@@ -94,7 +94,7 @@ TEST(EdmdEngine, ElasticStaticPlatesConserveEnergyOverAMillionEvents) {
   Scene s = parse_scene("[geometry]\nL = 30\n", "t",
                         {"particles.density=0.5", "driving.amplitude=0", "restitution.pair=1",
                          "restitution.plate=1"});
-  HeapEngine engine(s, start(s, 0.0, 0.0, 11), 0.0);
+  CalendarEngine engine(s, start(s, 0.0, 0.0, 11), 0.0);
   ParticleSnapshot p;
   engine.snapshot(p);
   const double e0 = total_energy(s, p);
@@ -109,20 +109,30 @@ TEST(EdmdEngine, ElasticStaticPlatesConserveEnergyOverAMillionEvents) {
   EXPECT_LE(engine.max_overlap(), 1e-9);
 }
 
-TEST(EdmdEngine, HeapAndReferenceCalendarsGiveTheIdenticalEventSequence) {
+TEST(EdmdEngine, CalendarHeapAndReferenceQueuesGiveTheIdenticalEventSequence) {
   for (const char* geometry : {"[geometry]\nL = 12\n", "[geometry]\nkind = \"slit\"\nLx = 6\nLy = 12\n"}) {
     Scene s = parse_scene(geometry, "t", {"particles.density=0.6", "driving.amplitude=0.05"});
-    std::vector<edmd::EventRecord> a, b;
-    edmd::EdmdOptions oa, ob;
+    std::vector<edmd::EventRecord> a, b, c;
+    edmd::EdmdOptions oa, ob, oc;
     oa.event_log = &a;
     ob.event_log = &b;
-    HeapEngine fast(s, start(s, 1.0, 0.0, 3), 1.0, oa);
-    ReferenceEngine slow(s, start(s, 1.0, 0.0, 3), 1.0, ob);
-    fast.advance_to(10.0);
-    slow.advance_to(10.0);
+    oc.event_log = &c;
+    CalendarEngine calendar(s, start(s, 1.0, 0.0, 3), 1.0, oa);
+    HeapEngine heap(s, start(s, 1.0, 0.0, 3), 1.0, ob);
+    ReferenceEngine slow(s, start(s, 1.0, 0.0, 3), 1.0, oc);
+    // Past one rebase of the local clock (every 100 tau0), which refills the calendars.
+    for (double t : {10.0, 60.0, 105.0}) {
+      calendar.advance_to(t);
+      heap.advance_to(t);
+      slow.advance_to(t);
+    }
     ASSERT_GT(a.size(), 10000u);
-    ASSERT_EQ(a.size(), b.size());
-    for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << "event " << k;
+    ASSERT_EQ(a.size(), c.size());
+    ASSERT_EQ(b.size(), c.size());
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      ASSERT_EQ(a[k], c[k]) << "calendar queue, event " << k;
+      ASSERT_EQ(b[k], c[k]) << "heap, event " << k;
+    }
   }
 }
 
@@ -133,8 +143,8 @@ TEST(EdmdEngine, DomainStripsDoNotChangeTheSerialEventSequence) {
   oa.event_log = &a;
   ob.event_log = &b;
   ob.domains = 4;
-  HeapEngine one(s, start(s, 2.0, 0.0, 5), 2.0, oa);
-  HeapEngine four(s, start(s, 2.0, 0.0, 5), 2.0, ob);
+  CalendarEngine one(s, start(s, 2.0, 0.0, 5), 2.0, oa);
+  CalendarEngine four(s, start(s, 2.0, 0.0, 5), 2.0, ob);
   EXPECT_EQ(four.domains(), 4);
   one.advance_to(3.0);
   four.advance_to(3.0);
@@ -146,7 +156,7 @@ TEST(EdmdEngine, QuenchCarriesTheLayerWithThePlates) {
   // Phase pi/2: the plates jump by A_F - A_I = -0.048 at t = 0; every gap must be unchanged.
   Scene s = parse_scene("[geometry]\nL = 20\n", "t", {"driving.amplitude=0.05", "driving.quench_to=0.002"});
   const double phase = 0.5 * M_PI;
-  HeapEngine engine(s, start(s, phase, -1.0, 9), phase);
+  CalendarEngine engine(s, start(s, phase, -1.0, 9), phase);
   engine.advance_to(0.0);
   ParticleSnapshot before, after;
   engine.snapshot(before);
@@ -175,8 +185,8 @@ TEST(EdmdEngine, LateTimesAreAsAccurateAsEarlyOnes) {
   ob.event_log = &b;
   ParticleSnapshot p0 = start(s, phase, 0.0, 13), p1 = p0;
   p1.time = t_late;
-  HeapEngine early(s, p0, phase, oa);
-  HeapEngine late(s, p1, phase_late, ob);
+  CalendarEngine early(s, p0, phase, oa);
+  CalendarEngine late(s, p1, phase_late, ob);
   early.advance_to(250.0);  // across two rebases of the local clock
   late.advance_to(t_late + 250.0);
   ASSERT_GT(a.size(), 2000u);
@@ -193,7 +203,7 @@ TEST(EdmdEngine, EnergyConservedAcrossClockRebases) {
   Scene s = parse_scene("[geometry]\nL = 12\n", "t",
                         {"driving.amplitude=0", "restitution.pair=1", "restitution.plate=1"});
   ParticleSnapshot p = start(s, 0.0, 1e5, 17);
-  HeapEngine engine(s, p, 0.0);
+  CalendarEngine engine(s, p, 0.0);
   ParticleSnapshot q;
   engine.snapshot(q);
   const double e0 = total_energy(s, q);
@@ -211,8 +221,8 @@ TEST(EdmdEngine, RenumberingByCellChangesNothingButMemoryOrder) {
   oa.event_log = &a;
   ob.event_log = &b;
   ob.renumber_every = 997;
-  HeapEngine plain(s, start(s, 0.9, 0.0, 23), 0.9, oa);
-  HeapEngine sorted(s, start(s, 0.9, 0.0, 23), 0.9, ob);
+  CalendarEngine plain(s, start(s, 0.9, 0.0, 23), 0.9, oa);
+  CalendarEngine sorted(s, start(s, 0.9, 0.0, 23), 0.9, ob);
   plain.advance_to(4.0);
   sorted.advance_to(4.0);
   ASSERT_GT(a.size(), 10000u);

@@ -28,7 +28,7 @@ double event_rate_bound(const Scene& s) {
 void run_extreme(const Extreme& x, double t_end) {
   SCOPED_TRACE(x.name);
   Scene s = parse_scene(x.geometry, x.name, x.sets);
-  HeapEngine engine(s, start(s, 0.7, 0.0, 21), 0.7);
+  CalendarEngine engine(s, start(s, 0.7, 0.0, 21), 0.7);
   for (double t = 1.0; t <= t_end; t += 1.0) {
     engine.advance_to(t);  // a stall throws; an overlap is caught below
     ASSERT_LE(engine.max_overlap(), 1e-9) << "t = " << t;
@@ -71,7 +71,7 @@ TEST(EdmdStability, StaticPlatesBringEverySphereToRestOnTheBottom) {
   Scene s = parse_scene("[geometry]\nL = 16\n", "rest",
                         {"restitution.pair=0.5", "restitution.plate=0.5", "driving.amplitude=0",
                          "collapse.tc=1e-3", "particles.density=0.3"});
-  HeapEngine engine(s, start(s, 0.0, 0.0, 4), 0.0);
+  CalendarEngine engine(s, start(s, 0.0, 0.0, 4), 0.0);
   engine.advance_to(40.0);
   ParticleSnapshot p;
   engine.snapshot(p);
@@ -89,7 +89,7 @@ TEST(EdmdLongRun, NoOverlapAtA1AndA3BulkAndSlit) {
     for (const char* a : {"0.002", "0.05"}) {
       SCOPED_TRACE(std::string(geom) + a);
       Scene s = parse_scene(geom, "long", {std::string("driving.amplitude=") + a});
-      HeapEngine engine(s, start(s, 1.3, 0.0, 8), 1.3);
+      CalendarEngine engine(s, start(s, 1.3, 0.0, 8), 1.3);
       for (double t = 25.0; t <= 200.0; t += 25.0) {
         engine.advance_to(t);
         ASSERT_LE(engine.max_overlap(), 1e-9) << "t = " << t;

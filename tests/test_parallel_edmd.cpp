@@ -97,7 +97,7 @@ void expect_serial_events(const Case& c, ParallelOptions o, double t_end, std::u
   edmd::EdmdOptions so;
   so.event_log = &serial_log;
   const double t0 = c.quench_to >= 0 ? -1.0 : 0.0;
-  HeapEngine serial(s, start(s, phase, t0, seed), phase, so);
+  CalendarEngine serial(s, start(s, phase, t0, seed), phase, so);
   o.event_log = true;
   out = std::make_unique<ParallelEventDrivenEngine>(s, start(s, phase, t0, seed), phase, o);
   ParallelEventDrivenEngine& par = *out;
@@ -180,7 +180,7 @@ TEST(ParallelEdmd, OneThreadIsTheSerialEngine) {
   const Case& c = kCases[1];
   const Scene s = scene_of(c);
   std::unique_ptr<Engine> one = pedmd::make_parallel_event_driven_engine(s, start(s, 1.1, 0.0, 4), 1.1, 1);
-  HeapEngine serial(s, start(s, 1.1, 0.0, 4), 1.1);
+  CalendarEngine serial(s, start(s, 1.1, 0.0, 4), 1.1);
   EXPECT_EQ(one->name(), "event-driven");
   EXPECT_EQ(one->threads(), 1);
   run(*one, c, 0.0, 3.0);
@@ -313,7 +313,7 @@ TEST(ParallelEdmd, PhysicsAgreesWithTheSerialEngineWithinStatisticalError) {
     std::vector<Measured> ms, mp;
     for (int k = 0; k < seeds; ++k) {
       const double phase = 0.4;
-      HeapEngine serial(s, start(s, phase, t0, 100 + k), phase);
+      CalendarEngine serial(s, start(s, phase, t0, 100 + k), phase);
       ParallelEventDrivenEngine par(s, start(s, phase, t0, 200 + k), phase, options(2, false));
       if (quench) {
         serial.advance_to(0.0);

@@ -19,6 +19,7 @@
 #include <memory>
 #include <vector>
 
+#include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/sphere.hpp"
@@ -108,6 +109,7 @@ class EventDrivenEngine final : public Engine {
   std::uint64_t stale_ = 0;
 };
 
+extern template class EventDrivenEngine<CalendarQueue>;
 extern template class EventDrivenEngine<MinHeapQueue>;
 extern template class EventDrivenEngine<ReferenceQueue>;
 

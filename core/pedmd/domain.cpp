@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/edmd/pair_scan.hpp"
+#include "core/edmd/plan_rules.hpp"
 #include "kernels/pair_collision.hpp"
 #include "kernels/wall_contact.hpp"
 
@@ -16,6 +18,7 @@ using edmd::CellGrid;
 using edmd::EventKind;
 using edmd::Plan;
 using edmd::Sphere;
+using edmd::scan_pairs;
 
 namespace {
 constexpr double inf = std::numeric_limits<double>::infinity();
@@ -108,57 +111,8 @@ void Domain::advance_sphere(Sphere& s, double t) const {
 
 void Domain::predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
                                     int dy_last) {
-  const Sphere& si = spheres_[i];
-  Plan& p = plans_[i];
-  const double dti = t - si.t;
-  const double xi = si.x + si.vx * dti, yi = si.y + si.vy * dti;
-  const double zi = si.z + (si.vz - 0.5 * g_ * dti) * dti;
-  const double vzi = si.vz - g_ * dti;
-  const int cx = grid_.cx(si.cell), cy = grid_.cy(si.cell);
-  const int nx = grid_.nx(), ny = grid_.ny();
-  for (int ddy = dy_first; ddy <= dy_last; ++ddy) {
-    int jy = cy + ddy;
-    double shift_y = 0.0;
-    if (jy < 0) {
-      jy += ny;
-      shift_y = -scene_.Ly;
-    } else if (jy >= ny) {
-      jy -= ny;
-      shift_y = scene_.Ly;
-    }
-    for (int ddx = dx_first; ddx <= dx_last; ++ddx) {
-      int jx = cx + ddx;
-      double shift_x = 0.0;
-      if (jx < 0 || jx >= nx) {
-        if (slit_) continue;
-        shift_x = jx < 0 ? -scene_.Lx : scene_.Lx;
-        jx = jx < 0 ? jx + nx : jx - nx;
-      }
-      for (std::int32_t j = grid_.head(grid_.index(jx, jy)); j != CellGrid::empty; j = grid_.next(j)) {
-        if (static_cast<std::uint32_t>(j) == i) continue;
-        const Sphere& sj = spheres_[j];
-        const double dtj = t - sj.t;
-        const double dx = xi - (sj.x + sj.vx * dtj + shift_x);
-        const double dy = yi - (sj.y + sj.vy * dtj + shift_y);
-        const double dz = zi - (sj.z + (sj.vz - 0.5 * g_ * dtj) * dtj);
-        const double uz = vzi - (sj.vz - g_ * dtj);
-        const double s = kernels::predict_pair_collision(dx, dy, dz, si.vx - sj.vx, si.vy - sj.vy, uz, sigma2_);
-        const double tc = t + s;
-        if (tc < p.t_pair) {
-          p.t_pair2 = p.t_pair;
-          p.partner2 = p.partner;
-          p.partner2_count = p.partner_count;
-          p.t_pair = tc;
-          p.partner = static_cast<std::uint32_t>(j);
-          p.partner_count = sj.count;
-        } else if (tc < p.t_pair2) {
-          p.t_pair2 = tc;
-          p.partner2 = static_cast<std::uint32_t>(j);
-          p.partner2_count = sj.count;
-        }
-      }
-    }
-  }
+  scan_pairs(spheres_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_}, i, plans_[i], t,
+             dx_first, dx_last, dy_first, dy_last);
 }
 
 void Domain::predict_pairs(std::uint32_t i, double t) {
@@ -188,31 +142,13 @@ void Domain::predict_cell_crossing(std::uint32_t i) {
 }
 
 void Domain::schedule(std::uint32_t i) {
-  Plan& p = plans_[i];
-  double t = p.t_pair;
-  p.next = EventKind::pair;
-  if (p.t_plate < t) {
-    t = p.t_plate;
-    p.next = EventKind::plate;
-  }
-  if (p.t_wall < t) {
-    t = p.t_wall;
-    p.next = EventKind::wall;
-  }
-  if (p.t_cell < t) {
-    t = p.t_cell;
-    p.next = EventKind::cell;
-  }
-  if (t == inf) p.next = EventKind::none;
+  const double t = edmd::next_event(plans_[i], spheres_[i], g_, gap_, drive_);
   queue_.update(i, t);
 }
 
 void Domain::predict_all(std::uint32_t i, double t) {
   const Sphere& s = spheres_[i];
   Plan& p = plans_[i];
-  const kernels::PlateContact pc = kernels::predict_plate_contact(s.t, s.z, s.vz, g_, t, gap_, drive_);
-  p.t_plate = pc.time;
-  p.plate_side = static_cast<std::uint8_t>(pc.side);
   p.t_wall = inf;
   if (slit_) {
     std::uint8_t side = 0;
@@ -221,6 +157,7 @@ void Domain::predict_all(std::uint32_t i, double t) {
   }
   predict_cell_crossing(i);
   predict_pairs(i, t);
+  edmd::predict_plate(p, s, t, g_, gap_, drive_);  // last, as in the serial engine
   schedule(i);
 }
 

@@ -572,7 +572,7 @@ std::unique_ptr<Engine> make_parallel_event_driven_engine(const Scene& scene, co
   ParallelOptions o;
   o.threads = threads;
   if (threads <= 1 || strips_that_fit(scene, threads, o.halo) <= 1)
-    return std::make_unique<edmd::EventDrivenEngine<edmd::MinHeapQueue>>(scene, initial, phase);
+    return std::make_unique<edmd::EventDrivenEngine<edmd::CalendarQueue>>(scene, initial, phase);
   return std::make_unique<ParallelEventDrivenEngine>(scene, initial, phase, o);
 }
 

@@ -99,7 +99,7 @@ class ParallelEventDrivenEngine final : public Engine {
   int threads_;
   /// The serial engine's clock: absolute time = origin_ + local time; every rebase_interval of
   /// local time the origin moves forward (same moments as the serial engine, so same roundoff).
-  static constexpr double rebase_interval = edmd::EventDrivenEngine<edmd::MinHeapQueue>::rebase_interval;
+  static constexpr double rebase_interval = edmd::EventDrivenEngine<edmd::CalendarQueue>::rebase_interval;
   double origin_;
   double now_;
   StripPartition partition_, next_partition_;

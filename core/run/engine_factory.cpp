@@ -17,13 +17,15 @@ std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& 
     case EngineKind::event_driven:
       break;
   }
-  if (scene.threads > 1 && options.queue == QueueKind::heap)
+  if (scene.threads > 1 && options.queue == QueueKind::calendar)
     return pedmd::make_parallel_event_driven_engine(scene, initial, phase, scene.threads);
   edmd::EdmdOptions eo;
   eo.domains = options.domains;
   if (options.queue == QueueKind::reference)
     return std::make_unique<edmd::EventDrivenEngine<edmd::ReferenceQueue>>(scene, initial, phase, eo);
-  return std::make_unique<edmd::EventDrivenEngine<edmd::MinHeapQueue>>(scene, initial, phase, eo);
+  if (options.queue == QueueKind::heap)
+    return std::make_unique<edmd::EventDrivenEngine<edmd::MinHeapQueue>>(scene, initial, phase, eo);
+  return std::make_unique<edmd::EventDrivenEngine<edmd::CalendarQueue>>(scene, initial, phase, eo);
 }
 
 }  // namespace shaker

@@ -14,12 +14,14 @@
 
 namespace shaker {
 
-enum class QueueKind { heap, reference };
+/// Event calendar of the serial event-driven engine: the production calendar queue, the 4-ary
+/// heap it replaced, or the linear-scan reference (all give the identical event sequence).
+enum class QueueKind { calendar, heap, reference };
 
 struct RunOptions {
   bool overwrite = false;
   bool progress = false;          ///< progress line on stderr
-  QueueKind queue = QueueKind::heap;
+  QueueKind queue = QueueKind::calendar;
   int domains = 1;                ///< event-driven strips (serial engine: any count, same result)
   double initial_temperature = 1.0;
   bool verbose = false;           ///< say on stderr how the threads are used

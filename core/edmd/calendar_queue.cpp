@@ -1,0 +1,141 @@
+#include "core/edmd/calendar_queue.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+
+namespace shaker::edmd {
+
+namespace {
+constexpr double inf = std::numeric_limits<double>::infinity();
+}  // namespace
+
+void CalendarQueue::reset(std::size_t n) {
+  n_ = static_cast<std::uint32_t>(n);
+  node_.assign(n, Node{inf, empty, empty, 0, 0});
+  nb_ = 0;
+  mask_ = 0;
+  head_.assign(2, empty);
+  // Everything starts in the "never" list (slot nb_ + 1 = 1), in index order.
+  for (std::uint32_t i = n_; i-- > 0;) link(i, never_slot());
+  in_buckets_ = 0;
+  top_ = 0;
+  dirty_ = true;
+  tuned_ = false;
+  settles_ = looked_at_ = 0;
+}
+
+void CalendarQueue::set_base(std::int64_t base) {
+  base_ = base;
+  base_plus_one_ = static_cast<double>(base + 1);
+  window_end_ = static_cast<double>(base + static_cast<std::int64_t>(nb_));
+}
+
+void CalendarQueue::rebuild(double width) {
+  std::vector<double> times;
+  times.reserve(n_);
+  for (const Node& nd : node_)
+    if (nd.time < inf) times.push_back(nd.time);
+  ++rebuilds_;
+  const std::size_t nf = times.size();
+  double t_min = 0.0;
+  if (nf > 0) t_min = *std::min_element(times.begin(), times.end());
+  if (!(width > 0.0) && nf > 1) {
+    // First guess from the pending times: the k = nf/20 earliest span about k pops (the pops
+    // come faster than that, since re-scheduled events land near now too; the observed pop
+    // rate corrects the width at the first check in settle()).
+    const std::size_t k = std::max<std::size_t>(1, nf / 20);
+    auto kth = times.begin() + static_cast<std::ptrdiff_t>(k);
+    std::nth_element(times.begin(), kth, times.end());
+    width = events_per_bucket * (*kth - t_min) / static_cast<double>(k);
+  }
+  // Keep bucket indices far inside int64 (|t / width| < 2^50), and a positive width when
+  // every pending time is the same.
+  width = std::max(width, std::abs(t_min) * 0x1p-50);
+  if (!(width > 0.0) || !std::isfinite(width)) width = 1.0;
+  width_ = width;
+  inv_width_ = 1.0 / width;
+  nb_ = std::bit_ceil(static_cast<std::uint32_t>(std::max<std::size_t>(16, 2 * nf)));
+  mask_ = nb_ - 1;
+  head_.assign(nb_ + 2, empty);
+  in_buckets_ = 0;
+  tuned_ = true;
+  set_base(floor_to_int(t_min * inv_width_));
+  next_pull_ = base_ + nb_ / 2;
+  for (std::uint32_t i = n_; i-- > 0;) link(i, slot_for(node_[i].time));
+  settles_ = looked_at_ = 0;
+  check_time_ = t_min;
+}
+
+void CalendarQueue::pull_overflow() {
+  // Entries beyond the window stay in the overflow until the window reaches them. Scanning at
+  // every half window suffices: an entry filed with bucket b >= base + nb is pulled at the
+  // first scan with b < base + nb, when it is still at least nb/2 buckets ahead.
+  next_pull_ = base_ + nb_ / 2;
+  std::int32_t i = head_[overflow_slot()];
+  while (i != empty) {
+    const std::int32_t next = node_[i].next;
+    const std::uint32_t slot = slot_for(node_[i].time);
+    if (slot != overflow_slot()) {
+      unlink(static_cast<std::uint32_t>(i));
+      link(static_cast<std::uint32_t>(i), slot);
+    }
+    i = next;
+  }
+}
+
+void CalendarQueue::settle() {
+  if (!tuned_) rebuild(0.0);
+  for (;;) {
+    if (in_buckets_ == 0) {
+      // The window is empty: jump to the earliest overflow entry, if any.
+      double t_min = inf;
+      for (std::int32_t i = head_[overflow_slot()]; i != empty; i = node_[i].next)
+        t_min = std::min(t_min, node_[i].time);
+      if (t_min == inf) {
+        // Nothing is ever due: the top is the lowest index (as in the other calendars).
+        std::uint32_t best = n_ ? n_ - 1 : 0;
+        for (std::int32_t i = head_[never_slot()]; i != empty; i = node_[i].next)
+          best = std::min(best, static_cast<std::uint32_t>(i));
+        top_ = best;
+        return;  // stays dirty: the next finite update must be found by the next settle
+      }
+      set_base(floor_to_int(t_min * inv_width_));
+      pull_overflow();
+      continue;
+    }
+    std::int32_t i = head_[current_slot()];
+    if (i == empty) {
+      set_base(base_ + 1);
+      ++looked_at_;
+      if (base_ >= next_pull_) pull_overflow();
+      continue;
+    }
+    std::uint32_t best = static_cast<std::uint32_t>(i);
+    for (i = node_[i].next; i != empty; i = node_[i].next) {
+      ++looked_at_;
+      if (event_before(node_[i].time, static_cast<std::uint32_t>(i), node_[best].time, best))
+        best = static_cast<std::uint32_t>(i);
+    }
+    top_ = best;
+    dirty_ = false;
+    if (++settles_ >= check_every) {
+      // Retune to the observed pop rate: width = events_per_bucket x (time per pop), when
+      // the width is off by more than a factor 2 (rates change by orders of magnitude in a
+      // quench; rebuilding costs O(N), checks come every check_every pops).
+      const double now = node_[top_].time;
+      const double spacing = (now - check_time_) / static_cast<double>(settles_);
+      const double target = events_per_bucket * spacing;
+      cost_per_pop_ = static_cast<double>(looked_at_) / static_cast<double>(settles_);
+      settles_ = looked_at_ = 0;
+      check_time_ = now;
+      if (target > 0.0 && std::isfinite(target) && (width_ > 2.0 * target || width_ < 0.5 * target)) {
+        rebuild(target);
+        continue;
+      }
+    }
+    return;
+  }
+}
+
+}  // namespace shaker::edmd

@@ -1,0 +1,142 @@
+#pragma once
+/// \file
+/// CalendarQueue: an O(1) event calendar (Brown 1988, "Calendar queues"; the bucket scheme that
+/// Paul (2007, J. Comput. Phys. 221, 615) measured as the fastest for EDMD). The time axis is cut
+/// into buckets of width `width`; a window of `buckets` consecutive buckets (a power of two,
+/// used circularly) holds the near future, one intrusive doubly linked list per bucket, and
+/// everything beyond the window waits in an overflow list. An update is an unlink and a push
+/// (O(1)); the next event is the exact (time, index) minimum of the current bucket, a short
+/// list, so the event order is identical to MinHeapQueue's and ReferenceQueue's (tested).
+///
+/// Why it beats the 4-ary heap: an event re-schedules one or two spheres, and a heap update
+/// touches ~log4 N cache lines plus the position array; here it touches the sphere's node, its
+/// two list neighbours and one bucket head.
+///
+/// The bucket width tunes itself: it is chosen from the pending times (about two events per
+/// bucket near "now") when the calendar is first read after reset(), and chosen again when the
+/// average pop has to look at too many entries or step over too many empty buckets (the event
+/// rate changes by orders of magnitude in a quench). Same interface as MinHeapQueue; `top` and
+/// `top_time` settle the calendar lazily and so are not const.
+///
+/// Times may only be set at or after the current minimum's bucket (the engine schedules at
+/// t >= now); earlier times are kept exact but filed in the current bucket. Callers that shift
+/// all times backwards (the engine's rebase) call reset() and schedule everything again.
+
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "core/edmd/event_queue.hpp"
+
+namespace shaker::edmd {
+
+class CalendarQueue {
+ public:
+  void reset(std::size_t n);
+  std::uint32_t top() {
+    if (dirty_) settle();
+    return top_;
+  }
+  double top_time() {
+    if (dirty_) settle();
+    return n_ ? node_[top_].time : std::numeric_limits<double>::infinity();
+  }
+  double time(std::uint32_t i) const { return node_[i].time; }
+  /// Sets sphere i's event time (earlier or later).
+  void update(std::uint32_t i, double t) {
+    unlink(i);
+    if (i == top_) dirty_ = true;  // the minimum itself moved: find the next one lazily
+    node_[i].time = t;
+    const std::uint32_t slot = slot_for(t);
+    link(i, slot);
+    if (!dirty_ && slot == current_slot() && event_before(t, i, node_[top_].time, top_)) top_ = i;
+  }
+  std::size_t size() const { return n_; }
+
+  /// Target pops per bucket width (measured best between 1 and 3 at L = 100; see
+  /// benchmarks/bench_edmd_serial.cpp), and pops between checks of the width against the
+  /// observed pop rate.
+  static constexpr double events_per_bucket = 1.5;
+  static constexpr std::uint64_t check_every = 1u << 16;
+
+  /// Diagnostics (tests, benchmarks): current bucket width and number of buckets.
+  double width() const { return width_; }
+  std::size_t buckets() const { return nb_; }
+  std::uint64_t rebuilds() const { return rebuilds_; }
+  /// Extra list entries and empty buckets looked at per pop, over the last check interval.
+  double cost_per_pop() const { return cost_per_pop_; }
+
+ private:
+  static constexpr std::int32_t empty = -1;
+  struct Node {
+    double time;
+    std::int32_t next, prev;
+    std::uint32_t slot;  ///< bucket slot, overflow_slot() or never_slot()
+    std::uint32_t pad;
+  };
+  static_assert(sizeof(Node) == 24);
+
+  std::uint32_t overflow_slot() const { return nb_; }
+  std::uint32_t never_slot() const { return nb_ + 1; }
+  std::uint32_t current_slot() const { return static_cast<std::uint32_t>(base_) & mask_; }
+
+  /// floor(q) for |q| < 2^62 without a libm call (truncation, corrected for negatives): exact,
+  /// hence monotone in q, which keeps the bucket order consistent with the time order.
+  static std::int64_t floor_to_int(double q) {
+    const auto k = static_cast<std::int64_t>(q);
+    return static_cast<double>(k) > q ? k - 1 : k;
+  }
+
+  std::uint32_t slot_for(double t) const {
+    if (!(t < std::numeric_limits<double>::infinity())) return never_slot();  // inf (or NaN)
+    if (!tuned_) return overflow_slot();
+    const double q = t * inv_width_;
+    if (q < base_plus_one_) return current_slot();  // bucket <= base_: the current one
+    if (q >= window_end_) return overflow_slot();
+    return static_cast<std::uint32_t>(floor_to_int(q)) & mask_;
+  }
+  void link(std::uint32_t i, std::uint32_t slot) {
+    Node& nd = node_[i];
+    const std::int32_t h = head_[slot];
+    nd.slot = slot;
+    nd.prev = empty;
+    nd.next = h;
+    if (h != empty) node_[h].prev = static_cast<std::int32_t>(i);
+    head_[slot] = static_cast<std::int32_t>(i);
+    in_buckets_ += slot < nb_;
+  }
+  void unlink(std::uint32_t i) {
+    const Node& nd = node_[i];
+    if (nd.prev != empty)
+      node_[nd.prev].next = nd.next;
+    else
+      head_[nd.slot] = nd.next;
+    if (nd.next != empty) node_[nd.next].prev = nd.prev;
+    in_buckets_ -= nd.slot < nb_;
+  }
+
+  void settle();
+  /// Refiles everything with bucket width `width` (<= 0: a first guess from the pending times).
+  void rebuild(double width);
+  void set_base(std::int64_t base);
+  /// Files every overflow entry that now falls inside the window into its bucket.
+  void pull_overflow();
+
+  std::vector<Node> node_;
+  std::vector<std::int32_t> head_;
+  std::uint32_t n_ = 0, nb_ = 0, mask_ = 0;
+  std::uint32_t top_ = 0;
+  bool dirty_ = true, tuned_ = false;
+  double width_ = 1.0, inv_width_ = 1.0;
+  std::int64_t base_ = 0;              ///< absolute index of the current bucket
+  double base_plus_one_ = 1.0;         ///< base_ + 1 (as a double, for slot_for)
+  double window_end_ = 0.0;            ///< base_ + nb_: first bucket beyond the window
+  std::int64_t next_pull_ = 0;         ///< base_ at which the overflow is next scanned
+  std::uint64_t in_buckets_ = 0;       ///< entries filed in window buckets
+  std::uint64_t settles_ = 0, looked_at_ = 0;  ///< pops and entries looked at since the check
+  double check_time_ = 0.0;                    ///< time of the minimum at the last check
+  std::uint64_t rebuilds_ = 0;
+  double cost_per_pop_ = 0.0;
+};
+
+}  // namespace shaker::edmd

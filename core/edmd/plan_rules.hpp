@@ -1,0 +1,61 @@
+#pragma once
+/// \file
+/// The rules that turn a sphere's predictions into its one pending event, shared by the serial
+/// engine (edmd_engine.cpp) and the domains of the parallel engine (pedmd/domain.cpp), which
+/// must execute the bit-identical event sequence.
+///
+/// Deferred plate prediction. After every collision a sphere's plate contact is re-predicted
+/// (an iterative root search, kernels/plate_contact.hpp), yet at A3 most of these predictions
+/// are thrown away by the sphere's next collision. So the search runs only up to the sphere's
+/// earliest other prediction (the horizon): a contact before it is found exactly; otherwise the
+/// plan records "no plate contact before t_plate" (plate_side = none, t_plate = horizon) and the
+/// search resumes from there if that point ever becomes the sphere's earliest candidate (its
+/// pair prediction went stale, or a cell crossing moved t_cell later). The contacts found are
+/// those of the full search; only searches whose result would have been discarded are skipped.
+
+#include "core/edmd/sphere.hpp"
+#include "kernels/plate_contact.hpp"
+
+namespace shaker::edmd {
+
+/// Plate contact of sphere s from t_from, searched up to the plan's earliest other prediction
+/// (pair, wall and cell predictions must be current).
+inline void predict_plate(Plan& p, const Sphere& s, double t_from, double g,
+                          const kernels::PlateGap& gap, const kernels::PlateDrive& drive) {
+  const double horizon = std::min(std::min(p.t_pair, p.t_wall), p.t_cell);
+  const kernels::PlateContact pc =
+      kernels::predict_plate_contact_before(s.t, s.z, s.vz, g, t_from, horizon, gap, drive);
+  p.t_plate = pc.time;
+  p.plate_side = static_cast<std::uint8_t>(pc.side);
+}
+
+/// Chooses the sphere's next event (sets p.next) and returns its time. A deferred plate search
+/// that has become the earliest candidate is resumed first. Ties go to pair, plate, wall, cell
+/// in that order; a plate bound without a contact is never the event.
+inline double next_event(Plan& p, const Sphere& s, double g, const kernels::PlateGap& gap,
+                         const kernels::PlateDrive& drive) {
+  constexpr auto none = static_cast<std::uint8_t>(kernels::PlateSide::none);
+  const double t_other = std::min(std::min(p.t_pair, p.t_wall), p.t_cell);
+  if (p.plate_side == none && p.t_plate < t_other)
+    predict_plate(p, s, p.t_plate, g, gap, drive);  // no contact before t_plate: go on from there
+  // A bound without a contact is no event (it lies at or after t_other anyway).
+  const double t_plate = p.plate_side == none ? kernels::detail::kInf : p.t_plate;
+  double t = p.t_pair;
+  p.next = EventKind::pair;
+  if (t_plate < t) {
+    t = t_plate;
+    p.next = EventKind::plate;
+  }
+  if (p.t_wall < t) {
+    t = p.t_wall;
+    p.next = EventKind::wall;
+  }
+  if (p.t_cell < t) {
+    t = p.t_cell;
+    p.next = EventKind::cell;
+  }
+  if (t == kernels::detail::kInf) p.next = EventKind::none;
+  return t;
+}
+
+}  // namespace shaker::edmd
