@@ -468,6 +468,20 @@ inline PlateContact predict_plate_contact(double t0, double z0, double vz, doubl
 inline PlateContact predict_plate_contact_before(double t0, double z0, double vz, double g,
                                                  double t_from, double t_limit,
                                                  const PlateGap& gap, const PlateDrive& drive) {
+  if (t_limit < detail::kInf && drive.amplitude != 0.0 && drive.omega != 0.0) {
+    // Quick exclusion, no square root: over the h until the horizon the centre moves at most
+    // max(v, 0) h up and max(-v, 0) h + g h^2 / 2 down (g >= 0). If that keeps it out of both
+    // bands of reach (within |A| of a plate's rest position, with a margin far above roundoff)
+    // no contact can come before the horizon, which is what the full search would conclude.
+    const double s_from = std::max(t_from - t0, 0.0);
+    const double h = (t_limit - t0) - s_from;
+    const double zf = z0 + s_from * (vz - 0.5 * g * s_from);
+    const double vf = vz - g * s_from;
+    const double a = std::abs(drive.amplitude) + 1e-9;
+    if (h >= 0.0 && zf - (std::max(-vf, 0.0) * h + 0.5 * g * h * h) > gap.z_lo + a &&
+        zf + std::max(vf, 0.0) * h < gap.z_hi - a)
+      return {t_limit, PlateSide::none};
+  }
   int iterations = 0;
   return detail::predict_plate_contact_impl(t0, z0, vz, g, t_from, gap, drive, iterations,
                                             t_limit);

@@ -716,3 +716,55 @@ TEST(PlateContactCost, IterationsStayBoundedOnTypicalInputs) {
 }
 
 }  // namespace
+
+// ---- Searches up to a horizon (the engine's deferred plate prediction) ---------------------------
+
+TEST(PlateContactHorizon, SameContactBeforeTheHorizonAndResumableAfterIt) {
+  // For random flights and horizons: a contact before the horizon is the full search's contact,
+  // bit for bit; otherwise {t_limit, none}, and searching again from the horizon (what the
+  // engine does when that point becomes the sphere's earliest candidate) finds the full
+  // search's contact up to the contact tolerance.
+  using shaker::kernels::predict_plate_contact_before;
+  std::mt19937_64 rng(77);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const double amplitudes[] = {0.0, 0.002, 0.05, 0.2};
+  int before = 0, deferred = 0, quick = 0;
+  for (int k = 0; k < 40000; ++k) {
+    Case c;
+    c.gap = kGap;
+    c.drive = {amplitudes[rng() % 4], kOmega, 2.0 * kPi * U(rng)};
+    c.g = (rng() % 4 == 0) ? 0.0 : 1.0;
+    c.t0 = 10.0 * U(rng);
+    const double off = plate_offset(c.drive, c.t0);
+    c.z0 = c.gap.z_lo + off + (c.gap.z_hi - c.gap.z_lo) * U(rng);
+    c.vz = -8.0 + 16.0 * U(rng);
+    c.t_from = c.t0;
+    if (gap_of(c, PlateSide::bottom, c.t0) < 1e-6 || gap_of(c, PlateSide::top, c.t0) < 1e-6) continue;
+    const PlateContact full = run(c);
+    const double limit = c.t0 + 0.3 * U(rng) * U(rng);
+    const PlateContact h = predict_plate_contact_before(c.t0, c.z0, c.vz, c.g, c.t_from, limit, c.gap, c.drive);
+    if (full.time < limit) {
+      ++before;
+      ASSERT_EQ(h.time, full.time) << "case " << k;
+      ASSERT_EQ(h.side, full.side) << "case " << k;
+      continue;
+    }
+    ++deferred;
+    if (c.drive.amplitude == 0.0) {  // static plates are solved exactly whatever the horizon
+      ASSERT_EQ(h.time, full.time);
+      continue;
+    }
+    ASSERT_EQ(h.time, limit) << "case " << k;
+    ASSERT_EQ(h.side, PlateSide::none) << "case " << k;
+    // The quick exclusion (no band within reach) and the windowed search must agree.
+    const double s = limit - c.t0;
+    const double z_min = std::min(z_at(c, c.t0), z_at(c, limit)) - 0.5 * c.g * s * s;
+    if (z_min > c.gap.z_lo + std::abs(c.drive.amplitude) + 1e-3) ++quick;
+    const PlateContact resumed = predict_plate_contact(c.t0, c.z0, c.vz, c.g, limit, c.gap, c.drive);
+    ASSERT_EQ(resumed.side, full.side) << "case " << k;
+    ASSERT_NEAR(resumed.time, full.time, 1e-9 * (1.0 + full.time)) << "case " << k;
+  }
+  EXPECT_GT(before, 2000);
+  EXPECT_GT(deferred, 2000);
+  EXPECT_GT(quick, 500);
+}

@@ -112,11 +112,18 @@ void CalendarQueue::settle() {
       continue;
     }
     std::uint32_t best = static_cast<std::uint32_t>(i);
+    std::int32_t second = empty;
     for (i = node_[i].next; i != empty; i = node_[i].next) {
       ++looked_at_;
-      if (event_before(node_[i].time, static_cast<std::uint32_t>(i), node_[best].time, best))
+      if (event_before(node_[i].time, static_cast<std::uint32_t>(i), node_[best].time, best)) {
+        second = static_cast<std::int32_t>(best);
         best = static_cast<std::uint32_t>(i);
+      } else if (second == empty) {
+        second = i;  // a hint only: any other entry of the bucket will do
+      }
     }
+    // Likely the event after this one: another entry of this bucket, else the next bucket's.
+    hint_ = second != empty ? second : head_[(current_slot() + 1) & mask_];
     top_ = best;
     dirty_ = false;
     if (++settles_ >= check_every) {

@@ -42,6 +42,9 @@ class CalendarQueue {
     return n_ ? node_[top_].time : std::numeric_limits<double>::infinity();
   }
   double time(std::uint32_t i) const { return node_[i].time; }
+  /// A sphere whose event probably comes right after top()'s (or -1): for prefetching its
+  /// records while top()'s event is processed. Valid after top(); no promise of order.
+  std::int32_t likely_next() const { return hint_; }
   /// Sets sphere i's event time (earlier or later).
   void update(std::uint32_t i, double t) {
     unlink(i);
@@ -126,6 +129,7 @@ class CalendarQueue {
   std::vector<std::int32_t> head_;
   std::uint32_t n_ = 0, nb_ = 0, mask_ = 0;
   std::uint32_t top_ = 0;
+  std::int32_t hint_ = empty;
   bool dirty_ = true, tuned_ = false;
   double width_ = 1.0, inv_width_ = 1.0;
   std::int64_t base_ = 0;              ///< absolute index of the current bucket

@@ -126,7 +126,7 @@ void EventDrivenEngine<Queue>::schedule(std::uint32_t i) {
 }
 
 template <class Queue>
-void EventDrivenEngine<Queue>::predict_all(std::uint32_t i, double t) {
+void EventDrivenEngine<Queue>::predict_flight(std::uint32_t i) {
   const Sphere& s = spheres_[i];
   Plan& p = plans_[i];
   p.t_wall = inf;
@@ -136,9 +136,36 @@ void EventDrivenEngine<Queue>::predict_all(std::uint32_t i, double t) {
     p.wall_side = side;
   }
   predict_cell_crossing(i);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::predict_all(std::uint32_t i, double t) {
+  predict_flight(i);
   predict_pairs(i, t);
-  predict_plate(p, s, t, g_, gap_, drive_);  // last: searched only up to the others (plan_rules)
+  predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last: up to the others
   schedule(i);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::predict_after_pair_collision(std::uint32_t i, std::uint32_t j,
+                                                            double t) {
+  // predict_all(i, t) then predict_all(j, t), with the two pair scans in one walk.
+  Plan& pi = plans_[i];
+  Plan& pj = plans_[j];
+  predict_flight(i);
+  predict_flight(j);
+  pi.t_pair = pi.t_pair2 = pj.t_pair = pj.t_pair2 = inf;
+  if (scan_pairs_of_two(spheres_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_}, i,
+                        pi, j, pj, t)) {
+    pi.second_known = pj.second_known = true;
+  } else {
+    predict_pairs(i, t);
+    predict_pairs(j, t);
+  }
+  predict_plate(pi, spheres_[i], t, g_, gap_, drive_);
+  schedule(i);
+  predict_plate(pj, spheres_[j], t, g_, gap_, drive_);
+  schedule(j);
 }
 
 template <class Queue>
@@ -188,8 +215,7 @@ void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, do
   ++a.count;
   ++b.count;
   plans_[i].last_collision = plans_[j].last_collision = t;
-  predict_all(i, t);
-  predict_all(j, t);
+  predict_after_pair_collision(i, j, t);
 }
 
 template <class Queue>
@@ -290,6 +316,15 @@ void EventDrivenEngine<Queue>::process_next() {
       d = k;
   const std::uint32_t i = queues_[d].top();
   const double t = queues_[d].top_time();
+  if constexpr (requires { queues_[d].likely_next(); }) {
+    // Start loading the records of the probable next event while this one is processed: at
+    // large N they are cache misses on the critical path of the next event.
+    if (const std::int32_t k = queues_[d].likely_next(); k >= 0) {
+      __builtin_prefetch(&plans_[k]);
+      __builtin_prefetch(&plans_[k].next);  // a plan may straddle two cache lines
+      __builtin_prefetch(&spheres_[k]);
+    }
+  }
   Plan& p = plans_[i];
   const EventKind kind = p.next;
   std::uint32_t j = i;

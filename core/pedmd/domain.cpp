@@ -146,7 +146,7 @@ void Domain::schedule(std::uint32_t i) {
   queue_.update(i, t);
 }
 
-void Domain::predict_all(std::uint32_t i, double t) {
+void Domain::predict_flight(std::uint32_t i) {
   const Sphere& s = spheres_[i];
   Plan& p = plans_[i];
   p.t_wall = inf;
@@ -156,9 +156,33 @@ void Domain::predict_all(std::uint32_t i, double t) {
     p.wall_side = side;
   }
   predict_cell_crossing(i);
+}
+
+void Domain::predict_all(std::uint32_t i, double t) {
+  predict_flight(i);
   predict_pairs(i, t);
-  edmd::predict_plate(p, s, t, g_, gap_, drive_);  // last, as in the serial engine
+  edmd::predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last, as in the serial engine
   schedule(i);
+}
+
+void Domain::predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t) {
+  // As the serial engine: predict_all(i, t) then predict_all(j, t), pair scans in one walk.
+  Plan& pi = plans_[i];
+  Plan& pj = plans_[j];
+  predict_flight(i);
+  predict_flight(j);
+  pi.t_pair = pi.t_pair2 = pj.t_pair = pj.t_pair2 = inf;
+  if (edmd::scan_pairs_of_two(spheres_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_},
+                              i, pi, j, pj, t)) {
+    pi.second_known = pj.second_known = true;
+  } else {
+    predict_pairs(i, t);
+    predict_pairs(j, t);
+  }
+  edmd::predict_plate(pi, spheres_[i], t, g_, gap_, drive_);
+  schedule(i);
+  edmd::predict_plate(pj, spheres_[j], t, g_, gap_, drive_);
+  schedule(j);
 }
 
 double Domain::restitution(double e, std::uint32_t i, double t) {
@@ -202,8 +226,7 @@ void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   ++a.count;
   ++b.count;
   plans_[i].last_collision = plans_[j].last_collision = t;
-  predict_all(i, t);
-  predict_all(j, t);
+  predict_after_pair_collision(i, j, t);
 }
 
 void Domain::collide_plate(std::uint32_t i, double t) {

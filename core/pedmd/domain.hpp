@@ -114,7 +114,9 @@ class Domain {
  private:
   void process_next();
   void advance_sphere(edmd::Sphere& s, double t) const;
+  void predict_flight(std::uint32_t i);
   void predict_all(std::uint32_t i, double t);
+  void predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t);
   void predict_pairs(std::uint32_t i, double t);
   void predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
                               int dy_last);
