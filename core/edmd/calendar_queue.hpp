@@ -55,6 +55,13 @@ class CalendarQueue {
     if (!dirty_ && slot == current_slot() && event_before(t, i, node_[top_].time, top_)) top_ = i;
   }
   std::size_t size() const { return n_; }
+  /// Files every entry afresh from the current minimum (O(N)), keeping the width: after many
+  /// times were set before the current bucket (a rolled-back window of the parallel engine),
+  /// which would otherwise all wait in the current bucket.
+  void refile() {
+    if (tuned_) rebuild(width_);
+    dirty_ = true;
+  }
 
   /// Target pops per bucket width (measured best between 1 and 3 at L = 100; see
   /// benchmarks/bench_edmd_serial.cpp), and pops between checks of the width against the

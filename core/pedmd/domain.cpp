@@ -486,6 +486,8 @@ void Domain::restore() {
       queue_.update(i, inf);
     }
   }
+  // The restored times lie before the calendar's current bucket (they are the window start's).
+  queue_.refile();
   for (auto it = image_undo_.rbegin(); it != image_undo_.rend(); ++it) {
     image_x_[it->index] = it->image_x;
     image_y_[it->index] = it->image_y;
@@ -516,6 +518,7 @@ void Domain::set_amplitude(double amplitude, double now) {
 void Domain::rebase(double delta) {
   drive_.phase = std::remainder(drive_.phase + drive_.omega * delta, 2.0 * M_PI);
   const std::size_t n = spheres_.size();
+  queue_.reset(n);  // every key moves back by delta (as in the serial engine)
   for (std::uint32_t i = 0; i < n; ++i) {
     if (!known_[i]) continue;
     spheres_[i].t -= delta;

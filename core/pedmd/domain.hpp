@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/sphere.hpp"
@@ -167,7 +168,7 @@ class Domain {
   std::uint64_t row_magic_ = 0;
   std::uint32_t nx_ = 1;
   edmd::CellGrid grid_;
-  edmd::MinHeapQueue queue_;
+  edmd::CalendarQueue queue_;
 
   // Window state.
   std::uint8_t epoch_now_ = 1;  ///< small stamps: the per-sphere arrays stay cache-resident
