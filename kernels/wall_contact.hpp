@@ -13,18 +13,12 @@ namespace shaker::kernels {
 /// `never` if v == 0. `side` is set to 0 for lo, 1 for hi. Used both for the immovable side
 /// walls (lo = sigma/2, hi = Lx - sigma/2) and for the faces of a sphere's cell.
 inline double predict_interval_exit(double x, double v, double lo, double hi, std::uint8_t& side) {
-  if (v > 0.0) {
-    side = 1;
-    const double s = (hi - x) / v;
-    return s > 0.0 ? s : 0.0;
-  }
-  if (v < 0.0) {
-    side = 0;
-    const double s = (lo - x) / v;
-    return s > 0.0 ? s : 0.0;
-  }
-  side = 0;
-  return never;
+  // Written with selects, not branches: the sign of v is a coin flip at every cell crossing,
+  // and two mispredicted branches per crossing cost more than the division.
+  const bool up = v > 0.0;
+  side = up ? 1 : 0;
+  const double s = ((up ? hi : lo) - x) / v;  // v == 0 gives inf or NaN, replaced below
+  return v == 0.0 ? never : (s > 0.0 ? s : 0.0);
 }
 
 /// Reflection off an immovable wall with restitution e: v_n -> -e v_n.

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "kernels/pair_collision.hpp"
+#include "kernels/wall_contact.hpp"
 
 using namespace shaker::kernels;
 
@@ -85,4 +86,20 @@ TEST(PairCollision, WithGravityRelativeMotionIsStraight) {
     EXPECT_NEAR(std::sqrt(d2), 1.0, 1e-10);
   }
   EXPECT_GT(hits, 50);
+}
+
+TEST(IntervalExit, TimeAndSideOfLinearExitsFromAnInterval) {
+  using shaker::kernels::predict_interval_exit;
+  std::uint8_t side = 9;
+  EXPECT_DOUBLE_EQ(predict_interval_exit(0.25, 2.0, 0.0, 1.0, side), 0.375);
+  EXPECT_EQ(side, 1);
+  EXPECT_DOUBLE_EQ(predict_interval_exit(0.25, -0.5, 0.0, 1.0, side), 0.5);
+  EXPECT_EQ(side, 0);
+  EXPECT_EQ(predict_interval_exit(0.25, 0.0, 0.0, 1.0, side), shaker::kernels::never);
+  EXPECT_EQ(side, 0);
+  // On (or by roundoff past) the face it is heading for: exit now, never a negative time.
+  EXPECT_EQ(predict_interval_exit(1.0 + 1e-15, 1.0, 0.0, 1.0, side), 0.0);
+  EXPECT_EQ(predict_interval_exit(-1e-15, -1.0, 0.0, 1.0, side), 0.0);
+  // A slit's outermost cell has no face towards the wall (an infinite bound): never through it.
+  EXPECT_EQ(predict_interval_exit(0.5, -1.0, -shaker::kernels::never, 1.0, side), shaker::kernels::never);
 }
