@@ -140,3 +140,16 @@ TEST(CalendarQueue, EmptyAndAllIdleCalendarsAnswerLikeTheOthers) {
 TEST(MinHeapQueue, MatchesTheReference) {
   check_against_reference<MinHeapQueue>(500, 50000, 0.25, 0.05, 0.05, steady, 8);
 }
+
+TEST(CalendarQueue, OneSphereWhoseTimesSpanManyOrdersOfMagnitude) {
+  // The bouncing-ball tests: a single entry, first due almost at once, then far later.
+  CalendarQueue q;
+  q.reset(1);
+  q.update(0, 1e-12);
+  EXPECT_EQ(q.top(), 0u);
+  for (double t : {1e-6, 1.0, 1e3, 1e6, 2e6}) {
+    q.update(0, t);
+    EXPECT_EQ(q.top(), 0u);
+    EXPECT_EQ(q.top_time(), t);
+  }
+}

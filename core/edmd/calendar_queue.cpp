@@ -100,6 +100,10 @@ void CalendarQueue::settle() {
         top_ = best;
         return;  // stays dirty: the next finite update must be found by the next settle
       }
+      if (!(std::abs(t_min * inv_width_) < 0x1p52)) {  // far beyond what the width can index
+        rebuild(0.0);
+        continue;
+      }
       set_base(floor_to_int(t_min * inv_width_));
       pull_overflow();
       continue;
