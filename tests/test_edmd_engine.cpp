@@ -120,11 +120,15 @@ TEST(EdmdEngine, CalendarHeapAndReferenceQueuesGiveTheIdenticalEventSequence) {
     CalendarEngine calendar(s, start(s, 1.0, 0.0, 3), 1.0, oa);
     HeapEngine heap(s, start(s, 1.0, 0.0, 3), 1.0, ob);
     ReferenceEngine slow(s, start(s, 1.0, 0.0, 3), 1.0, oc);
-    // Past one rebase of the local clock (every 100 tau0), which refills the calendars.
+    // A quench A3 -> A1 at t = 10 (the event rate falls by orders of magnitude, the calendar
+    // queue retunes), and past one rebase of the local clock (every 100 tau0), which refills
+    // the calendars.
     for (double t : {10.0, 60.0, 105.0}) {
       calendar.advance_to(t);
       heap.advance_to(t);
       slow.advance_to(t);
+      if (t == 10.0)
+        for (Engine* e : std::initializer_list<Engine*>{&calendar, &heap, &slow}) e->set_amplitude(0.002);
     }
     ASSERT_GT(a.size(), 10000u);
     ASSERT_EQ(a.size(), c.size());
