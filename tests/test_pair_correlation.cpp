@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -120,6 +121,38 @@ TEST(PairCorrelation, CellsEqualReferenceExactly) {
       ASSERT_EQ(a.h.size(), b.h.size());
       for (std::size_t i = 0; i < a.h.size(); ++i) EXPECT_EQ(a.h[i], b.h[i]) << i;
     }
+  }
+}
+
+TEST(PairCorrelation, CellsEqualReferenceExactlyWithEveryKernel) {
+  // The cell-list counter has an SSE2 and an AVX2 kernel (chosen by the CPU; SHAKER_NO_AVX2
+  // forces SSE2), both with a single-precision shortcut that must give the double's bins. A
+  // lattice puts many pairs exactly on bin edges; random points most pairs anywhere.
+  Cloud lattice;
+  for (int i = 0; i < 30; ++i)
+    for (int j = 0; j < 30; ++j) {
+      lattice.x.push_back(1.5 * i + 0.25);
+      lattice.y.push_back(1.5 * j + 0.25);
+    }
+  for (const bool sse2 : {false, true}) {
+    if (sse2) setenv("SHAKER_NO_AVX2", "1", 1);
+    for (const Cloud& c : {rsa_cloud(1000, 45.0, 12), uniform_cloud(1500, 45.0, 45.0, 13), lattice}) {
+      for (bool periodic : {true, false}) {
+        for (double r_max : {3.0, 9.0, 22.5}) {
+          const sa::PairCorrelationOptions o{
+              .lx = 45.0, .ly = 45.0, .periodic_x = periodic, .dr = 0.05, .r_max = r_max};
+          sa::PairHistogram a = sa::make_pair_histogram(o), b = sa::make_pair_histogram(o);
+          sa::accumulate_pairs_reference(c.x, c.y, o, a);
+          sa::PairCounter counter(o);
+          counter.accumulate_cells(c.x, c.y, b);
+          counter.accumulate_cells(c.x, c.y, b);  // the workspace is reused: twice the counts
+          for (std::size_t i = 0; i < a.pairs.size(); ++i) {
+            ASSERT_EQ(2.0 * a.pairs[i], b.pairs[i]) << "bin " << i << " sse2 " << sse2;
+          }
+        }
+      }
+    }
+    if (sse2) unsetenv("SHAKER_NO_AVX2");
   }
 }
 
@@ -242,6 +275,61 @@ TEST(PairCorrelation, RecoversAnalyticLongRangeCorrelation) {
     }
     expect_chi2_consistent(chi2, g.h.size());
   }
+}
+
+TEST(PairCorrelation, CoarseGridAgreesWithReferenceOnIsotropicClusters) {
+  // The observer's grid above exact_limit: cells of side 0.25 with bins of 0.1. The window
+  // moves most pairs by up to a bin, so per bin fast and reference are two partly independent
+  // counts of the same pairs (chi2 of the difference up to ~2 nu); on 1-sigma bins only the
+  // pairs near the two edges differ. Isotropic clusters (Thomas process: Poisson(10)
+  // offspring, Gaussian sd 3 around uniform parents) give a long-range h ~ 0.1 .. 1e-4, and
+  // uniform points h = 0 within the binomial error, which is exact for the grid too.
+  const double l = 64.0;
+  const sa::PairCorrelationOptions o{
+      .lx = l, .ly = l, .dr = 0.1, .r_cut = 5.0, .grid_spacing = 0.25};
+  double chi2 = 0.0, chi2_coarse = 0.0;
+  std::size_t nu = 0, nu_coarse = 0;
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, l);
+    std::normal_distribution<double> g(0.0, 3.0);
+    std::poisson_distribution<int> offspring(10);
+    Cloud c;
+    while (c.x.size() < 3000) {
+      const double px = u(rng), py = u(rng);
+      for (int k = offspring(rng); k > 0; --k) {
+        c.x.push_back(std::fmod(px + g(rng) + 10.0 * l, l));
+        c.y.push_back(std::fmod(py + g(rng) + 10.0 * l, l));
+      }
+    }
+    sa::PairHistogram hf = sa::make_pair_histogram(o), hr = sa::make_pair_histogram(o);
+    sa::accumulate_pairs(c.x, c.y, o, hf);
+    sa::accumulate_pairs_reference(c.x, c.y, o, hr);
+    EXPECT_DOUBLE_EQ(hf.grid_spacing_x, 0.25);
+    const auto fast = sa::normalise_pairs(hf, o), ref = sa::normalise_pairs(hr, o);
+    for (std::size_t b = 50; b < ref.h.size(); ++b) {
+      const double d = (fast.h[b] - ref.h[b]) / ref.h_error[b];
+      EXPECT_LT(std::abs(d), 5.0) << "r = " << ref.r[b];
+      chi2 += d * d;
+      ++nu;
+    }
+    for (std::size_t b0 = 50; b0 + 10 <= hr.pairs.size(); b0 += 10) {
+      double nf = 0.0, ef = 0.0, nr = 0.0, er = 0.0;
+      for (std::size_t b = b0; b < b0 + 10; ++b) {
+        nf += hf.pairs[b];
+        ef += hf.ideal[b];
+        nr += hr.pairs[b];
+        er += hr.ideal[b];
+      }
+      const double d = (nf / ef - nr / er) / (std::sqrt(nr) / er);
+      chi2_coarse += d * d;
+      ++nu_coarse;
+    }
+  }
+  EXPECT_LT(chi2, 2.0 * double(nu));
+  EXPECT_LT(chi2_coarse, 0.5 * double(nu_coarse));
+  const Cloud flat = uniform_cloud(3000, l, l, 41);
+  expect_chi2_consistent(chi2_zero(sa::pair_correlation(flat.x, flat.y, o)), 320);
 }
 
 TEST(PairCorrelation, OffsetIsReportedAndSubtracted) {

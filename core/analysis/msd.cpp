@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <stdexcept>
 
 namespace shaker::analysis {
@@ -92,8 +93,6 @@ class Accumulator {
   double tbar_ = 0.0, d_sum_ = 0.0, d_sum2_ = 0.0;
 };
 
-using detail::good_fft_size;
-
 struct FftwFree {
   void operator()(fftw_complex* p) const { fftw_free(p); }
 };
@@ -104,51 +103,72 @@ Msd mean_squared_displacement(std::span<const double> x, std::span<const double>
                               std::size_t n_frames, const MsdOptions& o) {
   const Setup s = make_setup(x, y, n_frames, o);
   const std::size_t f = s.frames, n = s.particles;
-  // Zero padding to >= 2F makes the circular autocorrelation linear for all lags < F.
-  const std::size_t len = good_fft_size(2 * f);
+  // Zero padding to len >= F + max_lag makes the circular autocorrelation linear for every lag
+  // m <= max_lag (a wrapped term needs t < F and t + m >= len).
+  const std::size_t len = detail::fast_1d_fft_size(f + s.max_lag), half = len / 2 + 1;
   std::unique_ptr<fftw_complex, FftwFree> buf(
-      static_cast<fftw_complex*>(fftw_malloc(len * sizeof(fftw_complex))));
+      static_cast<fftw_complex*>(fftw_malloc((len + half) * sizeof(fftw_complex))));
   if (!buf) throw std::bad_alloc();
   fftw_complex* z = buf.get();
-  fftw_plan fwd = fftw_plan_dft_1d(int(len), z, z, FFTW_FORWARD, FFTW_ESTIMATE);
-  fftw_plan bwd = fftw_plan_dft_1d(int(len), z, z, FFTW_BACKWARD, FFTW_ESTIMATE);
+  fftw_complex* p = z + len;                // the even power spectrum, k = 0 .. len/2
+  double* c = reinterpret_cast<double*>(z);  // the autocorrelation, written over z
+  fftw_plan fwd, bwd;
+  {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    fwd = fftw_plan_dft_1d(int(len), z, z, FFTW_FORWARD, FFTW_ESTIMATE);
+    bwd = fftw_plan_dft_c2r_1d(int(len), p, c, FFTW_ESTIMATE);
+  }
   Accumulator acc(s, o);
-  std::vector<double> d2(f), msd_i(s.max_lag + 1);
+  std::vector<double> d2(f), msd_i(s.max_lag + 1), inv_count(s.max_lag + 1);
+  for (std::size_t m = 0; m <= s.max_lag; ++m) inv_count[m] = 1.0 / double(f - m);
+  const double inv_len = 1.0 / double(len);
   for (std::size_t i = 0; i < n; ++i) {
-    // Subtract the mean position: MSD is shift invariant and S1 - 2 S2 then cancels less.
+    // One strided pass over the frames, then the mean position is subtracted: MSD is shift
+    // invariant and S1 - 2 S2 then cancels less.
     double mx = 0.0, my = 0.0;
     for (std::size_t t = 0; t < f; ++t) {
-      mx += x[t * n + i];
-      my += y[t * n + i];
+      z[t][0] = x[t * n + i];
+      z[t][1] = y[t * n + i];
+      mx += z[t][0];
+      my += z[t][1];
     }
     mx /= double(f);
     my /= double(f);
-    for (std::size_t t = 0; t < len; ++t) {
-      z[t][0] = t < f ? x[t * n + i] - mx : 0.0;
-      z[t][1] = t < f ? y[t * n + i] - my : 0.0;
+    for (std::size_t t = 0; t < f; ++t) {
+      z[t][0] -= mx;
+      z[t][1] -= my;
+      d2[t] = z[t][0] * z[t][0] + z[t][1] * z[t][1];
     }
-    for (std::size_t t = 0; t < f; ++t) d2[t] = z[t][0] * z[t][0] + z[t][1] * z[t][1];
+    for (std::size_t t = f; t < len; ++t) z[t][0] = z[t][1] = 0.0;
     fftw_execute(fwd);
-    for (std::size_t k = 0; k < len; ++k) {
-      z[k][0] = z[k][0] * z[k][0] + z[k][1] * z[k][1];
-      z[k][1] = 0.0;
+    // sum_t r(t).r(t+m) = Re sum_t z*(t) z(t+m) = (1/len) sum_k |Z_k|^2 cos(2 pi k m / len): only
+    // the even part P_k = (|Z_k|^2 + |Z_{-k}|^2)/2 = |X_k|^2 + |Y_k|^2 contributes, a real even
+    // spectrum, so the inverse is a half-length complex-to-real transform.
+    for (std::size_t k = 0; k < half; ++k) {
+      const std::size_t mk = k == 0 ? 0 : len - k;
+      p[k][0] = 0.5 * (z[k][0] * z[k][0] + z[k][1] * z[k][1] + z[mk][0] * z[mk][0] +
+                       z[mk][1] * z[mk][1]);
+      p[k][1] = 0.0;
     }
-    fftw_execute(bwd);  // z[m] * len = sum_t z*(t) z(t+m); its real part is sum_t r(t).r(t+m)
+    fftw_execute(bwd);  // c[m] = len * sum_t r(t).r(t+m)
     // S1(m) = (1/(F-m)) sum_{t=0}^{F-1-m} [r^2(t) + r^2(t+m)], by the recursion of Calandrini:
     // Q(m) = Q(m-1) - r^2(m-1) - r^2(F-m), Q(0) = 2 sum r^2.
     double q = 0.0;
     for (double v : d2) q += 2.0 * v;
     for (std::size_t m = 0; m <= s.max_lag; ++m) {
       if (m > 0) q -= d2[m - 1] + d2[f - m];
-      const double s1 = q / double(f - m);
-      const double s2 = z[m][0] / double(len) / double(f - m);
+      const double s1 = q * inv_count[m];
+      const double s2 = c[m] * inv_len * inv_count[m];
       msd_i[m] = std::max(0.0, s1 - 2.0 * s2);
     }
     msd_i[0] = 0.0;
     acc.add_particle(msd_i);
   }
-  fftw_destroy_plan(fwd);
-  fftw_destroy_plan(bwd);
+  {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    fftw_destroy_plan(fwd);
+    fftw_destroy_plan(bwd);
+  }
   return acc.finish(o);
 }
 

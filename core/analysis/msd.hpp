@@ -6,7 +6,8 @@
 /// MSD(m dt) = (1/N) sum_i (1/(F-m)) sum_{t0=0}^{F-1-m} |r_i(t0+m) - r_i(t0)|^2, every frame a
 /// time origin. Positions must be unwrapped (no periodic jumps). The fast version uses the
 /// FFT algorithm of Calandrini et al. (nMoldyn): MSD = S1 - 2 S2 with S2 the positional
-/// autocorrelation from one complex FFT of z = x + i y per particle (Re z*(t) z(t+m) = r.r'),
+/// autocorrelation from one complex FFT of z = x + i y per particle (Re z*(t) z(t+m) = r.r')
+/// and one complex-to-real inverse of its even power spectrum, zero-padded to F + max_lag,
 /// O(N F log F) instead of O(N F^2); the reference is the direct double loop.
 ///
 /// Errors: particles are treated as independent samples. msd_error is the standard error of

@@ -1,16 +1,19 @@
 #include "core/analysis/fft_support.hpp"
 #include "core/analysis/pair_correlation.hpp"
 
+#include <immintrin.h>  // SSE2 (x86-64 baseline) and, chosen at run time, AVX2 kernels
 #include <fftw3.h>
-#include <sys/mman.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 namespace shaker::analysis {
@@ -53,10 +56,11 @@ double wrap(double v, double l) {
   return w >= l ? 0.0 : w;  // v slightly below 0 can round up to l
 }
 
-Points wrap_points(std::span<const double> x, std::span<const double> y, const Setup& s) {
+void wrap_into(std::span<const double> x, std::span<const double> y, const Setup& s, Points& p) {
   if (x.size() != y.size()) throw std::invalid_argument("pair_correlation: |x| != |y|");
   if (x.size() < 2) throw std::invalid_argument("pair_correlation: need at least 2 points");
-  Points p{std::vector<double>(x.size()), std::vector<double>(y.size())};
+  p.x.resize(x.size());
+  p.y.resize(y.size());
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (s.periodic_x) {
       p.x[i] = wrap(x[i], s.lx);
@@ -68,6 +72,11 @@ Points wrap_points(std::span<const double> x, std::span<const double> y, const S
     }
     p.y[i] = wrap(y[i], s.ly);
   }
+}
+
+Points wrap_points(std::span<const double> x, std::span<const double> y, const Setup& s) {
+  Points p;
+  wrap_into(x, y, s, p);
   return p;
 }
 
@@ -112,8 +121,9 @@ std::vector<double> continuum_fractions(const Setup& s) {
 /// Exact counts of pairs closer than b_lim dr into bins [0, b_lim), with a cell list of side
 /// >= b_lim dr: a pair that close lies in the same or adjacent cells. Neighbour cells are
 /// de-duplicated so that fewer than three cells per axis (each a neighbour of itself through
-/// the periodic boundary) still count each pair once.
-void count_cells(const Points& p, const Setup& s, std::size_t b_lim,
+/// the periodic boundary) still count each pair once. The plain twin of ExactCounter (used by
+/// accumulate_pairs_grid_reference, so the tests compare the two).
+void count_cells_reference(const Points& p, const Setup& s, std::size_t b_lim,
                  std::vector<std::uint64_t>& counts) {
   if (b_lim == 0) return;
   const double r_lim = double(b_lim) * s.dr;
@@ -246,42 +256,7 @@ inline std::size_t lattice_bin(long dmx, long dmy, const Setup& s, const Grid& g
   return std::size_t(std::sqrt(dx * dx + dy * dy) * s.inv_dr);
 }
 
-using detail::AlignedFree;
-using detail::grid_buffer;
-
-/// C(m) = sum_c n(c) n(c + m) by FFT (Wiener-Khinchin): for m != 0 the number of ordered pairs
-/// of points whose cells are displaced by m, i.e. the unordered pairs at +-m. The values are
-/// integers up to round-off ~1e-16 sum_c n(c)^2, so rounding recovers them exactly.
-void count_grid_fft(const Points& p, const Setup& s, const Grid& g, std::size_t b_lo,
-                    std::vector<std::uint64_t>& counts, std::vector<double>& fraction) {
-  const std::size_t nyc = g.my / 2 + 1, stride = 2 * nyc;
-  const std::size_t total = g.px * stride;
-  const auto buf = grid_buffer(total);
-  double* a = buf.get();
-  std::vector<std::size_t> cx, cy;
-  grid_cells(p, g, cx, cy);
-  for (std::size_t i = 0; i < cx.size(); ++i) a[cx[i] * stride + cy[i]] += 1.0;
-  auto* c = reinterpret_cast<fftw_complex*>(a);
-  fftw_plan fwd = fftw_plan_dft_r2c_2d(int(g.px), int(g.my), a, c, FFTW_ESTIMATE);
-  fftw_plan bwd = fftw_plan_dft_c2r_2d(int(g.px), int(g.my), c, a, FFTW_ESTIMATE);
-  fftw_execute(fwd);
-  for (std::size_t k = 0; k < g.px * nyc; ++k) {
-    c[k][0] = c[k][0] * c[k][0] + c[k][1] * c[k][1];
-    c[k][1] = 0.0;
-  }
-  fftw_execute(bwd);
-  fftw_destroy_plan(fwd);
-  fftw_destroy_plan(bwd);
-  const double scale = 1.0 / (double(g.px) * double(g.my));  // FFTW is unnormalised
-  for_each_lattice_vector(s, g, b_lo, [&](long mx, long my, std::size_t b, double prob) {
-    const std::size_t row = std::size_t((mx + long(g.px)) % long(g.px));
-    const double v = a[row * stride + std::size_t(my)] * scale;
-    counts[b] += std::uint64_t(std::llround(std::max(0.0, v)));
-    fraction[b] += prob;
-  });
-}
-
-/// Brute-force twin of count_grid_fft: all pairs, their cells' displacement folded to the
+/// Brute-force twin of the FFT grid counts: all pairs, their cells' displacement folded to the
 /// minimum image on the cell lattice.
 void count_grid_direct(const Points& p, const Setup& s, const Grid& g, std::size_t b_lo,
                        std::vector<std::uint64_t>& counts, std::vector<double>& fraction) {
@@ -311,28 +286,475 @@ void count_grid_direct(const Points& p, const Setup& s, const Grid& g, std::size
                           [&](long, long, std::size_t b, double prob) { fraction[b] += prob; });
 }
 
-enum class GridMethod { fft, direct };
+std::size_t cut_bin(const PairCorrelationOptions& o, const Setup& s) {
+  return std::min(s.n_bins, std::size_t(std::ceil(o.r_cut / s.dr - 1e-9)));
+}
 
-void accumulate_split(std::span<const double> x, std::span<const double> y,
-                      const PairCorrelationOptions& o, PairHistogram& hist, GridMethod method) {
+double auto_grid_spacing(const PairCorrelationOptions& o, const Setup& s) {
+  return o.grid_spacing > 0.0 ? o.grid_spacing : std::min(std::max(0.5 * s.dr, 0.1), 0.25);
+}
+
+// ------------------------------------------------------------------ the reusable workspace
+
+/// What the pair-distance kernels need of the geometry.
+struct SpanGeometry {
+  double lx, hx, ly, hy, inv_dr, lim2;
+  std::int32_t b_lim;
+  bool periodic_x;
+};
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SHAKER_HAVE_AVX2_KERNEL 1
+/// The AVX2 twin of the four-pair loop of ExactCounter::span (same arithmetic and the same
+/// single-precision shortcut, see there): eight pairs at a time; returns how many pairs it
+/// binned (a multiple of 8, the caller does the rest). Chosen at run time where the CPU has
+/// AVX2 (no FMA: r2 stays the rounded dx*dx + dy*dy of the reference).
+__attribute__((target("avx2"))) std::size_t span_avx2(double xi, double yi, const double* xs,
+                                                      const double* ys, std::size_t n,
+                                                      const SpanGeometry& g, std::int32_t* out) {
+  const __m256d vxi = _mm256_set1_pd(xi), vyi = _mm256_set1_pd(yi);
+  const __m256d vhx = _mm256_set1_pd(g.hx), vnhx = _mm256_set1_pd(-g.hx);
+  const __m256d vlx = _mm256_set1_pd(g.lx);
+  const __m256d vhy = _mm256_set1_pd(g.hy), vnhy = _mm256_set1_pd(-g.hy);
+  const __m256d vly = _mm256_set1_pd(g.ly);
+  const __m256d vinv = _mm256_set1_pd(g.inv_dr), vlim2 = _mm256_set1_pd(g.lim2);
+  const __m256d vblim = _mm256_set1_pd(double(g.b_lim));
+  const __m256 vinvf = _mm256_set1_ps(float(g.inv_dr)), vblimf = _mm256_set1_ps(float(g.b_lim));
+  const __m256 vnear = _mm256_set1_ps(1e-3f), vfar = _mm256_set1_ps(1.0f - 1e-3f);
+  const __m256i vblimi = _mm256_set1_epi32(g.b_lim);
+  const __m256i even = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+  std::size_t k = 0;
+  for (; k + 8 <= n; k += 8) {
+    __m256d r2[2], in[2];
+    for (int h = 0; h < 2; ++h) {
+      __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(xs + k + 4 * h), vxi);
+      if (g.periodic_x) {
+        dx = _mm256_add_pd(
+            _mm256_sub_pd(dx, _mm256_and_pd(_mm256_cmp_pd(dx, vhx, _CMP_GT_OQ), vlx)),
+            _mm256_and_pd(_mm256_cmp_pd(dx, vnhx, _CMP_LT_OQ), vlx));
+      }
+      __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(ys + k + 4 * h), vyi);
+      dy = _mm256_add_pd(_mm256_sub_pd(dy, _mm256_and_pd(_mm256_cmp_pd(dy, vhy, _CMP_GT_OQ), vly)),
+                         _mm256_and_pd(_mm256_cmp_pd(dy, vnhy, _CMP_LT_OQ), vly));
+      r2[h] = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+      in[h] = _mm256_cmp_pd(r2[h], vlim2, _CMP_LT_OQ);
+    }
+    const __m256 f = _mm256_set_m128(_mm256_cvtpd_ps(r2[1]), _mm256_cvtpd_ps(r2[0]));
+    const __m256 sf = _mm256_min_ps(_mm256_mul_ps(_mm256_sqrt_ps(f), vinvf), vblimf);
+    const __m256i t = _mm256_cvttps_epi32(sf);
+    const __m256 frac = _mm256_sub_ps(sf, _mm256_cvtepi32_ps(t));
+    const __m256 inf = _mm256_set_m128(
+        _mm256_castps256_ps128(_mm256_permutevar8x32_ps(_mm256_castpd_ps(in[1]), even)),
+        _mm256_castps256_ps128(_mm256_permutevar8x32_ps(_mm256_castpd_ps(in[0]), even)));
+    const __m256 near = _mm256_and_ps(inf, _mm256_or_ps(_mm256_cmp_ps(frac, vnear, _CMP_LT_OQ),
+                                                        _mm256_cmp_ps(frac, vfar, _CMP_GT_OQ)));
+    if (_mm256_movemask_ps(near)) {
+      for (int h = 0; h < 2; ++h) {
+        __m256d e = _mm256_min_pd(_mm256_mul_pd(_mm256_sqrt_pd(r2[h]), vinv), vblim);
+        e = _mm256_blendv_pd(vblim, e, in[h]);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k + 4 * h), _mm256_cvttpd_epi32(e));
+      }
+    } else {
+      const __m256i b = _mm256_castps_si256(
+          _mm256_blendv_ps(_mm256_castsi256_ps(vblimi), _mm256_castsi256_ps(t), inf));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k), b);
+    }
+  }
+  return k;
+}
+#endif
+
+
+/// Exact counts of the pairs closer than b_lim dr, as count_cells_reference (the same pairs,
+/// the same floating-point operations, so the same bins), arranged for speed: the points are
+/// sorted by cell, and the neighbours of a point in one cell column form one or two contiguous
+/// index ranges, so the kernel runs over long spans (SIMD) and writes bins to a scratch array
+/// before the (scalar) histogram increments. A pair (i, j) is counted when i < j in the
+/// sorted order.
+class ExactCounter {
+ public:
+  ExactCounter(const Setup& s, std::size_t b_lim) : s_(s), b_lim_(b_lim) {
+    const double r_lim = double(b_lim) * s.dr;
+    r_lim2_ = r_lim * r_lim;
+    // Cells of side >= r_lim / m and neighbours within m cells: m = 2 tests 25/36 of the
+    // candidate pairs of m = 1 (the area of 5 x 5 half cells against 3 x 3 whole ones), where
+    // the box holds at least 5 such cells per axis.
+    if (s.lx >= 5.0 * r_lim / 2.0 && s.ly >= 5.0 * r_lim / 2.0) m_ = 2;
+    ncx_ = std::max<std::size_t>(1, std::size_t(double(m_) * s.lx / r_lim));
+    ncy_ = std::max<std::size_t>(1, std::size_t(double(m_) * s.ly / r_lim));
+    cx_w_ = s.lx / double(ncx_);
+    cy_w_ = s.ly / double(ncy_);
+    start_.assign(ncx_ * ncy_ + 1, 0);
+    hist_.assign(4 * (b_lim + 1), 0);  // 4 copies of b_lim + 1 slots; slot b_lim: out of range
+#ifdef SHAKER_HAVE_AVX2_KERNEL
+    // SHAKER_NO_AVX2 (any value) keeps the SSE2 kernel: the tests run both.
+    avx2_ = __builtin_cpu_supports("avx2") && std::getenv("SHAKER_NO_AVX2") == nullptr;
+#endif
+  }
+
+  /// Adds the counts of bins [0, b_lim) to counts.
+  void count(const Points& p, std::vector<std::uint64_t>& counts) {
+    if (b_lim_ == 0) return;
+    sort(p);
+    std::fill(hist_.begin(), hist_.end(), 0);
+    const long m = long(m_), ncx = long(ncx_), ncy = long(ncy_);
+    std::size_t cols[5];
+    for (long cx = 0; cx < ncx; ++cx) {
+      // Neighbouring columns, each once (all of them where fewer than 2m + 1 exist).
+      std::size_t n_cols = 0;
+      if (!s_.periodic_x) {
+        for (long q = std::max(0L, cx - m); q <= std::min(ncx - 1, cx + m); ++q) {
+          cols[n_cols++] = std::size_t(q);
+        }
+      } else if (ncx < 2 * m + 1) {
+        for (long q = 0; q < ncx; ++q) cols[n_cols++] = std::size_t(q);
+      } else {
+        for (long d = -m; d <= m; ++d) cols[n_cols++] = std::size_t((cx + d + ncx) % ncx);
+      }
+      for (long cy = 0; cy < ncy; ++cy) {
+        // Neighbouring y cells [lo, hi] of each column: one range, two where they wrap.
+        std::size_t ylo[2], yhi[2], n_y = 0;
+        const long lo = cy - m, hi = cy + m;
+        if (ncy < 2 * m + 1) {
+          ylo[0] = 0, yhi[0] = std::size_t(ncy - 1), n_y = 1;
+        } else if (lo < 0) {
+          ylo[0] = 0, yhi[0] = std::size_t(hi), n_y = 2;
+          ylo[1] = std::size_t(ncy + lo), yhi[1] = std::size_t(ncy - 1);
+        } else if (hi >= ncy) {
+          ylo[0] = std::size_t(lo), yhi[0] = std::size_t(ncy - 1), n_y = 2;
+          ylo[1] = 0, yhi[1] = std::size_t(hi - ncy);
+        } else {
+          ylo[0] = std::size_t(lo), yhi[0] = std::size_t(hi), n_y = 1;
+        }
+        const std::size_t c = std::size_t(cx * ncy + cy);
+        for (std::size_t i = start_[c]; i < start_[c + 1]; ++i) {
+          for (std::size_t a = 0; a < n_cols; ++a) {
+            for (std::size_t b = 0; b < n_y; ++b) {
+              const std::size_t j0 = std::max(start_[cols[a] * ncy_ + ylo[b]], i + 1);
+              const std::size_t j1 = start_[cols[a] * ncy_ + yhi[b] + 1];
+              if (j0 < j1) span(i, j0, j1);
+            }
+          }
+        }
+      }
+    }
+    for (std::size_t b = 0; b < b_lim_; ++b) {
+      counts[b] += hist_[4 * b] + hist_[4 * b + 1] + hist_[4 * b + 2] + hist_[4 * b + 3];
+    }
+  }
+
+ private:
+  void sort(const Points& p) {
+    const std::size_t n = p.x.size(), nc = ncx_ * ncy_;
+    cell_.resize(n);
+    xs_.resize(n);
+    ys_.resize(n);
+    bins_.resize(n);
+    std::fill(start_.begin(), start_.end(), 0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t cx = std::min(ncx_ - 1, std::size_t(p.x[i] / cx_w_));
+      const std::size_t cy = std::min(ncy_ - 1, std::size_t(p.y[i] / cy_w_));
+      cell_[i] = cx * ncy_ + cy;
+      ++start_[cell_[i] + 1];
+    }
+    for (std::size_t c = 0; c < nc; ++c) start_[c + 1] += start_[c];
+    fill_.assign(start_.begin(), start_.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t k = fill_[cell_[i]]++;
+      xs_[k] = p.x[i];
+      ys_[k] = p.y[i];
+    }
+  }
+
+  /// Bins of the pairs (i, j), j in [j0, j1): trunc(sqrt(r2) inv_dr) when r2 < r_lim^2 and
+  /// that is < b_lim, else b_lim; r2 from the minimum-image differences exactly as min_image()
+  /// (d > h: d - l; d < -h: d + l; else d, and (d - (l or 0)) + (l or 0) gives those doubles).
+  /// The double sqrt is the slow step (4 cycles per value here), so four pairs at a time take
+  /// s = sqrt(r2) inv_dr in single precision (relative error < 2.2e-7, so |s - s_exact| <
+  /// 2.2e-7 (b_lim + 1) < 1e-3 for b_lim <= 4000) and keep its bin unless s lies within 1e-3
+  /// of an integer; such rare groups (and everything when b_lim > 4000) take the double path.
+  /// The bins are therefore those of the double arithmetic, bit for bit.
+  void span(std::size_t i, std::size_t j0, std::size_t j1) {
+    const double xi = xs_[i], yi = ys_[i];
+    const double lx = s_.lx, hx = 0.5 * s_.lx, ly = s_.ly, hy = 0.5 * s_.ly;
+    const double inv = s_.inv_dr, lim2 = r_lim2_, blim = double(b_lim_);
+    const double* xs = xs_.data();
+    const double* ys = ys_.data();
+    std::int32_t* out = bins_.data();
+    std::size_t j = j0;
+    const __m128d vxi = _mm_set1_pd(xi), vyi = _mm_set1_pd(yi);
+    const __m128d vhx = _mm_set1_pd(hx), vnhx = _mm_set1_pd(-hx), vlx = _mm_set1_pd(lx);
+    const __m128d vhy = _mm_set1_pd(hy), vnhy = _mm_set1_pd(-hy), vly = _mm_set1_pd(ly);
+    const __m128d vinv = _mm_set1_pd(inv), vlim2 = _mm_set1_pd(lim2), vblim = _mm_set1_pd(blim);
+    const bool px = s_.periodic_x;
+    auto r2_at = [&](std::size_t q) {
+      __m128d dx = _mm_sub_pd(_mm_loadu_pd(xs + q), vxi);
+      if (px) {
+        dx = _mm_add_pd(_mm_sub_pd(dx, _mm_and_pd(_mm_cmpgt_pd(dx, vhx), vlx)),
+                        _mm_and_pd(_mm_cmplt_pd(dx, vnhx), vlx));
+      }
+      __m128d dy = _mm_sub_pd(_mm_loadu_pd(ys + q), vyi);
+      dy = _mm_add_pd(_mm_sub_pd(dy, _mm_and_pd(_mm_cmpgt_pd(dy, vhy), vly)),
+                      _mm_and_pd(_mm_cmplt_pd(dy, vnhy), vly));
+      return _mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy));
+    };
+    auto exact = [&](__m128d r2, __m128d in, std::int32_t* o) {
+      __m128d t = _mm_min_pd(_mm_mul_pd(_mm_sqrt_pd(r2), vinv), vblim);
+      t = _mm_or_pd(_mm_and_pd(in, t), _mm_andnot_pd(in, vblim));
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(o), _mm_cvttpd_epi32(t));
+    };
+    std::size_t k = 0;
+#ifdef SHAKER_HAVE_AVX2_KERNEL
+    if (avx2_ && b_lim_ <= 4000) {
+      const SpanGeometry g{lx, hx, ly, hy, inv, lim2, std::int32_t(b_lim_), px};
+      k = span_avx2(xi, yi, xs + j, ys + j, j1 - j, g, out);
+      j += k;
+    }
+#endif
+    if (b_lim_ <= 4000) {
+      const __m128 vinvf = _mm_set1_ps(float(inv)), vblimf = _mm_set1_ps(float(b_lim_));
+      const __m128 vnear = _mm_set1_ps(1e-3f), vfar = _mm_set1_ps(1.0f - 1e-3f);
+      const __m128i vblimi = _mm_set1_epi32(std::int32_t(b_lim_));
+      for (; j + 4 <= j1; j += 4, k += 4) {
+        const __m128d ra = r2_at(j), rb = r2_at(j + 2);
+        const __m128d ina = _mm_cmplt_pd(ra, vlim2), inb = _mm_cmplt_pd(rb, vlim2);
+        const __m128 f = _mm_movelh_ps(_mm_cvtpd_ps(ra), _mm_cvtpd_ps(rb));
+        const __m128 sf = _mm_min_ps(_mm_mul_ps(_mm_sqrt_ps(f), vinvf), vblimf);
+        const __m128i t = _mm_cvttps_epi32(sf);
+        const __m128 frac = _mm_sub_ps(sf, _mm_cvtepi32_ps(t));
+        const __m128 in =
+            _mm_shuffle_ps(_mm_castpd_ps(ina), _mm_castpd_ps(inb), _MM_SHUFFLE(2, 0, 2, 0));
+        const __m128 near =
+            _mm_and_ps(in, _mm_or_ps(_mm_cmplt_ps(frac, vnear), _mm_cmpgt_ps(frac, vfar)));
+        if (_mm_movemask_ps(near)) {
+          exact(ra, ina, out + k);
+          exact(rb, inb, out + k + 2);
+        } else {
+          const __m128i mi = _mm_castps_si128(in);
+          const __m128i b = _mm_or_si128(_mm_and_si128(mi, t), _mm_andnot_si128(mi, vblimi));
+          _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), b);
+        }
+      }
+    }
+    for (; j + 2 <= j1; j += 2, k += 2) {
+      const __m128d r2 = r2_at(j);
+      exact(r2, _mm_cmplt_pd(r2, vlim2), out + k);
+    }
+    for (; j < j1; ++j, ++k) {
+      double dx = xs[j] - xi;
+      if (px) dx = (dx - (dx > hx ? lx : 0.0)) + (dx < -hx ? lx : 0.0);
+      double dy = ys[j] - yi;
+      dy = (dy - (dy > hy ? ly : 0.0)) + (dy < -hy ? ly : 0.0);
+      const double r2 = dx * dx + dy * dy;
+      const double t = std::min(std::sqrt(r2) * inv, blim);
+      out[k] = std::int32_t(r2 < lim2 ? t : blim);
+    }
+    // Four interleaved copies of the histogram: many consecutive pairs fall in the same bin
+    // (above all the out-of-range slot b_lim), and increments of one counter would wait on
+    // each other through memory.
+    std::uint64_t* h = hist_.data();
+    for (std::size_t m = 0; m < k; ++m) ++h[(std::size_t(out[m]) << 2) | (m & 3)];
+  }
+
+  Setup s_;
+  std::size_t b_lim_;
+  std::size_t m_ = 1;  // neighbours within m_ cells
+  bool avx2_ = false;
+  double r_lim2_ = 0.0, cx_w_ = 0.0, cy_w_ = 0.0;
+  std::size_t ncx_ = 1, ncy_ = 1;
+  std::vector<std::size_t> cell_, start_, fill_;
+  std::vector<double> xs_, ys_;
+  std::vector<std::int32_t> bins_;
+  std::vector<std::uint64_t> hist_;
+};
+
+/// Smallest double r2 with trunc(sqrt(r2) * inv_dr) >= b: binning by comparisons with these
+/// edges gives exactly the bins of the sqrt (which is monotone in r2), without the sqrt.
+double bin_edge_r2(std::size_t b, const Setup& s) {
+  auto reaches = [&](double r2) { return std::size_t(std::sqrt(r2) * s.inv_dr) >= b; };
+  double t = (double(b) * s.dr) * (double(b) * s.dr);
+  if (reaches(t)) {
+    while (t > 0.0 && reaches(std::nextafter(t, 0.0))) t = std::nextafter(t, 0.0);
+  } else {
+    while (!reaches(t)) t = std::nextafter(t, std::numeric_limits<double>::infinity());
+  }
+  return t;
+}
+
+/// The FFT grid counts from bin b_lo on, with the grid, its buffer, plans and the lattice
+/// expectations made once. C(m) = sum_c n(c) n(c + m) by FFT (Wiener-Khinchin): for m != 0 the
+/// number of ordered pairs of points whose cells are displaced by m, i.e. the unordered pairs
+/// at +-m. The values are integers up to round-off ~1e-16 log2(G) sum_c n(c)^2 (< 1e-9 for
+/// N = 80 000), so rounding recovers them exactly; a run of displacements in one bin and one
+/// grid row is summed before rounding (the error of a sum of < 10^5 values stays < 1e-4).
+class GridCounter {
+ public:
+  GridCounter(const Setup& s, double a, std::size_t b_lo) : s_(s), g_(make_grid(s, a)), b_lo_(b_lo) {
+    nyc_ = g_.my / 2 + 1;
+    stride_ = 2 * nyc_;
+    total_ = g_.px * stride_;
+    buf_ = detail::grid_buffer(total_);
+    auto* c = reinterpret_cast<fftw_complex*>(buf_.get());
+    {
+      std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+      fwd_ = fftw_plan_dft_r2c_2d(int(g_.px), int(g_.my), buf_.get(), c, FFTW_ESTIMATE);
+      bwd_ = fftw_plan_dft_c2r_2d(int(g_.px), int(g_.my), c, buf_.get(), FFTW_ESTIMATE);
+    }
+    if (!fwd_ || !bwd_) throw std::runtime_error("pair_correlation: FFTW planning failed");
+    fraction_.assign(s.n_bins, 0.0);
+    for_each_lattice_vector(s, g_, b_lo, [&](long, long, std::size_t b, double prob) {
+      fraction_[b] += prob;
+    });
+    edge_.resize(s.n_bins + 1);
+    for (std::size_t b = 0; b <= s.n_bins; ++b) edge_[b] = bin_edge_r2(b, s);
+    dy2_.resize(std::size_t(g_.ky) + 1);
+    for (long my = 0; my <= g_.ky; ++my) {
+      const double dy = double(my) * g_.ay;
+      dy2_[std::size_t(my)] = dy * dy;
+    }
+  }
+  ~GridCounter() {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    fftw_destroy_plan(fwd_);
+    fftw_destroy_plan(bwd_);
+  }
+  GridCounter(const GridCounter&) = delete;
+  GridCounter& operator=(const GridCounter&) = delete;
+
+  const Grid& grid() const { return g_; }
+  const std::vector<double>& fraction() const { return fraction_; }
+
+  /// Adds the counts of bins [b_lo, n_bins) to counts.
+  void count(const Points& p, std::vector<std::uint64_t>& counts) {
+    double* a = buf_.get();
+    std::memset(a, 0, total_ * sizeof(double));
+    for (std::size_t i = 0; i < p.x.size(); ++i) {
+      const std::size_t cx = std::min(g_.mx - 1, std::size_t(p.x[i] / g_.ax));
+      const std::size_t cy = std::min(g_.my - 1, std::size_t(p.y[i] / g_.ay));
+      a[cx * stride_ + cy] += 1.0;
+    }
+    fftw_execute(fwd_);
+    auto* c = reinterpret_cast<fftw_complex*>(a);
+    for (std::size_t k = 0; k < g_.px * nyc_; ++k) {
+      c[k][0] = c[k][0] * c[k][0] + c[k][1] * c[k][1];
+      c[k][1] = 0.0;
+    }
+    fftw_execute(bwd_);
+    const double scale = 1.0 / (double(g_.px) * double(g_.my));  // FFTW is unnormalised
+    const double* edge = edge_.data();
+    const std::size_t nb = s_.n_bins;
+    // The displacements of for_each_lattice_vector, row by row; along a row r2 grows with my,
+    // so the bin only steps up.
+    const long my_last = std::min(g_.ky, (long(g_.my) - 1) / 2);
+    for (long mx = -g_.kx; mx <= g_.kx; ++mx) {
+      if (s_.periodic_x && 2 * std::labs(mx) >= long(g_.mx)) continue;
+      const double dx = double(mx) * g_.ax;
+      const double dx2 = dx * dx;
+      const double* row = a + std::size_t((mx + long(g_.px)) % long(g_.px)) * stride_;
+      long my = mx > 0 ? 0 : 1;
+      if (my > my_last) continue;
+      double r2 = dx2 + dy2_[std::size_t(my)];
+      std::size_t b = std::size_t(std::upper_bound(edge, edge + nb + 1, r2) - edge) - 1;
+      while (b < nb) {
+        const double next = edge[b + 1];
+        double sum = 0.0;
+        while (r2 < next) {
+          sum += row[my];
+          if (++my > my_last) break;
+          r2 = dx2 + dy2_[std::size_t(my)];
+        }
+        if (b >= b_lo_) counts[b] += std::uint64_t(std::llround(std::max(0.0, sum * scale)));
+        if (my > my_last) break;
+        while (b < nb && edge[b + 1] <= r2) ++b;
+      }
+    }
+  }
+
+ private:
+  Setup s_;
+  Grid g_;
+  std::size_t b_lo_;
+  std::size_t nyc_ = 0, stride_ = 0, total_ = 0;
+  std::unique_ptr<double, detail::AlignedFree> buf_;
+  fftw_plan fwd_ = nullptr, bwd_ = nullptr;
+  std::vector<double> fraction_, edge_, dy2_;
+};
+
+}  // namespace
+
+struct PairCounter::Impl {
+  Setup s;
+  std::size_t b_cut;
+  double a;
+  std::vector<double> continuum;  // uniform-pair fractions of every bin
+  Points points;
+  std::vector<std::uint64_t> counts;
+  std::optional<ExactCounter> exact_cut, exact_all;
+  std::unique_ptr<GridCounter> grid;
+
+  explicit Impl(const PairCorrelationOptions& o)
+      : s(make_setup(o)), b_cut(cut_bin(o, s)), a(auto_grid_spacing(o, s)) {}
+
+  void begin(std::span<const double> x, std::span<const double> y, const PairHistogram& hist) {
+    if (hist.pairs.size() != s.n_bins) throw std::invalid_argument("pair_correlation: bins differ");
+    wrap_into(x, y, s, points);
+    if (continuum.empty()) continuum = continuum_fractions(s);
+    counts.assign(s.n_bins, 0);
+  }
+};
+
+PairCounter::PairCounter(const PairCorrelationOptions& options)
+    : impl_(std::make_unique<Impl>(options)) {}
+PairCounter::~PairCounter() = default;
+PairCounter::PairCounter(PairCounter&&) noexcept = default;
+PairCounter& PairCounter::operator=(PairCounter&&) noexcept = default;
+
+void PairCounter::accumulate(std::span<const double> x, std::span<const double> y,
+                             PairHistogram& hist) {
+  Impl& m = *impl_;
+  m.begin(x, y, hist);
+  if (!m.exact_cut) m.exact_cut.emplace(m.s, m.b_cut);
+  m.exact_cut->count(m.points, m.counts);
+  add_counts(hist, m.counts, m.continuum, m.points.x.size(), 0, m.b_cut);
+  if (m.b_cut < m.s.n_bins) {
+    if (!m.grid) m.grid = std::make_unique<GridCounter>(m.s, m.a, m.b_cut);
+    m.grid->count(m.points, m.counts);
+    add_counts(hist, m.counts, m.grid->fraction(), m.points.x.size(), m.b_cut, m.s.n_bins);
+    hist.grid_spacing_x = m.grid->grid().ax;
+    hist.grid_spacing_y = m.grid->grid().ay;
+    hist.r_cut = double(m.b_cut) * m.s.dr;
+  }
+  ++hist.snapshots;
+}
+
+void PairCounter::accumulate_cells(std::span<const double> x, std::span<const double> y,
+                                   PairHistogram& hist) {
+  Impl& m = *impl_;
+  m.begin(x, y, hist);
+  if (!m.exact_all) m.exact_all.emplace(m.s, m.s.n_bins);
+  m.exact_all->count(m.points, m.counts);
+  add_counts(hist, m.counts, m.continuum, m.points.x.size(), 0, m.s.n_bins);
+  ++hist.snapshots;
+}
+
+namespace {
+
+/// The reference twin of PairCounter::accumulate: count_cells_reference below r_cut and the
+/// brute-force cell-pair loop above.
+void accumulate_grid_reference(std::span<const double> x, std::span<const double> y,
+                               const PairCorrelationOptions& o, PairHistogram& hist) {
   const Setup s = make_setup(o);
   if (hist.pairs.size() != s.n_bins) throw std::invalid_argument("pair_correlation: bins differ");
   const Points p = wrap_points(x, y, s);
-  const auto b_cut = std::min(s.n_bins, std::size_t(std::ceil(o.r_cut / s.dr - 1e-9)));
+  const std::size_t b_cut = cut_bin(o, s);
   std::vector<std::uint64_t> counts(s.n_bins, 0);
   std::vector<double> fraction = continuum_fractions(s);
-  count_cells(p, s, b_cut, counts);
+  count_cells_reference(p, s, b_cut, counts);
   add_counts(hist, counts, fraction, p.x.size(), 0, b_cut);
   if (b_cut < s.n_bins) {
-    const double a =
-        o.grid_spacing > 0.0 ? o.grid_spacing : std::min(std::max(0.5 * s.dr, 0.1), 0.25);
-    const Grid g = make_grid(s, a);
+    const Grid g = make_grid(s, auto_grid_spacing(o, s));
     std::fill(fraction.begin(), fraction.end(), 0.0);
-    if (method == GridMethod::fft) {
-      count_grid_fft(p, s, g, b_cut, counts, fraction);
-    } else {
-      count_grid_direct(p, s, g, b_cut, counts, fraction);
-    }
+    count_grid_direct(p, s, g, b_cut, counts, fraction);
     add_counts(hist, counts, fraction, p.x.size(), b_cut, s.n_bins);
     hist.grid_spacing_x = g.ax;
     hist.grid_spacing_y = g.ay;
@@ -385,23 +807,17 @@ void accumulate_pairs_reference(std::span<const double> x, std::span<const doubl
 
 void accumulate_pairs_cells(std::span<const double> x, std::span<const double> y,
                             const PairCorrelationOptions& o, PairHistogram& hist) {
-  const Setup s = make_setup(o);
-  if (hist.pairs.size() != s.n_bins) throw std::invalid_argument("pair_correlation: bins differ");
-  const Points p = wrap_points(x, y, s);
-  std::vector<std::uint64_t> counts(s.n_bins, 0);
-  count_cells(p, s, s.n_bins, counts);
-  add_counts(hist, counts, continuum_fractions(s), p.x.size(), 0, s.n_bins);
-  ++hist.snapshots;
+  PairCounter(o).accumulate_cells(x, y, hist);
 }
 
 void accumulate_pairs(std::span<const double> x, std::span<const double> y,
                       const PairCorrelationOptions& options, PairHistogram& hist) {
-  accumulate_split(x, y, options, hist, GridMethod::fft);
+  PairCounter(options).accumulate(x, y, hist);
 }
 
 void accumulate_pairs_grid_reference(std::span<const double> x, std::span<const double> y,
                                      const PairCorrelationOptions& options, PairHistogram& hist) {
-  accumulate_split(x, y, options, hist, GridMethod::direct);
+  accumulate_grid_reference(x, y, options, hist);
 }
 
 PairCorrelation normalise_pairs(const PairHistogram& hist, const PairCorrelationOptions& o) {

@@ -22,6 +22,13 @@
 /// bias of about (a^2/12) laplacian(h), negligible for the smooth tails at r >= r_cut. The
 /// window also moves pairs across bin edges: the radial resolution is ~ sqrt(dr^2/12 + a^2/6),
 /// and fast and reference differ per bin by ~0.6 error bars (a = dr/2; measured in the tests).
+/// With a > dr (the observer's a = 0.25 at dr = 0.1) most pairs move by up to a bin, so
+/// neighbouring bins are correlated and fast and reference differ per bin by ~1.1 error bars
+/// (two partly independent counts of the same pairs; on 1-sigma bins by ~0.35). A bin then
+/// also averages h over the directions of its lattice vectors only: that matters for an h that
+/// is anisotropic in the mean (a coherent plane-wave density modulation: chi2/nu 1.6 - 1.9
+/// against the exact J0 at a = 0.25, dr = 0.1, against 1.0 at a = 0.1), not for isotropic
+/// ensembles (tests: uniform points, isotropic clusters).
 ///
 /// Errors. h_error is the binomial count error of each bin: var(n_b) = n_b (1 - p_b),
 /// p_b = E_b / M (exact for uniform points in the periodic box, where the indicator variables of
@@ -34,6 +41,7 @@
 /// always reported and subtracted from h only when subtract_offset is set.
 
 #include <cstddef>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -88,14 +96,41 @@ void accumulate_pairs_cells(std::span<const double> x, std::span<const double> y
                             const PairCorrelationOptions& options, PairHistogram& hist);
 /// Fast: cell list for bins below r_cut, FFT grid-cell counts from r_cut on (see file comment).
 /// Cost ~ N rho pi r_cut^2 / 2 pair distances + two FFTs of (lx/a) x (ly/a) points; memory
-/// 8 (lx/a)(ly/a) bytes (128 MB for L = 400, a = 0.1). Not safe to call concurrently (the FFTW
-/// planner is not re-entrant).
+/// 8 (lx/a)(ly/a) bytes (128 MB for L = 400, a = 0.1). One-shot: builds a PairCounter, so a
+/// series of snapshots should use one PairCounter instead.
 void accumulate_pairs(std::span<const double> x, std::span<const double> y,
                       const PairCorrelationOptions& options, PairHistogram& hist);
 /// Twin of accumulate_pairs whose grid part is a brute-force loop over all pairs of their NGP
 /// cells: the FFT result must equal it exactly (tests).
 void accumulate_pairs_grid_reference(std::span<const double> x, std::span<const double> y,
                                      const PairCorrelationOptions& options, PairHistogram& hist);
+
+/// The fast and the cell-list estimators as a reusable workspace for one geometry and set of
+/// bins: the bin-edge tables, the uniform-pair expectations of every bin (continuum and grid),
+/// the cell list, the FFT grid buffer and its FFTW plans are made once, at the first snapshot
+/// that needs them, and reused by every later one (a fresh 128 MB grid costs more than its
+/// FFTs where memory is first touched through a hypervisor). Each call adds exactly what the
+/// free functions add (same counts, same expectations). One counter per thread; counters in
+/// different threads may run concurrently (FFTW planner calls are serialised internally).
+class PairCounter {
+ public:
+  explicit PairCounter(const PairCorrelationOptions& options);  ///< validates; allocates nothing big
+  ~PairCounter();
+  PairCounter(PairCounter&&) noexcept;
+  PairCounter& operator=(PairCounter&&) noexcept;
+  PairCounter(const PairCounter&) = delete;
+  PairCounter& operator=(const PairCounter&) = delete;
+
+  /// accumulate_pairs: exact below r_cut, FFT grid counts from r_cut on.
+  void accumulate(std::span<const double> x, std::span<const double> y, PairHistogram& hist);
+  /// accumulate_pairs_cells: exact counts in every bin.
+  void accumulate_cells(std::span<const double> x, std::span<const double> y,
+                        PairHistogram& hist);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 /// h(r), errors and offset from accumulated counts.
 PairCorrelation normalise_pairs(const PairHistogram& hist, const PairCorrelationOptions& options);

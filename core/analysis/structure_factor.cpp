@@ -2,12 +2,13 @@
 #include "core/analysis/structure_factor.hpp"
 
 #include <fftw3.h>
-#include <sys/mman.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <memory>
+#include <mutex>
 #include <numbers>
 #include <stdexcept>
 
@@ -143,53 +144,117 @@ void accumulate_structure_factor_direct(std::span<const double> x, std::span<con
   ++sums.snapshots;
 }
 
-void accumulate_structure_factor(std::span<const double> x, std::span<const double> y,
-                                 const StructureFactorOptions& o, StructureFactorSums& sums) {
-  check_points(x, y);
-  const Setup s = make_setup(o);
-  const double a = o.grid_spacing > 0.0 ? o.grid_spacing : std::numbers::pi / (4.0 * s.k_max);
-  const std::size_t mx = good_fft_size(std::size_t(std::ceil(s.lx / a)));
-  const std::size_t my = good_fft_size(std::size_t(std::ceil(s.ly / a)));
-  const double ax = s.lx / double(mx), ay = s.ly / double(my);
-  if (2 * s.nx_max >= long(mx) || 2 * s.ny_max >= long(my)) {
-    throw std::invalid_argument("structure_factor: grid too coarse for k_max");
+struct StructureFactorFft::Impl {
+  Setup s;
+  double ax = 0.0, ay = 0.0;
+  std::size_t mx = 0, my = 0, nyc = 0;
+  // Made at the first snapshot: the density grid (mx rows of my), its r2c rows (mx x nyc).
+  std::unique_ptr<double, AlignedFree> grid, rows;
+  // The 2-D transform as 1-D ones, pruned: r2c of every row, then c2c of only the columns
+  // |ny| <= ny_max that hold modes (FFTW plans these much faster than a 2-D r2c, too).
+  fftw_plan row_plan = nullptr, col_plan = nullptr;
+  struct Mode {
+    std::size_t index;  // into the transformed rows
+    double w2;          // squared PCS window
+    double k;
+  };
+  std::vector<Mode> modes;
+
+  explicit Impl(const StructureFactorOptions& o) : s(make_setup(o)) {
+    const double a = o.grid_spacing > 0.0 ? o.grid_spacing : std::numbers::pi / (4.0 * s.k_max);
+    mx = good_fft_size(std::size_t(std::ceil(s.lx / a)));
+    my = good_fft_size(std::size_t(std::ceil(s.ly / a)));
+    ax = s.lx / double(mx);
+    ay = s.ly / double(my);
+    if (2 * s.nx_max >= long(mx) || 2 * s.ny_max >= long(my)) {
+      throw std::invalid_argument("structure_factor: grid too coarse for k_max");
+    }
+    nyc = my / 2 + 1;
   }
-  const std::size_t nyc = my / 2 + 1, stride = 2 * nyc;
-  const auto buf = grid_buffer(mx * stride);
-  double* g = buf.get();
+  ~Impl() {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    if (row_plan) fftw_destroy_plan(row_plan);
+    if (col_plan) fftw_destroy_plan(col_plan);
+  }
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+
+  void prepare() {
+    grid = grid_buffer(mx * my);
+    rows = grid_buffer(2 * mx * nyc);
+    auto* c = reinterpret_cast<fftw_complex*>(rows.get());
+    {
+      std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+      const int n_row[1] = {int(my)}, n_col[1] = {int(mx)};
+      row_plan = fftw_plan_many_dft_r2c(1, n_row, int(mx), grid.get(), nullptr, 1, int(my), c,
+                                        nullptr, 1, int(nyc), FFTW_ESTIMATE);
+      col_plan = fftw_plan_many_dft(1, n_col, int(s.ny_max) + 1, c, nullptr, int(nyc), 1, c,
+                                    nullptr, int(nyc), 1, FFTW_FORWARD, FFTW_ESTIMATE);
+    }
+    if (!row_plan || !col_plan) throw std::runtime_error("structure_factor: FFTW planning failed");
+    for_each_mode(s, [&](long nx, long ny, double k) {
+      const double kx = kTwoPi * double(nx) / s.lx, ky = kTwoPi * double(ny) / s.ly;
+      const double wx = sinc(0.5 * kx * ax), wy = sinc(0.5 * ky * ay);
+      const double window = wx * wx * wx * wx * wy * wy * wy * wy;
+      // r2c stores ny >= 0; rho_{(nx, ny)} = conj(rho_{(-nx, -ny)}) for ny < 0.
+      const long rx = ny >= 0 ? nx : -nx;
+      const std::size_t row = std::size_t((rx + long(mx)) % long(mx));
+      const std::size_t col = std::size_t(std::labs(ny));
+      modes.push_back({row * nyc + col, window * window, k});
+    });
+  }
+};
+
+StructureFactorFft::StructureFactorFft(const StructureFactorOptions& options)
+    : impl_(std::make_unique<Impl>(options)) {}
+StructureFactorFft::~StructureFactorFft() = default;
+StructureFactorFft::StructureFactorFft(StructureFactorFft&&) noexcept = default;
+StructureFactorFft& StructureFactorFft::operator=(StructureFactorFft&&) noexcept = default;
+
+void StructureFactorFft::accumulate(std::span<const double> x, std::span<const double> y,
+                                    StructureFactorSums& sums) {
+  check_points(x, y);
+  Impl& m = *impl_;
+  if (!m.grid) m.prepare();
+  const std::size_t mx = m.mx, my = m.my;
+  const double ax = m.ax, ay = m.ay;
+  double* g = m.grid.get();
+  std::memset(g, 0, mx * my * sizeof(double));
   for (std::size_t j = 0; j < x.size(); ++j) {
     const double ux = x[j] / ax, uy = y[j] / ay;
     const double fx = std::floor(ux), fy = std::floor(uy);
     double wx[4], wy[4];
     pcs_weights(ux - fx, wx);
     pcs_weights(uy - fy, wy);
+    // Nodes wrap periodically; ((i % m) + m) % m handles any real coordinate, once per axis.
+    const long ix0 = ((long(fx) - 1) % long(mx) + long(mx)) % long(mx);
+    const long iy0 = ((long(fy) - 1) % long(my) + long(my)) % long(my);
+    std::size_t iy[4];
+    for (int q = 0; q < 4; ++q) {
+      const long v = iy0 + q;
+      iy[q] = std::size_t(v >= long(my) ? v - long(my) : v);
+    }
     for (int p = 0; p < 4; ++p) {
-      // Nodes wrap periodically; ((i % m) + m) % m handles any real coordinate.
-      const long ix = ((long(fx) - 1 + p) % long(mx) + long(mx)) % long(mx);
-      for (int q = 0; q < 4; ++q) {
-        const long iy = ((long(fy) - 1 + q) % long(my) + long(my)) % long(my);
-        g[std::size_t(ix) * stride + std::size_t(iy)] += wx[p] * wy[q];
-      }
+      const long v = ix0 + p;
+      double* rowp = g + std::size_t(v >= long(mx) ? v - long(mx) : v) * my;
+      for (int q = 0; q < 4; ++q) rowp[iy[q]] += wx[p] * wy[q];
     }
   }
-  auto* c = reinterpret_cast<fftw_complex*>(g);
-  fftw_plan plan = fftw_plan_dft_r2c_2d(int(mx), int(my), g, c, FFTW_ESTIMATE);
-  fftw_execute(plan);
-  fftw_destroy_plan(plan);
+  fftw_execute(m.row_plan);
+  fftw_execute(m.col_plan);
   // FFTW's forward sign gives sum_nodes w e^{-i k . x_node} = window(k) rho_k + aliases.
+  const auto* c = reinterpret_cast<const fftw_complex*>(m.rows.get());
   const double inv_n = 1.0 / double(x.size());
-  for_each_mode(s, [&](long nx, long ny, double k) {
-    const double kx = kTwoPi * double(nx) / s.lx, ky = kTwoPi * double(ny) / s.ly;
-    const double wx = sinc(0.5 * kx * ax), wy = sinc(0.5 * ky * ay);
-    const double window = wx * wx * wx * wx * wy * wy * wy * wy;
-    // r2c stores ny >= 0; rho_{(nx, ny)} = conj(rho_{(-nx, -ny)}) for ny < 0.
-    const long rx = ny >= 0 ? nx : -nx;
-    const std::size_t row = std::size_t((rx + long(mx)) % long(mx));
-    const std::size_t col = std::size_t(std::labs(ny));
-    const fftw_complex& v = c[row * nyc + col];
-    add_mode(sums, s, k, (v[0] * v[0] + v[1] * v[1]) / (window * window) * inv_n);
-  });
+  for (const auto& mode : m.modes) {
+    const fftw_complex& v = c[mode.index];
+    add_mode(sums, m.s, mode.k, (v[0] * v[0] + v[1] * v[1]) / mode.w2 * inv_n);
+  }
   ++sums.snapshots;
+}
+
+void accumulate_structure_factor(std::span<const double> x, std::span<const double> y,
+                                 const StructureFactorOptions& o, StructureFactorSums& sums) {
+  StructureFactorFft(o).accumulate(x, y, sums);
 }
 
 StructureFactor finish_structure_factor(const StructureFactorSums& sums,
@@ -277,7 +342,11 @@ DynamicStructureFactor dynamic_structure_factor(std::span<const std::complex<dou
   if (!buf) throw std::bad_alloc();
   fftw_complex* f = buf.get();
   // FFTW_BACKWARD has the e^{+i omega t} sign of the definition.
-  fftw_plan plan = fftw_plan_dft_1d(int(len), f, f, FFTW_BACKWARD, FFTW_ESTIMATE);
+  fftw_plan plan;
+  {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    plan = fftw_plan_dft_1d(int(len), f, f, FFTW_BACKWARD, FFTW_ESTIMATE);
+  }
   std::vector<double> power(len, 0.0);
   std::size_t n_seg = 0;
   for (std::size_t s = 0; s < n_series; ++s) {
@@ -296,7 +365,10 @@ DynamicStructureFactor dynamic_structure_factor(std::span<const std::complex<dou
       ++n_seg;
     }
   }
-  fftw_destroy_plan(plan);
+  {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    fftw_destroy_plan(plan);
+  }
   const double norm = o.dt / (double(o.n_particles) * double(len) * w2 * double(n_seg));
   DynamicStructureFactor out;
   out.omega_resolution = kTwoPi / (double(len) * o.dt);

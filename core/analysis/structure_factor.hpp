@@ -14,6 +14,7 @@
 
 #include <complex>
 #include <cstddef>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -49,9 +50,30 @@ StructureFactorSums make_structure_factor_sums(const StructureFactorOptions& opt
 void accumulate_structure_factor_direct(std::span<const double> x, std::span<const double> y,
                                         const StructureFactorOptions& options,
                                         StructureFactorSums& sums);
-/// FFT of the PCS-assigned density, deconvolved. Not safe to call concurrently (FFTW planner).
+/// FFT of the PCS-assigned density, deconvolved. One-shot: builds a StructureFactorFft, so a
+/// series of snapshots should use one StructureFactorFft instead.
 void accumulate_structure_factor(std::span<const double> x, std::span<const double> y,
                                  const StructureFactorOptions& options, StructureFactorSums& sums);
+
+/// accumulate_structure_factor as a reusable workspace: the grid buffer, its FFTW plan and the
+/// table of modes (grid index, |k| bin, window correction) are made once, at the first
+/// snapshot, and reused; each call adds exactly what accumulate_structure_factor adds. One
+/// workspace per thread; workspaces in different threads may run concurrently (FFTW planner
+/// calls are serialised internally).
+class StructureFactorFft {
+ public:
+  explicit StructureFactorFft(const StructureFactorOptions& options);  ///< validates
+  ~StructureFactorFft();
+  StructureFactorFft(StructureFactorFft&&) noexcept;
+  StructureFactorFft& operator=(StructureFactorFft&&) noexcept;
+  StructureFactorFft(const StructureFactorFft&) = delete;
+  StructureFactorFft& operator=(const StructureFactorFft&) = delete;
+  void accumulate(std::span<const double> x, std::span<const double> y, StructureFactorSums& sums);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 /// Bin means and errors. S(k -> 0): straight-line fit of S against k^2 over the lowest
 /// `s0_bins` non-empty bins, the intercept (S is even and analytic in k for short-ranged

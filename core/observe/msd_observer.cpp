@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/analysis/fft_support.hpp"
 #include "core/analysis/msd.hpp"
 #include "core/io/h5md_writer.hpp"
 
@@ -25,8 +26,6 @@ MsdObserver::MsdObserver(const Scene& scene)
       particles_(
           std::min<std::size_t>(scene.N, static_cast<std::size_t>(scene.observers.msd_particles))) {
   frames_ = snapshot_times().size();
-  x_.assign(frames_ * particles_, 0.0);
-  y_.assign(frames_ * particles_, 0.0);
 }
 
 std::vector<double> MsdObserver::snapshot_times() const {
@@ -39,19 +38,28 @@ std::vector<double> MsdObserver::snapshot_times() const {
 
 void MsdObserver::on_snapshot(const ParticleSnapshot& snap) {
   if (next_ >= frames_) return;
-  const std::size_t off = next_ * particles_;
+  // The frames (16 bytes per sphere and frame, 7.7 MB at N = 800 over 300 tau0) are made at the
+  // first snapshot, not when the observer is made for write(), in huge pages: fresh 4 kB pages
+  // cost ~3.7 ms per MB on a virtual machine (first touch), 2 MB pages a small fraction.
+  if (!frames_buf_) frames_buf_ = analysis::detail::grid_buffer(2 * frames_ * particles_);
+  double* x = frames_buf_.get() + next_ * particles_;
+  double* y = x + frames_ * particles_;
   for (std::size_t i = 0; i < particles_; ++i) {
-    x_[off + i] = snap.x[i] + snap.image_x[i] * scene_.Lx;
-    y_[off + i] = snap.y[i] + snap.image_y[i] * scene_.Ly;
+    x[i] = snap.x[i] + snap.image_x[i] * scene_.Lx;
+    y[i] = snap.y[i] + snap.image_y[i] * scene_.Ly;
   }
   ++next_;
 }
 
 void MsdObserver::save(ensemble::EnsembleData& out) const {
   const analysis::MsdOptions o = msd_options(scene_, frames_);
-  analysis::Msd m;
-#pragma omp critical(shaker_fftw)
-  m = analysis::mean_squared_displacement(x_, y_, frames_, o);
+  const std::size_t n = frames_ * particles_;
+  std::vector<double> zeros;  // a realization without frames (never in a run) stores zeros
+  if (!frames_buf_) zeros.assign(2 * n, 0.0);
+  const double* x = frames_buf_ ? frames_buf_.get() : zeros.data();
+  const analysis::Msd m = analysis::mean_squared_displacement(std::span<const double>(x, n),
+                                                              std::span<const double>(x + n, n),
+                                                              frames_, o);
   std::vector<double> m2(m.msd.size()), e2(m.msd.size());
   for (std::size_t j = 0; j < m.msd.size(); ++j) {
     m2[j] = m.msd[j] * m.msd[j];

@@ -12,6 +12,7 @@
 /// Output: /observables/msd/{time, value, error, d, d_error, fit_t_min, fit_t_max};
 /// summary diffusion {mean, stderr}.
 
+#include "core/analysis/fft_support.hpp"
 #include "core/observe/observer.hpp"
 
 namespace shaker::observe {
@@ -29,7 +30,8 @@ class MsdObserver final : public Observer {
  private:
   const Scene& scene_;
   std::size_t frames_ = 0, particles_ = 0, next_ = 0;
-  std::vector<double> x_, y_;  // frame-major, unwrapped
+  // x then y of every frame, frame-major, unwrapped; made at the first snapshot
+  std::unique_ptr<double, analysis::detail::AlignedFree> frames_buf_;
 };
 
 }  // namespace shaker::observe

@@ -15,7 +15,10 @@
 /// An observer instance belongs to one realization and one thread. Everything an observer
 /// computes depends only on the scene and the realization's stream, and the runner combines
 /// realizations in stream order, so results do not depend on the thread count. FFTW planning
-/// is not re-entrant: FFT-based estimators are called inside `#pragma omp critical(shaker_fftw)`.
+/// is not re-entrant: the estimators in core/analysis serialise their planner calls
+/// (detail::fftw_planner_mutex) and run their transforms concurrently. Observers make their
+/// workspaces and buffers at the first snapshot: write() constructs observers only to read
+/// the ensemble record, and must cost nothing.
 
 #include <cstdint>
 #include <memory>

@@ -14,6 +14,14 @@ analysis::PairCorrelationOptions PairCorrelationObserver::options(const Scene& s
   o.periodic_x = scene.periodic_x();
   o.dr = scene.observers.correlation_dr;
   o.r_max = scene.periodic_x() ? 0.0 : 0.5 * scene.Ly;
+  // Grid counts beyond r_cut = 10 sigma on cells of side a = 0.25 sigma (the estimator's own
+  // choice for dr >= 0.5): at L = 400 the FFT grid is 1600^2 instead of 4000^2 (two
+  // transforms 20 ms instead of 400 ms, 20 MB instead of 128 MB). The cell-pair window then
+  // smooths h(r >= 10 sigma) over sd a/sqrt(6) = 0.1 sigma per axis, a bias of about
+  // (a^2/12) laplacian(h) ~ 0.005 h / l^2 for a tail varying on a length l (2e-4 h at
+  // l = 5 sigma), far below the statistical errors there; uniform points still give E[h] = 0
+  // exactly (PairCorrelation.ObserverGridRecoversAnalyticCorrelation). Only above exact_limit.
+  o.grid_spacing = 0.25;
   return o;
 }
 
@@ -48,11 +56,13 @@ std::vector<double> PairCorrelationObserver::snapshot_times() const {
 void PairCorrelationObserver::on_snapshot(const ParticleSnapshot& snap) {
   if (next_ >= samples_.size()) return;
   analysis::PairHistogram& h = hist_[samples_[next_++].second];
+  // One counter for all snapshots of the realization: its tables, cell list, grid and FFTW
+  // plans are made at the first snapshot (not when the observer is made for write()).
+  if (!counter_) counter_ = std::make_unique<analysis::PairCounter>(options_);
   if (scene_.N <= exact_limit) {
-    analysis::accumulate_pairs_cells(snap.x, snap.y, options_, h);
+    counter_->accumulate_cells(snap.x, snap.y, h);
   } else {
-#pragma omp critical(shaker_fftw)
-    analysis::accumulate_pairs(snap.x, snap.y, options_, h);
+    counter_->accumulate(snap.x, snap.y, h);
   }
 }
 
@@ -134,7 +144,8 @@ void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, i
   w.set_attribute(g + "value", "estimator",
                   scene_.N <= exact_limit
                       ? "exact cell-list pair counts"
-                      : "exact pairs below r_cut = 10 sigma, FFT grid counts above");
+                      : "exact pairs below r_cut = 10 sigma, FFT grid counts (cells of side "
+                        "<= 0.25 sigma) above");
 }
 
 }  // namespace shaker::observe

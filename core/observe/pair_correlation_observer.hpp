@@ -7,7 +7,8 @@
 /// [0, protocol.time]; the mean sample time is stored).
 ///
 /// Estimator (core/analysis/pair_correlation.hpp): exact cell-list pair counting for
-/// N <= exact_limit, otherwise exact counts below r_cut = 10 sigma plus FFT grid counts beyond.
+/// N <= exact_limit, otherwise exact counts below r_cut = 10 sigma plus FFT grid counts beyond
+/// (grid cells of side 0.25 sigma, see options()). One analysis::PairCounter per realization.
 /// Pair counts, their uniform-density expectations and binomial variances are summed over
 /// snapshots and realizations (sum arrays), so h = sum n_b / sum E_b - 1 is the pooled ratio.
 /// Errors: with K >= 4 realizations the standard error of the mean of the per-realization
@@ -46,6 +47,7 @@ class PairCorrelationObserver final : public Observer {
   std::vector<std::pair<double, std::size_t>> samples_;  // (time, correlation-time index)
   std::size_t next_ = 0;
   std::vector<analysis::PairHistogram> hist_;
+  std::unique_ptr<analysis::PairCounter> counter_;  // made at the first snapshot
 };
 
 }  // namespace shaker::observe

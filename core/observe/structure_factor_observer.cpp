@@ -30,8 +30,10 @@ std::vector<double> StructureFactorObserver::snapshot_times() const {
 }
 
 void StructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
-#pragma omp critical(shaker_fftw)
-  analysis::accumulate_structure_factor(snap.x, snap.y, options_, sums_);
+  // One workspace for all snapshots of the realization (grid, plan and mode table are made at
+  // the first snapshot, not when the observer is made for write()).
+  if (!fft_) fft_ = std::make_unique<analysis::StructureFactorFft>(options_);
+  fft_->accumulate(snap.x, snap.y, sums_);
 }
 
 void StructureFactorObserver::save(ensemble::EnsembleData& out) const {
@@ -119,6 +121,10 @@ DynamicStructureFactorObserver::DynamicStructureFactorObserver(const Scene& scen
                              static_cast<std::size_t>(scene.observers.dynamic_shells))) {
   samples_ = snapshot_times().size();
   series_.assign(modes_.size() * samples_ * 2, 0.0);
+  for (int j = 0; j < kPhaseSectors; ++j) {
+    phase_table_[std::size_t(j)] =
+        std::polar(1.0, 2.0 * std::numbers::pi * double(j) / double(kPhaseSectors));
+  }
 }
 
 std::vector<double> DynamicStructureFactorObserver::snapshot_times() const {
@@ -129,26 +135,74 @@ std::vector<double> DynamicStructureFactorObserver::snapshot_times() const {
   return t;
 }
 
+namespace {
+
+constexpr double inverse_factorial(int n) {
+  double f = 1.0;
+  for (int k = 2; k <= n; ++k) f *= k;
+  return 1.0 / f;
+}
+
+/// floor for |v| < 2^62 without a libm call (no SSE4.1 rounding in the x86-64 baseline).
+inline double fast_floor(double v) {
+  const double t = double(static_cast<long long>(v));
+  return t > v ? t - 1.0 : t;
+}
+
+}  // namespace
+
+/// exp(2 pi i u) within 1e-15 without a libm call (two sincos per sphere were most of the
+/// cost of a sample): u = (j + r)/kPhaseSectors exactly, |r| <= 1/2, and exp(2 pi i u) =
+/// table[j] * exp(i phi), phi = 2 pi r / kPhaseSectors (|phi| <= 0.05), by Taylor series to
+/// phi^8 and phi^9 (remainder < 1e-19).
+std::complex<double> DynamicStructureFactorObserver::unit_phase(double u) const {
+  const double w = u * double(kPhaseSectors);
+  const double j = fast_floor(w + 0.5);
+  const double phi = (2.0 * std::numbers::pi / double(kPhaseSectors)) * (w - j);
+  const double p2 = phi * phi;
+  double c = inverse_factorial(8), s = inverse_factorial(9);
+  for (int k = 3; k >= 0; --k) {  // Horner in -phi^2: c = sum_k (-phi^2)^k / (2k)!
+    c = inverse_factorial(2 * k) - p2 * c;
+    s = inverse_factorial(2 * k + 1) - p2 * s;
+  }
+  s *= phi;
+  const long long jj = static_cast<long long>(j);
+  const std::complex<double> t = phase_table_[std::size_t(jj & (kPhaseSectors - 1))];
+  return {t.real() * c - t.imag() * s, t.real() * s + t.imag() * c};
+}
+
 void DynamicStructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
   if (next_ >= samples_) return;
   // rho_k = sum_j ex_j^nx ey_j^ny with ex = exp(-2 pi i x/Lx), ey = exp(-2 pi i y/Ly): two
-  // sincos per sphere for all modes instead of one per mode (the powers are small, |n| <= 7).
+  // phases per sphere for all modes instead of one per mode (the powers are small, |n| <= 7).
+  using cplx = std::complex<double>;
   int nx_max = 0, ny_max = 0;
   for (const auto& m : modes_) {
     nx_max = std::max(nx_max, m.nx);
     ny_max = std::max(ny_max, std::abs(m.ny));
   }
-  using cplx = std::complex<double>;
-  std::vector<cplx> sum(modes_.size(), 0.0), px(nx_max + 1), py(ny_max + 1);
-  const double kx = 2 * std::numbers::pi / scene_.Lx, ky = 2 * std::numbers::pi / scene_.Ly;
+  sum_.assign(modes_.size(), 0.0);  // scratch kept by the observer: no allocation per sample
+  px_.resize(std::size_t(nx_max) + 1);
+  py_.resize(std::size_t(ny_max) + 1);
+  cplx* sum = sum_.data();
+  cplx* px = px_.data();
+  cplx* py = py_.data();
+  const double inv_lx = 1.0 / scene_.Lx, inv_ly = 1.0 / scene_.Ly;
+  px[0] = py[0] = 1.0;
+  // Complex products written out: std::complex's operator* calls __muldc3 (the C99 Annex G
+  // inf/nan rules) on every product.
+  auto mul = [](cplx a, cplx b) {
+    return cplx(a.real() * b.real() - a.imag() * b.imag(),
+                a.real() * b.imag() + a.imag() * b.real());
+  };
   for (std::size_t i = 0; i < snap.size(); ++i) {
-    const cplx ex = std::polar(1.0, -kx * snap.x[i]), ey = std::polar(1.0, -ky * snap.y[i]);
-    px[0] = py[0] = 1.0;
-    for (int n = 1; n <= nx_max; ++n) px[n] = px[n - 1] * ex;
-    for (int n = 1; n <= ny_max; ++n) py[n] = py[n - 1] * ey;
+    const cplx ex = std::conj(unit_phase(snap.x[i] * inv_lx));
+    const cplx ey = std::conj(unit_phase(snap.y[i] * inv_ly));
+    for (int n = 1; n <= nx_max; ++n) px[n] = mul(px[n - 1], ex);
+    for (int n = 1; n <= ny_max; ++n) py[n] = mul(py[n - 1], ey);
     for (std::size_t m = 0; m < modes_.size(); ++m) {
       const int ny = modes_[m].ny;
-      sum[m] += px[modes_[m].nx] * (ny >= 0 ? py[ny] : std::conj(py[-ny]));
+      sum[m] += mul(px[modes_[m].nx], ny >= 0 ? py[ny] : std::conj(py[-ny]));
     }
   }
   for (std::size_t m = 0; m < modes_.size(); ++m) {

@@ -21,6 +21,7 @@
 /// omega_peak_s. Output: /observables/dynamic_structure_factor/{k, omega_peak, omega_peak_s,
 /// found, c_s_shell, omega, value [shells][omega], c_s, c_s_error}; summary speed_of_sound.
 
+#include <array>
 #include <complex>
 
 #include "core/analysis/structure_factor.hpp"
@@ -43,6 +44,7 @@ class StructureFactorObserver final : public Observer {
   const Scene& scene_;
   analysis::StructureFactorOptions options_;
   analysis::StructureFactorSums sums_;
+  std::unique_ptr<analysis::StructureFactorFft> fft_;  // made at the first snapshot
 };
 
 /// A wave vector 2 pi (nx/Lx, ny/Ly) of one |k| shell.
@@ -74,6 +76,10 @@ class DynamicStructureFactorObserver final : public Observer {
   std::size_t samples_ = 0;
   std::vector<double> series_;  // [mode][sample][2]
   std::size_t next_ = 0;
+  std::vector<std::complex<double>> sum_, px_, py_;  // scratch of on_snapshot
+  static constexpr int kPhaseSectors = 64;
+  std::array<std::complex<double>, kPhaseSectors> phase_table_;  // exp(2 pi i j / 64)
+  std::complex<double> unit_phase(double u) const;               // exp(2 pi i u)
 };
 
 }  // namespace shaker::observe
