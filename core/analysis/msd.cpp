@@ -122,13 +122,28 @@ Msd mean_squared_displacement(std::span<const double> x, std::span<const double>
   std::vector<double> d2(f), msd_i(s.max_lag + 1), inv_count(s.max_lag + 1);
   for (std::size_t m = 0; m <= s.max_lag; ++m) inv_count[m] = 1.0 / double(f - m);
   const double inv_len = 1.0 / double(len);
+  // Frames are frame-major: particles are read in blocks of kBlock, one cache line of each
+  // frame for the whole block, into particle-major scratch.
+  constexpr std::size_t kBlock = 8;
+  std::vector<double> bx(kBlock * f), by(kBlock * f);
   for (std::size_t i = 0; i < n; ++i) {
-    // One strided pass over the frames, then the mean position is subtracted: MSD is shift
-    // invariant and S1 - 2 S2 then cancels less.
+    const std::size_t b = i % kBlock;
+    if (b == 0) {
+      const std::size_t nb = std::min(kBlock, n - i);
+      for (std::size_t t = 0; t < f; ++t) {
+        for (std::size_t q = 0; q < nb; ++q) {
+          bx[q * f + t] = x[t * n + i + q];
+          by[q * f + t] = y[t * n + i + q];
+        }
+      }
+    }
+    const double* xi = bx.data() + b * f;
+    const double* yi = by.data() + b * f;
+    // The mean position is subtracted: MSD is shift invariant and S1 - 2 S2 then cancels less.
     double mx = 0.0, my = 0.0;
     for (std::size_t t = 0; t < f; ++t) {
-      z[t][0] = x[t * n + i];
-      z[t][1] = y[t * n + i];
+      z[t][0] = xi[t];
+      z[t][1] = yi[t];
       mx += z[t][0];
       my += z[t][1];
     }

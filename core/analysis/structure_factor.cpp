@@ -147,9 +147,10 @@ void accumulate_structure_factor_direct(std::span<const double> x, std::span<con
 struct StructureFactorFft::Impl {
   Setup s;
   double ax = 0.0, ay = 0.0;
-  std::size_t mx = 0, my = 0, nyc = 0;
-  // Made at the first snapshot: the density grid (mx rows of my), its r2c rows (mx x nyc).
-  std::unique_ptr<double, AlignedFree> grid, rows;
+  std::size_t mx = 0, my = 0, nyc = 0, stride = 0;
+  // Made at the first snapshot: the density grid, mx rows of my values padded to `stride`,
+  // transformed in place into mx rows of nyc complex values.
+  std::unique_ptr<double, AlignedFree> grid;
   // The 2-D transform as 1-D ones, pruned: r2c of every row, then c2c of only the columns
   // |ny| <= ny_max that hold modes (FFTW plans these much faster than a 2-D r2c, too).
   fftw_plan row_plan = nullptr, col_plan = nullptr;
@@ -170,6 +171,7 @@ struct StructureFactorFft::Impl {
       throw std::invalid_argument("structure_factor: grid too coarse for k_max");
     }
     nyc = my / 2 + 1;
+    stride = 2 * nyc;
   }
   ~Impl() {
     std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
@@ -180,14 +182,13 @@ struct StructureFactorFft::Impl {
   Impl& operator=(const Impl&) = delete;
 
   void prepare() {
-    grid = grid_buffer(mx * my);
-    rows = grid_buffer(2 * mx * nyc);
-    auto* c = reinterpret_cast<fftw_complex*>(rows.get());
+    grid = grid_buffer(mx * stride);
+    auto* c = reinterpret_cast<fftw_complex*>(grid.get());
     {
       std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
       const int n_row[1] = {int(my)}, n_col[1] = {int(mx)};
-      row_plan = fftw_plan_many_dft_r2c(1, n_row, int(mx), grid.get(), nullptr, 1, int(my), c,
-                                        nullptr, 1, int(nyc), FFTW_ESTIMATE);
+      row_plan = fftw_plan_many_dft_r2c(1, n_row, int(mx), grid.get(), nullptr, 1,
+                                        int(stride), c, nullptr, 1, int(nyc), FFTW_ESTIMATE);
       col_plan = fftw_plan_many_dft(1, n_col, int(s.ny_max) + 1, c, nullptr, int(nyc), 1, c,
                                     nullptr, int(nyc), 1, FFTW_FORWARD, FFTW_ESTIMATE);
     }
@@ -216,10 +217,10 @@ void StructureFactorFft::accumulate(std::span<const double> x, std::span<const d
   check_points(x, y);
   Impl& m = *impl_;
   if (!m.grid) m.prepare();
-  const std::size_t mx = m.mx, my = m.my;
+  const std::size_t mx = m.mx, my = m.my, stride = m.stride;
   const double ax = m.ax, ay = m.ay;
   double* g = m.grid.get();
-  std::memset(g, 0, mx * my * sizeof(double));
+  std::memset(g, 0, mx * stride * sizeof(double));
   for (std::size_t j = 0; j < x.size(); ++j) {
     const double ux = x[j] / ax, uy = y[j] / ay;
     const double fx = std::floor(ux), fy = std::floor(uy);
@@ -236,14 +237,14 @@ void StructureFactorFft::accumulate(std::span<const double> x, std::span<const d
     }
     for (int p = 0; p < 4; ++p) {
       const long v = ix0 + p;
-      double* rowp = g + std::size_t(v >= long(mx) ? v - long(mx) : v) * my;
+      double* rowp = g + std::size_t(v >= long(mx) ? v - long(mx) : v) * stride;
       for (int q = 0; q < 4; ++q) rowp[iy[q]] += wx[p] * wy[q];
     }
   }
   fftw_execute(m.row_plan);
   fftw_execute(m.col_plan);
   // FFTW's forward sign gives sum_nodes w e^{-i k . x_node} = window(k) rho_k + aliases.
-  const auto* c = reinterpret_cast<const fftw_complex*>(m.rows.get());
+  const auto* c = reinterpret_cast<const fftw_complex*>(g);
   const double inv_n = 1.0 / double(x.size());
   for (const auto& mode : m.modes) {
     const fftw_complex& v = c[mode.index];

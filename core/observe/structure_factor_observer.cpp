@@ -143,32 +143,43 @@ constexpr double inverse_factorial(int n) {
   return 1.0 / f;
 }
 
-/// floor for |v| < 2^62 without a libm call (no SSE4.1 rounding in the x86-64 baseline).
-inline double fast_floor(double v) {
-  const double t = double(static_cast<long long>(v));
-  return t > v ? t - 1.0 : t;
-}
-
 }  // namespace
 
-/// exp(2 pi i u) within 1e-15 without a libm call (two sincos per sphere were most of the
-/// cost of a sample): u = (j + r)/kPhaseSectors exactly, |r| <= 1/2, and exp(2 pi i u) =
-/// table[j] * exp(i phi), phi = 2 pi r / kPhaseSectors (|phi| <= 0.05), by Taylor series to
-/// phi^8 and phi^9 (remainder < 1e-19).
-std::complex<double> DynamicStructureFactorObserver::unit_phase(double u) const {
-  const double w = u * double(kPhaseSectors);
-  const double j = fast_floor(w + 0.5);
-  const double phi = (2.0 * std::numbers::pi / double(kPhaseSectors)) * (w - j);
-  const double p2 = phi * phi;
-  double c = inverse_factorial(8), s = inverse_factorial(9);
-  for (int k = 3; k >= 0; --k) {  // Horner in -phi^2: c = sum_k (-phi^2)^k / (2k)!
-    c = inverse_factorial(2 * k) - p2 * c;
-    s = inverse_factorial(2 * k + 1) - p2 * s;
+/// exp(-2 pi i v_k inv_l) for every k, within 1e-15, without a libm call (two sincos per sphere
+/// were most of the cost of a sample): w = 64 v inv_l = j + r exactly, |r| <= 1/2, and the
+/// phase is conj(table[j mod 64] exp(i phi)), phi = 2 pi r / 64 (|phi| <= 0.05), by Taylor
+/// series to phi^8 and phi^9 (remainder < 1e-19). The polynomial runs over all spheres in one
+/// loop the compiler vectorises; the table rotation in a second.
+void DynamicStructureFactorObserver::phases(std::span<const double> v, double inv_l, double* re,
+                                            double* im) {
+  const std::size_t n = v.size();
+  c_.resize(n);
+  s_.resize(n);
+  sector_.resize(n);
+  double* c = c_.data();
+  double* sn = s_.data();
+  std::int32_t* sector = sector_.data();
+  constexpr double step = 2.0 * std::numbers::pi / double(kPhaseSectors);
+  for (std::size_t k = 0; k < n; ++k) {
+    const double w = v[k] * inv_l * double(kPhaseSectors), h = w + 0.5;
+    std::int32_t j = static_cast<std::int32_t>(h);  // floor(w + 1/2) for |w| < 2^31
+    j -= double(j) > h ? 1 : 0;
+    const double phi = step * (w - double(j));
+    const double p2 = phi * phi;
+    double cc = inverse_factorial(8), ss = inverse_factorial(9);
+    for (int q = 3; q >= 0; --q) {  // Horner in -phi^2: c = sum_q (-phi^2)^q / (2q)!
+      cc = inverse_factorial(2 * q) - p2 * cc;
+      ss = inverse_factorial(2 * q + 1) - p2 * ss;
+    }
+    c[k] = cc;
+    sn[k] = ss * phi;
+    sector[k] = j & (kPhaseSectors - 1);
   }
-  s *= phi;
-  const long long jj = static_cast<long long>(j);
-  const std::complex<double> t = phase_table_[std::size_t(jj & (kPhaseSectors - 1))];
-  return {t.real() * c - t.imag() * s, t.real() * s + t.imag() * c};
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::complex<double> t = phase_table_[std::size_t(sector[k])];
+    re[k] = t.real() * c[k] - t.imag() * sn[k];
+    im[k] = -(t.real() * sn[k] + t.imag() * c[k]);
+  }
 }
 
 void DynamicStructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
@@ -195,9 +206,16 @@ void DynamicStructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
     return cplx(a.real() * b.real() - a.imag() * b.imag(),
                 a.real() * b.imag() + a.imag() * b.real());
   };
-  for (std::size_t i = 0; i < snap.size(); ++i) {
-    const cplx ex = std::conj(unit_phase(snap.x[i] * inv_lx));
-    const cplx ey = std::conj(unit_phase(snap.y[i] * inv_ly));
+  const std::size_t n = snap.size();
+  phase_.resize(4 * n);
+  double* exr = phase_.data();
+  double* exi = exr + n;
+  double* eyr = exi + n;
+  double* eyi = eyr + n;
+  phases(snap.x, inv_lx, exr, exi);
+  phases(snap.y, inv_ly, eyr, eyi);
+  for (std::size_t i = 0; i < n; ++i) {
+    const cplx ex(exr[i], exi[i]), ey(eyr[i], eyi[i]);
     for (int n = 1; n <= nx_max; ++n) px[n] = mul(px[n - 1], ex);
     for (int n = 1; n <= ny_max; ++n) py[n] = mul(py[n - 1], ey);
     for (std::size_t m = 0; m < modes_.size(); ++m) {

@@ -23,6 +23,8 @@
 
 #include <array>
 #include <complex>
+#include <cstdint>
+#include <span>
 
 #include "core/analysis/structure_factor.hpp"
 #include "core/observe/observer.hpp"
@@ -79,7 +81,9 @@ class DynamicStructureFactorObserver final : public Observer {
   std::vector<std::complex<double>> sum_, px_, py_;  // scratch of on_snapshot
   static constexpr int kPhaseSectors = 64;
   std::array<std::complex<double>, kPhaseSectors> phase_table_;  // exp(2 pi i j / 64)
-  std::complex<double> unit_phase(double u) const;               // exp(2 pi i u)
+  std::vector<double> c_, s_, phase_;  // scratch of phases() and on_snapshot
+  std::vector<std::int32_t> sector_;
+  void phases(std::span<const double> v, double inv_l, double* re, double* im);
 };
 
 }  // namespace shaker::observe

@@ -135,10 +135,16 @@ void DensityProfileObserver::on_snapshot(const ParticleSnapshot& snap) {
   const double band = scene_.Lz - scene_.diameter;
   const double off =
       scene_.amplitude_at(snap.time) * std::sin(scene_.driving.omega * snap.time + phase_);
-  for (std::size_t i = 0; i < snap.size(); ++i) {
-    const int kz = static_cast<int>((snap.z[i] - off - z_lo) / band * zbins);
-    counts_[static_cast<std::size_t>(std::clamp(kz, 0, zbins - 1))] += 1.0;
+  // Bins first (a loop the compiler vectorises, divisions included), then the counts.
+  const std::size_t n = snap.size();
+  bins_.resize(n);
+  int* bins = bins_.data();
+  const double* z = snap.z.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const int kz = static_cast<int>((z[i] - off - z_lo) / band * zbins);
+    bins[i] = std::min(std::max(kz, 0), zbins - 1);
   }
+  for (std::size_t i = 0; i < n; ++i) counts_[static_cast<std::size_t>(bins[i])] += 1.0;
   samples_ += 1.0;
 }
 

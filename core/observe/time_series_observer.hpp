@@ -59,6 +59,7 @@ class DensityProfileObserver final : public Observer {
   double phase_ = 0.0;
   std::vector<double> counts_;
   double samples_ = 0.0;
+  std::vector<int> bins_;  // scratch of on_snapshot
 };
 
 /// Bin centres (b + 1/2) dt of the time series, b < floor(time/dt) (empty when dt = 0).

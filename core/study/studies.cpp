@@ -165,6 +165,13 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
   // benchmarks/bench_observers.cpp): S(k) every 10 sigma / v_T, rho_k(t) every sigma / v_T
   // (Nyquist pi v_T / sigma, about 4 times the sound frequency c_s k of the third shell).
   const double tau_d[3] = {2.5, 1.4, 0.15};
+  // MSD frames every 0.5 tau0, but every 1.0 tau0 = 0.4 sigma / v_T at A1: D (fitted over lags
+  // T/8 .. T/2) and its error are the same with frames every 0.5 or 1.0 at all three
+  // amplitudes (measured, small budget, K = 4: A1 D = 0.13029 +- 0.00205 and 0.13034 +-
+  // 0.00205), since time origins 0.2 sigma / v_T apart add no independent information, and
+  // the ballistic regime t < sigma / v_T keeps 2 frames. At A1 the engine costs least per tau0,
+  // and the denser frames were the largest observer cost (docs/analysis.md section 6).
+  const double msd_dt[3] = {1.0, 0.5, 0.5};
   auto bulk_steady = [&](int a, const std::string& name, const std::string& role, double time,
                          int k) {
     const double amp = amplitudes[a];
@@ -177,7 +184,8 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
          "observers.correlation_times=" + array(even_times(time, p.corr_times)),
          "observers.structure_factor=true", "observers.structure_factor_interval=" + num(sk_dt),
          "observers.dynamic_structure_factor=true", "observers.dynamic_interval=" + num(dsf_dt),
-         "observers.msd=true", "observers.msd_interval=0.5", "observers.voronoi=true"});
+         "observers.msd=true", "observers.msd_interval=" + num(std::min(msd_dt[a], time / 16)),
+         "observers.voronoi=true"});
   };
   switch (kind) {
     case StudyKind::bulk_steady:
