@@ -1,6 +1,8 @@
 // Cost per snapshot of the analyses of PHYSICS.md "Measurements" at the reference densities:
-// h(r) (fast estimator; reference for the small system) and Voronoi densities, for
-// N = 5 000 (L = 100) and N = 80 000 (L = 400), rho = 0.5; S(k) for the large one.
+// h(r) (fast estimator, one-shot and with a reused PairCounter; reference for the small
+// system), Voronoi densities (2-D clipping and voro++), for N = 5 000 (L = 100) and
+// N = 80 000 (L = 400), rho = 0.5; S(k) one-shot for the large one and with a reused
+// workspace for both.
 // Points are uniform random (the cost depends on N and rho only), fixed seed.
 #include <benchmark/benchmark.h>
 
@@ -56,6 +58,28 @@ BENCHMARK(BM_PairCorrelationFast)
     ->Args({80000, 5})
     ->Unit(benchmark::kMillisecond);
 
+/// One PairCounter reused over snapshots (what the observer does): no per-snapshot setup.
+void BM_PairCounter(benchmark::State& state) {
+  const Snapshot& s = snapshot(state.range(0));
+  const sa::PairCorrelationOptions o{.lx = s.l,
+                                     .ly = s.l,
+                                     .dr = double(state.range(1)) / 10.0,
+                                     .grid_spacing = double(state.range(2)) / 100.0};
+  sa::PairCounter counter(o);
+  sa::PairHistogram h = sa::make_pair_histogram(o);
+  counter.accumulate(s.x, s.y, h);  // the workspace is made at the first snapshot
+  for (auto _ : state) counter.accumulate(s.x, s.y, h);
+  state.counters["N"] = double(s.x.size());
+  state.counters["dr"] = o.dr;
+  state.counters["a"] = o.grid_spacing;
+}
+// Args: {N, 10 dr, 100 a}; a = 0.25 is the observer's grid above N = 4000.
+BENCHMARK(BM_PairCounter)
+    ->Args({5000, 1, 25})
+    ->Args({80000, 1, 10})
+    ->Args({80000, 1, 25})
+    ->Unit(benchmark::kMillisecond);
+
 void BM_PairCorrelationReference(benchmark::State& state) {
   const Snapshot& s = snapshot(5000);
   const sa::PairCorrelationOptions o{.lx = s.l, .ly = s.l, .dr = 0.1};
@@ -72,6 +96,14 @@ void BM_Voronoi(benchmark::State& state) {
 }
 BENCHMARK(BM_Voronoi)->Arg(5000)->Arg(80000)->Unit(benchmark::kMillisecond);
 
+void BM_VoronoiReference(benchmark::State& state) {  // voro++
+  const Snapshot& s = snapshot(state.range(0));
+  const sa::VoronoiOptions o{.lx = s.l, .ly = s.l};
+  for (auto _ : state) benchmark::DoNotOptimize(sa::voronoi_areas_reference(s.x, s.y, o));
+  state.counters["N"] = double(s.x.size());
+}
+BENCHMARK(BM_VoronoiReference)->Arg(5000)->Arg(80000)->Unit(benchmark::kMillisecond);
+
 void BM_StructureFactorFft(benchmark::State& state) {
   const Snapshot& s = snapshot(80000);
   const sa::StructureFactorOptions o{.lx = s.l, .ly = s.l, .k_max = 2.0 * std::numbers::pi};
@@ -79,6 +111,18 @@ void BM_StructureFactorFft(benchmark::State& state) {
   state.counters["N"] = double(s.x.size());
 }
 BENCHMARK(BM_StructureFactorFft)->Unit(benchmark::kMillisecond);
+
+/// One StructureFactorFft reused over snapshots (what the observer does).
+void BM_StructureFactorWorkspace(benchmark::State& state) {
+  const Snapshot& s = snapshot(state.range(0));
+  const sa::StructureFactorOptions o{.lx = s.l, .ly = s.l, .k_max = 2.0 * std::numbers::pi};
+  sa::StructureFactorFft fft(o);
+  sa::StructureFactorSums sums = sa::make_structure_factor_sums(o);
+  fft.accumulate(s.x, s.y, sums);
+  for (auto _ : state) fft.accumulate(s.x, s.y, sums);
+  state.counters["N"] = double(s.x.size());
+}
+BENCHMARK(BM_StructureFactorWorkspace)->Arg(5000)->Arg(80000)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -4,9 +4,11 @@
 //    budget, with its observers (and snapshots) and with every observer off; the difference of
 //    the two CPU times is the observers' cost (compare the pairs of rows). The event counts
 //    agree (exactly in short runs; rounding at the stops lets long chaotic runs drift apart).
-//  - BM_ObserverSnapshot/<observer>/<N>: cost of one on_snapshot call per observer, uniform
-//    random points at rho = 0.5 (h(r): the observer's estimator: exact cells for N <= 4000,
-//    cells + FFT above; N = 5 000 and 80 000 as in the issue).
+//    One untimed warm-up run per study kind first (see warm_up).
+//  - BM_ObserverSnapshot/<observer>/<N>/<first>: cost of one on_snapshot call per observer,
+//    uniform random points at rho = 0.5 (h(r): the observer's estimator: exact cells for
+//    N <= 4000, cells + FFT above; N = 5 000 and 80 000 as in the issue); first = 0 a later
+//    snapshot of the realization, first = 1 the first one (which makes the workspaces).
 // Voronoi and the bare h(r) estimators per snapshot are also in bench_analysis.cpp.
 #include <benchmark/benchmark.h>
 #include <unistd.h>
@@ -49,11 +51,33 @@ Scene study_scene(study::StudyKind kind, std::size_t index, bool observers) {
   return s;
 }
 
+/// Costs a process pays once however many runs it makes (first touch of the code pages of the
+/// engine, FFTW, voro++ and HDF5 at ~15 us per page on this virtual machine, FFTW's planner
+/// tables, HDF5's initialisation: ~20 ms together) would otherwise all land on the first
+/// timed run, which is an "observers on" one. A study pays them once for all its runs, so one
+/// untimed run of the tiny budget's scene of the same kind (other sizes: no FFTW plan is
+/// reused) with every observer comes first.
+void warm_up(study::StudyKind kind, std::size_t index) {
+  static bool done[2] = {false, false};
+  const auto k = static_cast<std::size_t>(kind);
+  if (k >= 2 || done[k]) return;
+  done[k] = true;
+  const study::StudyPlan plan = study::plan_study(kind, study::Budget::tiny, scratch("plan"), 1);
+  Scene s = plan.runs.at(std::min(index, plan.runs.size() - 1)).scene;
+  s.protocol.realizations = 1;
+  s.threads = 1;
+  s.output = scratch("warm_up.h5");
+  RunOptions o;
+  o.overwrite = true;
+  run_scene(s, o);
+}
+
 void BM_StudyRun(benchmark::State& state) {
   const auto kind = static_cast<study::StudyKind>(state.range(0));
   const std::size_t index = static_cast<std::size_t>(state.range(1));
   const bool on = state.range(2) != 0;
   const Scene s = study_scene(kind, index, on);
+  warm_up(kind, index);
   RunOptions o;
   o.overwrite = true;
   double events = 0;
@@ -98,13 +122,18 @@ enum Which { pair_correlation = 0, structure_factor = 1, density_modes = 2, msd 
 void BM_ObserverSnapshot(benchmark::State& state) {
   const auto which = static_cast<Which>(state.range(0));
   const auto n = static_cast<std::size_t>(state.range(1));
+  const bool first = state.range(2) != 0;
   const double l = std::sqrt(n / 0.5);
-  const Scene s =
-      parse_scene("", "bench",
-                  {"geometry.L=" + std::to_string(l), "protocol.time=10",
-                   "protocol.snapshots=[1.0]", "observers.correlation_times=[1.0]",
-                   "observers.structure_factor=true", "observers.dynamic_structure_factor=true",
-                   "observers.msd=true", "observers.msd_interval=1", "observers.voronoi=true"});
+  // 16 samples of every observer (17 MSD frames).
+  const Scene s = parse_scene(
+      "", "bench",
+      {"geometry.L=" + std::to_string(l), "protocol.time=16",
+       "protocol.snapshots=[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15]",
+       "observers.correlation_times=[8]", "observers.correlation_window=16",
+       "observers.correlation_samples=16", "observers.structure_factor=true",
+       "observers.structure_factor_interval=1", "observers.dynamic_structure_factor=true",
+       "observers.dynamic_interval=1", "observers.msd=true", "observers.msd_interval=1",
+       "observers.voronoi=true"});
   const ParticleSnapshot snap = uniform(s.N, s.Lx);
   auto make = [&]() -> std::unique_ptr<observe::Observer> {
     switch (which) {
@@ -122,23 +151,40 @@ void BM_ObserverSnapshot(benchmark::State& state) {
     return nullptr;
   };
   std::string name;
+  std::unique_ptr<observe::Observer> obs;
+  int left = 0;
   for (auto _ : state) {
-    state.PauseTiming();  // a fresh observer: each takes a limited number of samples
-    std::unique_ptr<observe::Observer> obs = make();
-    name = obs->name();
-    state.ResumeTiming();
+    if (first || left == 0) {
+      state.PauseTiming();  // a fresh observer (each takes 16 samples)
+      obs = make();
+      name = obs->name();
+      if (!first) {
+        obs->on_snapshot(snap);  // its workspaces are made at the first snapshot
+        left = 15;
+      }
+      state.ResumeTiming();
+    }
     obs->on_snapshot(snap);
-    state.PauseTiming();
-    obs.reset();
-    state.ResumeTiming();
+    --left;
+    if (first) {
+      state.PauseTiming();
+      obs.reset();
+      state.ResumeTiming();
+    }
   }
-  state.SetLabel(name);
+  state.SetLabel(name + (first ? " first snapshot" : ""));
   state.counters["N"] = double(s.N);
 }
+// Args: {observer, N, first}: first = 0 the cost of a later snapshot (what a run pays per
+// sample), 1 a fresh observer's first snapshot (workspaces, FFTW plans, buffers made).
 BENCHMARK(BM_ObserverSnapshot)
-    ->ArgsProduct({{pair_correlation, structure_factor, density_modes, msd, voronoi}, {800, 5000}})
-    ->Args({pair_correlation, 80000})
-    ->Args({voronoi, 80000})
+    ->ArgsProduct({{pair_correlation, structure_factor, density_modes, msd, voronoi}, {800, 5000},
+                   {0}})
+    ->Args({pair_correlation, 800, 1})
+    ->Args({structure_factor, 800, 1})
+    ->Args({pair_correlation, 80000, 0})
+    ->Args({pair_correlation, 80000, 1})
+    ->Args({voronoi, 80000, 0})
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace

@@ -79,6 +79,25 @@ TEST(StructureFactor, SquareLatticeHasBraggPeaksOnly) {
   for (double v : s.s) EXPECT_LT(v, 1e-20);
 }
 
+TEST(StructureFactor, ReusedWorkspaceEqualsFreshOnes) {
+  // The observer keeps one StructureFactorFft for all its snapshots: the grid is cleared and
+  // refilled, so each snapshot adds exactly what a fresh one-shot transform adds.
+  const sa::StructureFactorOptions o{.lx = 45.0, .ly = 35.0, .k_max = 4.0};
+  auto reused = sa::make_structure_factor_sums(o), fresh = sa::make_structure_factor_sums(o);
+  sa::StructureFactorFft fft(o);
+  for (unsigned seed = 5; seed < 8; ++seed) {
+    const Cloud c = uniform_cloud(700, 45.0, 35.0, seed);
+    fft.accumulate(c.x, c.y, reused);
+    sa::accumulate_structure_factor(c.x, c.y, o, fresh);
+  }
+  EXPECT_EQ(reused.snapshots, 3u);
+  ASSERT_EQ(reused.sum_s.size(), fresh.sum_s.size());
+  for (std::size_t b = 0; b < fresh.sum_s.size(); ++b) {
+    EXPECT_EQ(reused.sum_s[b], fresh.sum_s[b]) << b;
+    EXPECT_EQ(reused.modes[b], fresh.modes[b]) << b;
+  }
+}
+
 TEST(StructureFactor, SnapshotsAccumulate) {
   const sa::StructureFactorOptions o{.lx = 40.0, .ly = 40.0, .k_max = 3.0};
   auto sums = sa::make_structure_factor_sums(o);
