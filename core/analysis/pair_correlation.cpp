@@ -1,7 +1,9 @@
 #include "core/analysis/fft_support.hpp"
 #include "core/analysis/pair_correlation.hpp"
 
+#if defined(__SSE2__)
 #include <immintrin.h>  // SSE2 (x86-64 baseline) and, chosen at run time, AVX2 kernels
+#endif
 #include <fftw3.h>
 
 #include <algorithm>
@@ -303,7 +305,7 @@ struct SpanGeometry {
   bool periodic_x;
 };
 
-#if defined(__GNUC__) && defined(__x86_64__)
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__SSE2__)
 #define SHAKER_HAVE_AVX2_KERNEL 1
 /// The AVX2 twin of the four-pair loop of ExactCounter::span (same arithmetic and the same
 /// single-precision shortcut, see there): eight pairs at a time; returns how many pairs it
@@ -482,11 +484,13 @@ class ExactCounter {
     const double* ys = ys_.data();
     std::int32_t* out = bins_.data();
     std::size_t j = j0;
+    std::size_t k = 0;
+    const bool px = s_.periodic_x;
+#if defined(__SSE2__)
     const __m128d vxi = _mm_set1_pd(xi), vyi = _mm_set1_pd(yi);
     const __m128d vhx = _mm_set1_pd(hx), vnhx = _mm_set1_pd(-hx), vlx = _mm_set1_pd(lx);
     const __m128d vhy = _mm_set1_pd(hy), vnhy = _mm_set1_pd(-hy), vly = _mm_set1_pd(ly);
     const __m128d vinv = _mm_set1_pd(inv), vlim2 = _mm_set1_pd(lim2), vblim = _mm_set1_pd(blim);
-    const bool px = s_.periodic_x;
     auto r2_at = [&](std::size_t q) {
       __m128d dx = _mm_sub_pd(_mm_loadu_pd(xs + q), vxi);
       if (px) {
@@ -503,7 +507,6 @@ class ExactCounter {
       t = _mm_or_pd(_mm_and_pd(in, t), _mm_andnot_pd(in, vblim));
       _mm_storel_epi64(reinterpret_cast<__m128i*>(o), _mm_cvttpd_epi32(t));
     };
-    std::size_t k = 0;
 #ifdef SHAKER_HAVE_AVX2_KERNEL
     if (avx2_ && b_lim_ <= 4000) {
       const SpanGeometry g{lx, hx, ly, hy, inv, lim2, std::int32_t(b_lim_), px};
@@ -540,6 +543,7 @@ class ExactCounter {
       const __m128d r2 = r2_at(j);
       exact(r2, _mm_cmplt_pd(r2, vlim2), out + k);
     }
+#endif  // __SSE2__: elsewhere the scalar loop below does every pair
     for (; j < j1; ++j, ++k) {
       double dx = xs[j] - xi;
       if (px) dx = (dx - (dx > hx ? lx : 0.0)) + (dx < -hx ? lx : 0.0);
