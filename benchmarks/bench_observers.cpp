@@ -125,15 +125,15 @@ void BM_ObserverSnapshot(benchmark::State& state) {
   const bool first = state.range(2) != 0;
   const double l = std::sqrt(n / 0.5);
   // 16 samples of every observer (17 MSD frames).
-  const Scene s = parse_scene(
-      "", "bench",
-      {"geometry.L=" + std::to_string(l), "protocol.time=16",
-       "protocol.snapshots=[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15]",
-       "observers.correlation_times=[8]", "observers.correlation_window=16",
-       "observers.correlation_samples=16", "observers.structure_factor=true",
-       "observers.structure_factor_interval=1", "observers.dynamic_structure_factor=true",
-       "observers.dynamic_interval=1", "observers.msd=true", "observers.msd_interval=1",
-       "observers.voronoi=true"});
+  const Scene s =
+      parse_scene("", "bench",
+                  {"geometry.L=" + std::to_string(l), "protocol.time=16",
+                   "protocol.snapshots=[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15]",
+                   "observers.correlation_times=[8]", "observers.correlation_window=16",
+                   "observers.correlation_samples=16", "observers.structure_factor=true",
+                   "observers.structure_factor_interval=1",
+                   "observers.dynamic_structure_factor=true", "observers.dynamic_interval=1",
+                   "observers.msd=true", "observers.msd_interval=1", "observers.voronoi=true"});
   const ParticleSnapshot snap = uniform(s.N, s.Lx);
   auto make = [&]() -> std::unique_ptr<observe::Observer> {
     switch (which) {
@@ -178,7 +178,8 @@ void BM_ObserverSnapshot(benchmark::State& state) {
 // Args: {observer, N, first}: first = 0 the cost of a later snapshot (what a run pays per
 // sample), 1 a fresh observer's first snapshot (workspaces, FFTW plans, buffers made).
 BENCHMARK(BM_ObserverSnapshot)
-    ->ArgsProduct({{pair_correlation, structure_factor, density_modes, msd, voronoi}, {800, 5000},
+    ->ArgsProduct({{pair_correlation, structure_factor, density_modes, msd, voronoi},
+                   {800, 5000},
                    {0}})
     ->Args({pair_correlation, 800, 1})
     ->Args({structure_factor, 800, 1})

@@ -136,7 +136,8 @@ TEST(PairCorrelation, CellsEqualReferenceExactlyWithEveryKernel) {
     }
   for (const bool sse2 : {false, true}) {
     if (sse2) setenv("SHAKER_NO_AVX2", "1", 1);
-    for (const Cloud& c : {rsa_cloud(1000, 45.0, 12), uniform_cloud(1500, 45.0, 45.0, 13), lattice}) {
+    for (const Cloud& c :
+         {rsa_cloud(1000, 45.0, 12), uniform_cloud(1500, 45.0, 45.0, 13), lattice}) {
       for (bool periodic : {true, false}) {
         for (double r_max : {3.0, 9.0, 22.5}) {
           const sa::PairCorrelationOptions o{

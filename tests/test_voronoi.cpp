@@ -1,8 +1,8 @@
 // Voronoi areas tile the box; lattices give 1/rho for every cell, periodic and slit.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 #include <random>
 #include <tuple>

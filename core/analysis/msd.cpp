@@ -1,4 +1,3 @@
-#include "core/analysis/fft_support.hpp"
 #include "core/analysis/msd.hpp"
 
 #include <fftw3.h>
@@ -8,6 +7,8 @@
 #include <memory>
 #include <mutex>
 #include <stdexcept>
+
+#include "core/analysis/fft_support.hpp"
 
 namespace shaker::analysis {
 namespace {
@@ -110,7 +111,7 @@ Msd mean_squared_displacement(std::span<const double> x, std::span<const double>
       static_cast<fftw_complex*>(fftw_malloc((len + half) * sizeof(fftw_complex))));
   if (!buf) throw std::bad_alloc();
   fftw_complex* z = buf.get();
-  fftw_complex* p = z + len;                // the even power spectrum, k = 0 .. len/2
+  fftw_complex* p = z + len;                 // the even power spectrum, k = 0 .. len/2
   double* c = reinterpret_cast<double*>(z);  // the autocorrelation, written over z
   fftw_plan fwd, bwd;
   {
@@ -161,8 +162,8 @@ Msd mean_squared_displacement(std::span<const double> x, std::span<const double>
     // spectrum, so the inverse is a half-length complex-to-real transform.
     for (std::size_t k = 0; k < half; ++k) {
       const std::size_t mk = k == 0 ? 0 : len - k;
-      p[k][0] = 0.5 * (z[k][0] * z[k][0] + z[k][1] * z[k][1] + z[mk][0] * z[mk][0] +
-                       z[mk][1] * z[mk][1]);
+      p[k][0] =
+          0.5 * (z[k][0] * z[k][0] + z[k][1] * z[k][1] + z[mk][0] * z[mk][0] + z[mk][1] * z[mk][1]);
       p[k][1] = 0.0;
     }
     fftw_execute(bwd);  // c[m] = len * sum_t r(t).r(t+m)

@@ -1,5 +1,6 @@
-#include "core/analysis/fft_support.hpp"
 #include "core/analysis/pair_correlation.hpp"
+
+#include "core/analysis/fft_support.hpp"
 
 #if defined(__SSE2__)
 #include <immintrin.h>  // SSE2 (x86-64 baseline) and, chosen at run time, AVX2 kernels
@@ -126,7 +127,7 @@ std::vector<double> continuum_fractions(const Setup& s) {
 /// the periodic boundary) still count each pair once. The plain twin of ExactCounter (used by
 /// accumulate_pairs_grid_reference, so the tests compare the two).
 void count_cells_reference(const Points& p, const Setup& s, std::size_t b_lim,
-                 std::vector<std::uint64_t>& counts) {
+                           std::vector<std::uint64_t>& counts) {
   if (b_lim == 0) return;
   const double r_lim = double(b_lim) * s.dr;
   const double r_lim2 = r_lim * r_lim;
@@ -331,9 +332,9 @@ __attribute__((target("avx2"))) std::size_t span_avx2(double xi, double yi, cons
     for (int h = 0; h < 2; ++h) {
       __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(xs + k + 4 * h), vxi);
       if (g.periodic_x) {
-        dx = _mm256_add_pd(
-            _mm256_sub_pd(dx, _mm256_and_pd(_mm256_cmp_pd(dx, vhx, _CMP_GT_OQ), vlx)),
-            _mm256_and_pd(_mm256_cmp_pd(dx, vnhx, _CMP_LT_OQ), vlx));
+        dx =
+            _mm256_add_pd(_mm256_sub_pd(dx, _mm256_and_pd(_mm256_cmp_pd(dx, vhx, _CMP_GT_OQ), vlx)),
+                          _mm256_and_pd(_mm256_cmp_pd(dx, vnhx, _CMP_LT_OQ), vlx));
       }
       __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(ys + k + 4 * h), vyi);
       dy = _mm256_add_pd(_mm256_sub_pd(dy, _mm256_and_pd(_mm256_cmp_pd(dy, vhy, _CMP_GT_OQ), vly)),
@@ -365,7 +366,6 @@ __attribute__((target("avx2"))) std::size_t span_avx2(double xi, double yi, cons
   return k;
 }
 #endif
-
 
 /// Exact counts of the pairs closer than b_lim dr, as count_cells_reference (the same pairs,
 /// the same floating-point operations, so the same bins), arranged for speed: the points are
@@ -593,7 +593,8 @@ double bin_edge_r2(std::size_t b, const Setup& s) {
 /// grid row is summed before rounding (the error of a sum of < 10^5 values stays < 1e-4).
 class GridCounter {
  public:
-  GridCounter(const Setup& s, double a, std::size_t b_lo) : s_(s), g_(make_grid(s, a)), b_lo_(b_lo) {
+  GridCounter(const Setup& s, double a, std::size_t b_lo)
+      : s_(s), g_(make_grid(s, a)), b_lo_(b_lo) {
     nyc_ = g_.my / 2 + 1;
     stride_ = 2 * nyc_;
     total_ = g_.px * stride_;
@@ -606,9 +607,8 @@ class GridCounter {
     }
     if (!fwd_ || !bwd_) throw std::runtime_error("pair_correlation: FFTW planning failed");
     fraction_.assign(s.n_bins, 0.0);
-    for_each_lattice_vector(s, g_, b_lo, [&](long, long, std::size_t b, double prob) {
-      fraction_[b] += prob;
-    });
+    for_each_lattice_vector(s, g_, b_lo,
+                            [&](long, long, std::size_t b, double prob) { fraction_[b] += prob; });
     edge_.resize(s.n_bins + 1);
     for (std::size_t b = 0; b <= s.n_bins; ++b) edge_[b] = bin_edge_r2(b, s);
     dy2_.resize(std::size_t(g_.ky) + 1);

@@ -114,7 +114,8 @@ void accumulate_pairs_grid_reference(std::span<const double> x, std::span<const 
 /// different threads may run concurrently (FFTW planner calls are serialised internally).
 class PairCounter {
  public:
-  explicit PairCounter(const PairCorrelationOptions& options);  ///< validates; allocates nothing big
+  explicit PairCounter(
+      const PairCorrelationOptions& options);  ///< validates; allocates nothing big
   ~PairCounter();
   PairCounter(PairCounter&&) noexcept;
   PairCounter& operator=(PairCounter&&) noexcept;
@@ -124,8 +125,7 @@ class PairCounter {
   /// accumulate_pairs: exact below r_cut, FFT grid counts from r_cut on.
   void accumulate(std::span<const double> x, std::span<const double> y, PairHistogram& hist);
   /// accumulate_pairs_cells: exact counts in every bin.
-  void accumulate_cells(std::span<const double> x, std::span<const double> y,
-                        PairHistogram& hist);
+  void accumulate_cells(std::span<const double> x, std::span<const double> y, PairHistogram& hist);
 
  private:
   struct Impl;

@@ -1,4 +1,3 @@
-#include "core/analysis/fft_support.hpp"
 #include "core/analysis/structure_factor.hpp"
 
 #include <fftw3.h>
@@ -12,6 +11,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "core/analysis/fft_support.hpp"
 #include "core/analysis/fits.hpp"
 
 namespace shaker::analysis {
@@ -187,8 +187,8 @@ struct StructureFactorFft::Impl {
     {
       std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
       const int n_row[1] = {int(my)}, n_col[1] = {int(mx)};
-      row_plan = fftw_plan_many_dft_r2c(1, n_row, int(mx), grid.get(), nullptr, 1,
-                                        int(stride), c, nullptr, 1, int(nyc), FFTW_ESTIMATE);
+      row_plan = fftw_plan_many_dft_r2c(1, n_row, int(mx), grid.get(), nullptr, 1, int(stride), c,
+                                        nullptr, 1, int(nyc), FFTW_ESTIMATE);
       col_plan = fftw_plan_many_dft(1, n_col, int(s.ny_max) + 1, c, nullptr, int(nyc), 1, c,
                                     nullptr, int(nyc), 1, FFTW_FORWARD, FFTW_ESTIMATE);
     }

@@ -57,9 +57,8 @@ void MsdObserver::save(ensemble::EnsembleData& out) const {
   std::vector<double> zeros;  // a realization without frames (never in a run) stores zeros
   if (!frames_buf_) zeros.assign(2 * n, 0.0);
   const double* x = frames_buf_ ? frames_buf_.get() : zeros.data();
-  const analysis::Msd m = analysis::mean_squared_displacement(std::span<const double>(x, n),
-                                                              std::span<const double>(x + n, n),
-                                                              frames_, o);
+  const analysis::Msd m = analysis::mean_squared_displacement(
+      std::span<const double>(x, n), std::span<const double>(x + n, n), frames_, o);
   std::vector<double> m2(m.msd.size()), e2(m.msd.size());
   for (std::size_t j = 0; j < m.msd.size(); ++j) {
     m2[j] = m.msd[j] * m.msd[j];
