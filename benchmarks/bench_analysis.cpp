@@ -88,21 +88,13 @@ void BM_PairCorrelationReference(benchmark::State& state) {
 }
 BENCHMARK(BM_PairCorrelationReference)->Unit(benchmark::kMillisecond);
 
-void BM_Voronoi(benchmark::State& state) {
+void BM_Voronoi(benchmark::State& state) {  // voro++ (the issue asks for a library)
   const Snapshot& s = snapshot(state.range(0));
   const sa::VoronoiOptions o{.lx = s.l, .ly = s.l};
   for (auto _ : state) benchmark::DoNotOptimize(sa::voronoi_density(s.x, s.y, o));
   state.counters["N"] = double(s.x.size());
 }
 BENCHMARK(BM_Voronoi)->Arg(5000)->Arg(80000)->Unit(benchmark::kMillisecond);
-
-void BM_VoronoiReference(benchmark::State& state) {  // voro++
-  const Snapshot& s = snapshot(state.range(0));
-  const sa::VoronoiOptions o{.lx = s.l, .ly = s.l};
-  for (auto _ : state) benchmark::DoNotOptimize(sa::voronoi_areas_reference(s.x, s.y, o));
-  state.counters["N"] = double(s.x.size());
-}
-BENCHMARK(BM_VoronoiReference)->Arg(5000)->Arg(80000)->Unit(benchmark::kMillisecond);
 
 void BM_StructureFactorFft(benchmark::State& state) {
   const Snapshot& s = snapshot(80000);

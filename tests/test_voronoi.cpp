@@ -1,11 +1,9 @@
 // Voronoi areas tile the box; lattices give 1/rho for every cell, periodic and slit.
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <random>
-#include <tuple>
 #include <vector>
 
 #include "core/analysis/voronoi_density.hpp"
@@ -76,38 +74,4 @@ TEST(Voronoi, RejectsPointsOutsideTheSlit) {
   std::vector<double> x{1.0, 2.0, 11.0}, y{1.0, 2.0, 3.0};
   EXPECT_THROW(sa::voronoi_areas(x, y, {.lx = 10.0, .ly = 10.0, .periodic_x = false}),
                std::invalid_argument);
-}
-
-TEST(Voronoi, EqualsVoroPlusPlusReference) {
-  // Random points (bulk and slit, points on the walls), liquid-like clusters, and boxes only a
-  // few spacings wide (cells that reach their own periodic images).
-  for (bool periodic : {true, false}) {
-    for (const auto& [lx, ly, n] : {std::tuple{37.0, 53.0, 1000}, std::tuple{6.0, 40.0, 120},
-                                    std::tuple{3.0, 2.5, 7}, std::tuple{20.0, 20.0, 40}}) {
-      std::mt19937_64 rng(std::size_t(n) + (periodic ? 0 : 1));
-      std::uniform_real_distribution<double> ux(0.0, lx), uy(0.0, ly);
-      std::normal_distribution<double> g(0.0, 0.3);
-      std::vector<double> x, y;
-      for (int i = 0; i < n; ++i) {
-        double xi = ux(rng), yi = uy(rng);
-        if (i % 3 == 1) {  // a neighbour of the previous point
-          xi = x.back() + g(rng);
-          yi = y.back() + g(rng);
-          if (!periodic) xi = std::clamp(xi, 0.0, lx);
-        }
-        x.push_back(xi);
-        y.push_back(yi);
-      }
-      if (!periodic) {
-        x[0] = 0.0;
-        x[1] = lx;
-      }
-      const sa::VoronoiOptions o{.lx = lx, .ly = ly, .periodic_x = periodic};
-      const auto a = sa::voronoi_areas(x, y, o), b = sa::voronoi_areas_reference(x, y, o);
-      ASSERT_EQ(a.size(), b.size());
-      for (std::size_t i = 0; i < a.size(); ++i) {
-        EXPECT_NEAR(a[i], b[i], 1e-9 * (1.0 + b[i])) << "point " << i << " n = " << n;
-      }
-    }
-  }
 }

@@ -3,17 +3,10 @@
 /// Local density of each sphere = 1 / area of its 2-D Voronoi cell of the projected positions
 /// (PHYSICS.md "Measurements"), for snapshots coloured by local density.
 ///
-/// Two estimators with one signature:
-///  - voronoi_areas: each cell directly in 2-D, a convex polygon clipped by the bisectors with
-///    the neighbours from a cell grid (about two points per cell), nearest rings of grid cells
-///    first, every periodic image separately, until no unseen point can reach the polygon
-///    (a point at distance D cuts only vertices farther than D/2 from the site); the start is
-///    the rectangle of half a period around the site (its own images) or between the walls.
-///  - voronoi_areas_reference: voro++, a 3-D library: the points are put in the mid-plane
-///    z = 0 of a slab of height 1 (walls at z = +-1/2, periodic in y, periodic in x for the
-///    bulk box and walls at x = 0, lx for the slit), so every 3-D cell is a right prism of
-///    height 1 over the 2-D cell. About 8 times slower (3 us a cell).
-/// Both tile the box: the areas sum to lx * ly; they agree to rounding (tests).
+/// voro++ is a 3-D library: the points are put in the mid-plane z = 0 of a slab of height 1
+/// (walls at z = +-1/2, periodic in y, periodic in x for the bulk box and walls at x = 0, lx
+/// for the slit). Every 3-D cell is then a right prism of height 1 over the 2-D cell, so its
+/// volume equals the 2-D area, and the cells tile the box: the areas sum to lx * ly.
 
 #include <cstddef>
 #include <span>
@@ -28,13 +21,9 @@ struct VoronoiOptions {
 
 /// Area of each point's Voronoi cell (sigma^2), in input order. Points: any real coordinate in
 /// periodic directions, x in [0, lx] in the slit. Precondition: no two points coincide.
-/// Throws std::invalid_argument on bad input, std::runtime_error if a cell has no area.
+/// Throws std::invalid_argument on bad input, std::runtime_error if voro++ loses a cell.
 std::vector<double> voronoi_areas(std::span<const double> x, std::span<const double> y,
                                   const VoronoiOptions& options);
-
-/// voro++ twin of voronoi_areas (the reference of the tests).
-std::vector<double> voronoi_areas_reference(std::span<const double> x, std::span<const double> y,
-                                            const VoronoiOptions& options);
 
 /// Local density 1 / area (sigma^-2), in input order.
 std::vector<double> voronoi_density(std::span<const double> x, std::span<const double> y,
