@@ -69,6 +69,11 @@ inline bool neighbour_cell(const CellGrid& grid, const PairScanGeometry& geo, in
                            int ox, int oy, std::uint32_t& cell, double& sx, double& sy) {
   int jx = cx + ox, jy = cy + oy;
   sx = sy = 0.0;  // the neighbour cell's spheres sit at x + sx, y + sy
+  if (static_cast<unsigned>(jx) < static_cast<unsigned>(grid.nx()) &&
+      static_cast<unsigned>(jy) < static_cast<unsigned>(grid.ny())) {  // the common case
+    cell = grid.index(jx, jy);
+    return true;
+  }
   if (jy < 0) {
     jy += grid.ny();
     sy = -geo.Ly;
