@@ -1,6 +1,6 @@
 // Cost per snapshot of the analyses of PHYSICS.md "Measurements" at the reference densities:
 // h(r) (fast estimator, one-shot and with a reused PairCounter; reference for the small
-// system), Voronoi densities (2-D clipping and voro++), for N = 5 000 (L = 100) and
+// system), Voronoi densities (voro++), for N = 5 000 (L = 100) and
 // N = 80 000 (L = 400), rho = 0.5; S(k) one-shot for the large one and with a reused
 // workspace for both.
 // Points are uniform random (the cost depends on N and rho only), fixed seed.
