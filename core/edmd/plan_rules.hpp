@@ -10,8 +10,12 @@
 /// earliest other prediction (the horizon): a contact before it is found exactly; otherwise the
 /// plan records "no plate contact before t_plate" (plate_side = none, t_plate = horizon) and the
 /// search resumes from there if that point ever becomes the sphere's earliest candidate (its
-/// pair prediction went stale, or a cell crossing moved t_cell later). The contacts found are
-/// those of the full search; only searches whose result would have been discarded are skipped.
+/// pair prediction went stale, or a cell crossing moved t_cell later). A contact before the
+/// first horizon is the full search's bit for bit, one after a resumption the same contact to
+/// the contact tolerance (tests/test_plate_contact.cpp, Horizon); only searches whose result
+/// would have been discarded are skipped.
+
+#include <algorithm>
 
 #include "core/edmd/sphere.hpp"
 #include "kernels/plate_contact.hpp"
