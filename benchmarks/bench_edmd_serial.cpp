@@ -7,8 +7,8 @@
 // about 3e6 events (SHAKER_BENCH_EVENTS overrides). Counters: events_per_second = (pair +
 // plate + wall) per wall second (the definition), all_events_per_second adds cell
 // crossings. For A/B ratios run the cases interleaved:
-//   build/benchmarks/bench_edmd_serial --benchmark_repetitions=3 \
-//       --benchmark_enable_random_interleaving=true
+//   build/benchmarks/bench_edmd_serial --benchmark_repetitions=3
+//       --benchmark_enable_random_interleaving=true   (one command line)
 #include <benchmark/benchmark.h>
 
 #include <chrono>

@@ -22,7 +22,7 @@ void CalendarQueue::reset(std::size_t n) {
   top_ = 0;
   dirty_ = true;
   tuned_ = false;
-  settles_ = looked_at_ = 0;
+  settles_ = 0;
 }
 
 void CalendarQueue::set_base(std::int64_t base) {
@@ -63,7 +63,7 @@ void CalendarQueue::rebuild(double width) {
   set_base(floor_to_int(t_min * inv_width_));
   next_pull_ = base_ + nb_ / 2;
   for (std::uint32_t i = n_; i-- > 0;) link(i, slot_for(node_[i].time));
-  settles_ = looked_at_ = 0;
+  settles_ = 0;
   check_time_ = t_min;
 }
 
@@ -111,14 +111,12 @@ void CalendarQueue::settle() {
     std::int32_t i = head_[current_slot()];
     if (i == empty) {
       set_base(base_ + 1);
-      ++looked_at_;
       if (base_ >= next_pull_) pull_overflow();
       continue;
     }
     std::uint32_t best = static_cast<std::uint32_t>(i);
     std::int32_t second = empty;
     for (i = node_[i].next; i != empty; i = node_[i].next) {
-      ++looked_at_;
       if (event_before(node_[i].time, static_cast<std::uint32_t>(i), node_[best].time, best)) {
         second = static_cast<std::int32_t>(best);
         best = static_cast<std::uint32_t>(i);
@@ -137,8 +135,7 @@ void CalendarQueue::settle() {
       const double now = node_[top_].time;
       const double spacing = (now - check_time_) / static_cast<double>(settles_);
       const double target = events_per_bucket * spacing;
-      cost_per_pop_ = static_cast<double>(looked_at_) / static_cast<double>(settles_);
-      settles_ = looked_at_ = 0;
+      settles_ = 0;
       check_time_ = now;
       if (target > 0.0 && std::isfinite(target) && (width_ > 2.0 * target || width_ < 0.5 * target)) {
         rebuild(target);

@@ -69,12 +69,9 @@ class CalendarQueue {
   static constexpr double events_per_bucket = 1.5;
   static constexpr std::uint64_t check_every = 1u << 16;
 
-  /// Diagnostics (tests, benchmarks): current bucket width and number of buckets.
+  /// Diagnostics (tests): current bucket width and how often the calendar was rebuilt.
   double width() const { return width_; }
-  std::size_t buckets() const { return nb_; }
   std::uint64_t rebuilds() const { return rebuilds_; }
-  /// Extra list entries and empty buckets looked at per pop, over the last check interval.
-  double cost_per_pop() const { return cost_per_pop_; }
 
  private:
   static constexpr std::int32_t empty = -1;
@@ -144,10 +141,9 @@ class CalendarQueue {
   double window_end_ = 0.0;            ///< base_ + nb_: first bucket beyond the window
   std::int64_t next_pull_ = 0;         ///< base_ at which the overflow is next scanned
   std::uint64_t in_buckets_ = 0;       ///< entries filed in window buckets
-  std::uint64_t settles_ = 0, looked_at_ = 0;  ///< pops and entries looked at since the check
+  std::uint64_t settles_ = 0;                  ///< pops since the last width check
   double check_time_ = 0.0;                    ///< time of the minimum at the last check
   std::uint64_t rebuilds_ = 0;
-  double cost_per_pop_ = 0.0;
 };
 
 }  // namespace shaker::edmd

@@ -21,6 +21,7 @@
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
+#include "core/edmd/pair_scan.hpp"
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
@@ -72,13 +73,14 @@ class EventDrivenEngine final : public Engine {
  private:
   void process_next();
   void advance_sphere(Sphere& s, double t) const;
-  void predict_flight(std::uint32_t i);  ///< wall and cell crossing (own trajectory only)
   void predict_all(std::uint32_t i, double t);
   void predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t);
-  void predict_pairs(std::uint32_t i, double t);
+  void predict_pairs(std::uint32_t i, double t) {
+    edmd::predict_pairs(spheres_.data(), grid_, pair_geometry(), i, plans_[i], t);
+  }
+  edmd::PairScanGeometry pair_geometry() const { return {scene_.Lx, scene_.Ly, slit_, g_, sigma2_}; }
   void predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
                               int dy_last);
-  void predict_cell_crossing(std::uint32_t i);
   void schedule(std::uint32_t i);
   void collide_pair(std::uint32_t i, std::uint32_t j, double t);
   void collide_plate(std::uint32_t i, double t);

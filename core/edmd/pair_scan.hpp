@@ -188,4 +188,26 @@ inline bool scan_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
   return true;
 }
 
+/// Sphere i's full pair prediction (3 x 3 block): earliest and runner-up, from scratch.
+inline void predict_pairs(const Sphere* spheres, const CellGrid& grid, const PairScanGeometry& geo,
+                          std::uint32_t i, Plan& p, double t) {
+  p.t_pair = p.t_pair2 = kernels::never;
+  scan_pairs(spheres, grid, geo, i, p, t, -1, 1, -1, 1);
+  p.second_known = true;
+}
+
+/// The full pair predictions of two spheres that just collided: one walk where the grid allows
+/// it, else two scans (the same result either way).
+inline void predict_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
+                                 const PairScanGeometry& geo, std::uint32_t i, Plan& pi,
+                                 std::uint32_t j, Plan& pj, double t) {
+  pi.t_pair = pi.t_pair2 = pj.t_pair = pj.t_pair2 = kernels::never;
+  if (scan_pairs_of_two(spheres, grid, geo, i, pi, j, pj, t)) {
+    pi.second_known = pj.second_known = true;
+  } else {
+    predict_pairs(spheres, grid, geo, i, pi, t);
+    predict_pairs(spheres, grid, geo, j, pj, t);
+  }
+}
+
 }  // namespace shaker::edmd

@@ -17,10 +17,45 @@
 
 #include <algorithm>
 
+#include "core/edmd/cell_grid.hpp"
 #include "core/edmd/sphere.hpp"
 #include "kernels/plate_contact.hpp"
+#include "kernels/wall_contact.hpp"
 
 namespace shaker::edmd {
+
+/// The sphere's next crossing of a face of its cell (t_cell, cell_dir). A slit's outermost
+/// columns end at the walls, not at a face.
+inline void predict_cell_exit(Plan& p, const Sphere& s, const CellGrid& grid, bool slit) {
+  constexpr double inf = kernels::detail::kInf;
+  const int cx = grid.cx(s.cell), cy = grid.cy(s.cell);
+  const double xlo = (slit && cx == 0) ? -inf : cx * grid.wx();
+  const double xhi = (slit && cx == grid.nx() - 1) ? inf : (cx + 1) * grid.wx();
+  const double ylo = cy * grid.wy(), yhi = (cy + 1) * grid.wy();
+  std::uint8_t side_x = 0, side_y = 0;
+  const double tx = kernels::predict_interval_exit(s.x, s.vx, xlo, xhi, side_x);
+  const double ty = kernels::predict_interval_exit(s.y, s.vy, ylo, yhi, side_y);
+  if (tx <= ty) {
+    p.t_cell = s.t + tx;
+    p.cell_dir = side_x;
+  } else {
+    p.t_cell = s.t + ty;
+    p.cell_dir = static_cast<std::uint8_t>(2 + side_y);
+  }
+}
+
+/// The linear exits of the sphere's own flight: its side-wall contact (slit only; the walls
+/// at x = wall_lo and wall_hi) and its next cell crossing.
+inline void predict_flight(Plan& p, const Sphere& s, const CellGrid& grid, bool slit,
+                           double wall_lo, double wall_hi) {
+  p.t_wall = kernels::detail::kInf;
+  if (slit) {
+    std::uint8_t side = 0;
+    p.t_wall = s.t + kernels::predict_interval_exit(s.x, s.vx, wall_lo, wall_hi, side);
+    p.wall_side = side;
+  }
+  predict_cell_exit(p, s, grid, slit);
+}
 
 /// Plate contact of sphere s from t_from, searched up to the plan's earliest other prediction
 /// (pair, wall and cell predictions must be current).

@@ -111,34 +111,8 @@ void Domain::advance_sphere(Sphere& s, double t) const {
 
 void Domain::predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
                                     int dy_last) {
-  scan_pairs(spheres_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_}, i, plans_[i], t,
-             dx_first, dx_last, dy_first, dy_last);
-}
-
-void Domain::predict_pairs(std::uint32_t i, double t) {
-  Plan& p = plans_[i];
-  p.t_pair = p.t_pair2 = inf;
-  predict_pairs_in_cells(i, t, -1, 1, -1, 1);
-  p.second_known = true;
-}
-
-void Domain::predict_cell_crossing(std::uint32_t i) {
-  const Sphere& s = spheres_[i];
-  Plan& p = plans_[i];
-  const int cx = grid_.cx(s.cell), cy = grid_.cy(s.cell);
-  const double xlo = (slit_ && cx == 0) ? -inf : cx * grid_.wx();
-  const double xhi = (slit_ && cx == grid_.nx() - 1) ? inf : (cx + 1) * grid_.wx();
-  const double ylo = cy * grid_.wy(), yhi = (cy + 1) * grid_.wy();
-  std::uint8_t side_x = 0, side_y = 0;
-  const double tx = kernels::predict_interval_exit(s.x, s.vx, xlo, xhi, side_x);
-  const double ty = kernels::predict_interval_exit(s.y, s.vy, ylo, yhi, side_y);
-  if (tx <= ty) {
-    p.t_cell = s.t + tx;
-    p.cell_dir = side_x;
-  } else {
-    p.t_cell = s.t + ty;
-    p.cell_dir = static_cast<std::uint8_t>(2 + side_y);
-  }
+  scan_pairs(spheres_.data(), grid_, pair_geometry(), i, plans_[i], t, dx_first, dx_last, dy_first,
+             dy_last);
 }
 
 void Domain::schedule(std::uint32_t i) {
@@ -146,39 +120,20 @@ void Domain::schedule(std::uint32_t i) {
   queue_.update(i, t);
 }
 
-void Domain::predict_flight(std::uint32_t i) {
-  const Sphere& s = spheres_[i];
-  Plan& p = plans_[i];
-  p.t_wall = inf;
-  if (slit_) {
-    std::uint8_t side = 0;
-    p.t_wall = s.t + kernels::predict_interval_exit(s.x, s.vx, wall_lo_, wall_hi_, side);
-    p.wall_side = side;
-  }
-  predict_cell_crossing(i);
-}
-
 void Domain::predict_all(std::uint32_t i, double t) {
-  predict_flight(i);
+  edmd::predict_flight(plans_[i], spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
   predict_pairs(i, t);
-  edmd::predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last, as in the serial engine
+  edmd::predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last: up to the others
   schedule(i);
 }
 
 void Domain::predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t) {
-  // As the serial engine: predict_all(i, t) then predict_all(j, t), pair scans in one walk.
+  // predict_all(i, t) then predict_all(j, t), with the two pair scans in one walk.
   Plan& pi = plans_[i];
   Plan& pj = plans_[j];
-  predict_flight(i);
-  predict_flight(j);
-  pi.t_pair = pi.t_pair2 = pj.t_pair = pj.t_pair2 = inf;
-  if (edmd::scan_pairs_of_two(spheres_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_},
-                              i, pi, j, pj, t)) {
-    pi.second_known = pj.second_known = true;
-  } else {
-    predict_pairs(i, t);
-    predict_pairs(j, t);
-  }
+  edmd::predict_flight(pi, spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
+  edmd::predict_flight(pj, spheres_[j], grid_, slit_, wall_lo_, wall_hi_);
+  edmd::predict_pairs_of_two(spheres_.data(), grid_, pair_geometry(), i, pi, j, pj, t);
   edmd::predict_plate(pi, spheres_[i], t, g_, gap_, drive_);
   schedule(i);
   edmd::predict_plate(pj, spheres_[j], t, g_, gap_, drive_);
@@ -313,7 +268,7 @@ bool Domain::cross_cell(std::uint32_t i, double t) {
   grid_.insert(s.cell, i);
   if (role & role_band) note_band(i);
   ++sink_->cell;
-  predict_cell_crossing(i);
+  edmd::predict_cell_exit(plans_[i], spheres_[i], grid_, slit_);
   switch (dir) {
     case 0: predict_pairs_in_cells(i, t, -1, -1, -1, 1); break;
     case 1: predict_pairs_in_cells(i, t, 1, 1, -1, 1); break;
