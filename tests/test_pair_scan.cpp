@@ -26,13 +26,14 @@ struct Box {
   CellGrid grid;
 };
 
-/// Random spheres (density ~0.5 per sigma^2, positions in the box, z in the gap), each with
-/// its own reference time before t = 1, so the scan must advance both partners.
-Box random_box(double Lx, double Ly, bool slit, std::uint64_t seed) {
+/// Random spheres (`density` per sigma^2, positions in the box, z in the gap), each with its
+/// own reference time before t = 1, so the scan must advance both partners. At density 8 the
+/// cells hold 8 spheres on average: their rows overflow and the candidate batches fill.
+Box random_box(double Lx, double Ly, bool slit, std::uint64_t seed, double density = 0.5) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   Box b{Lx, Ly, slit, {}, {}};
-  const auto n = static_cast<std::size_t>(0.5 * Lx * Ly);
+  const auto n = static_cast<std::size_t>(density * Lx * Ly);
   b.grid = CellGrid(Lx, Ly, 1.0, !slit, n);
   for (std::size_t i = 0; i < n; ++i) {
     Sphere s{};
@@ -87,40 +88,48 @@ Plan fresh() {
   return p;
 }
 
-bool same_bits(double a, double b) { return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b); }
+bool same_bits(double a, double b) {
+  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
 
 }  // namespace
 
 TEST(PairScan, MatchesTheAllPairsReferenceRestrictedToTheBlock) {
   const double g = 1.0;
-  for (bool slit : {false, true}) {
-    const Box b = random_box(9.0, 7.0, slit, slit ? 11 : 12);
-    const PairScanGeometry geo{b.Lx, b.Ly, b.slit, g, 1.0};
-    int finite = 0;
-    for (std::uint32_t i = 0; i < b.spheres.size(); ++i) {
-      Plan p = fresh();
-      scan_pairs(b.spheres.data(), b.grid, geo, i, p, 1.0, -1, 1, -1, 1);
-      const auto [best, second] = reference_times(b, i, 1.0, g);
-      // Same times up to the rounding of the displacement (image shift added before or after).
-      if (best == inf) EXPECT_EQ(p.t_pair, inf) << "sphere " << i;
-      else EXPECT_NEAR(p.t_pair, best, 1e-12 * (1.0 + best)) << "sphere " << i;
-      if (second == inf) EXPECT_EQ(p.t_pair2, inf) << "sphere " << i;
-      else EXPECT_NEAR(p.t_pair2, second, 1e-12 * (1.0 + second)) << "sphere " << i;
-      if (p.t_pair < inf) {
-        ++finite;
-        EXPECT_EQ(p.partner_count, b.spheres[p.partner].count);
+  for (const double density : {0.5, 8.0})
+    for (bool slit : {false, true}) {
+      const Box b = random_box(9.0, 7.0, slit, slit ? 11 : 12, density);
+      const PairScanGeometry geo{b.Lx, b.Ly, b.slit, g, 1.0};
+      int finite = 0;
+      for (std::uint32_t i = 0; i < b.spheres.size(); ++i) {
+        Plan p = fresh();
+        scan_pairs(b.spheres.data(), b.grid, geo, i, p, 1.0, -1, 1, -1, 1);
+        const auto [best, second] = reference_times(b, i, 1.0, g);
+        // Same times up to the rounding of the displacement (image shift added before or after).
+        if (best == inf)
+          EXPECT_EQ(p.t_pair, inf) << "sphere " << i;
+        else
+          EXPECT_NEAR(p.t_pair, best, 1e-12 * (1.0 + best)) << "sphere " << i;
+        if (second == inf)
+          EXPECT_EQ(p.t_pair2, inf) << "sphere " << i;
+        else
+          EXPECT_NEAR(p.t_pair2, second, 1e-12 * (1.0 + second)) << "sphere " << i;
+        if (p.t_pair < inf) {
+          ++finite;
+          EXPECT_EQ(p.partner_count, b.spheres[p.partner].count);
+        }
       }
+      EXPECT_GT(finite, 5);
     }
-    EXPECT_GT(finite, 5);
-  }
 }
 
 TEST(PairScan, JointScanOfTwoEqualsTwoSeparateScansBitForBit) {
   const double g = 1.0;
   int checked = 0, seams = 0;
   for (bool slit : {false, true}) {
-    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
-      const Box b = random_box(10.0, 8.0, slit, 100 * seed + slit);
+    for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+      // The last seed crowds the cells (overflowing rows, batches flushed mid-scan).
+      const Box b = random_box(10.0, 8.0, slit, 100 * seed + slit, seed == 4 ? 8.0 : 0.5);
       const PairScanGeometry geo{b.Lx, b.Ly, b.slit, g, 1.0};
       for (std::uint32_t i = 0; i < b.spheres.size(); ++i)
         for (std::uint32_t j = 0; j < b.spheres.size(); ++j) {

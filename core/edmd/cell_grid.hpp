@@ -2,25 +2,43 @@
 /// \file
 /// The 2-D grid of cells in xy (columns spanning the full plate gap in z). A cell is at least
 /// one diameter wide, so a sphere can only touch spheres in its own and the 8 adjacent cells.
-/// Membership is an intrusive doubly linked list: O(1) insert/remove at a cell crossing.
+///
+/// Membership is a short array per cell: a 16-byte row {count, three members} (one load gives
+/// the count and the usual members, and the three cells of a block row are contiguous), with
+/// the rare members beyond three in a per-cell overflow list. At the reference densities a
+/// cell holds 0.5 to 1 sphere on average, so the overflow is almost never used. The pair scans
+/// copy a row's three slots unconditionally and advance by its count: no branch depends on how
+/// many spheres a cell holds (a linked list mispredicts its loop exit once per cell, nine times
+/// per scan). Insert and remove are O(1) (remove moves the cell's last member into the hole);
+/// each sphere knows its position in its cell.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <unordered_map>
 #include <vector>
 
 namespace shaker::edmd {
 
 class CellGrid {
  public:
-  static constexpr std::int32_t empty = -1;
+  static constexpr int inline_slots = 3;  ///< members stored in the cell's own row
+
+  /// A cell's row: how many members it has, and the first three of them.
+  struct alignas(16) Row {
+    std::uint32_t count;
+    std::uint32_t member[inline_slots];
+  };
 
   CellGrid() = default;
   CellGrid(double Lx, double Ly, double min_width, bool periodic_x, std::size_t n_spheres)
       : nx_(std::max(1, static_cast<int>(std::floor(Lx / min_width)))),
         ny_(std::max(1, static_cast<int>(std::floor(Ly / min_width)))),
-        wx_(Lx / nx_), wy_(Ly / ny_), periodic_x_(periodic_x),
-        head_(static_cast<std::size_t>(nx_) * ny_, empty), next_(n_spheres, empty),
-        prev_(n_spheres, empty) {}
+        wx_(Lx / nx_),
+        wy_(Ly / ny_),
+        periodic_x_(periodic_x),
+        rows_(static_cast<std::size_t>(nx_) * ny_, Row{0, {0, 0, 0}}),
+        position_(n_spheres, 0) {}
 
   int nx() const { return nx_; }
   int ny() const { return ny_; }
@@ -39,28 +57,63 @@ class CellGrid {
   }
 
   void insert(std::uint32_t cell, std::uint32_t i) {
-    const std::int32_t h = head_[cell];
-    next_[i] = h;
-    prev_[i] = empty;
-    if (h != empty) prev_[h] = static_cast<std::int32_t>(i);
-    head_[cell] = static_cast<std::int32_t>(i);
+    Row& r = rows_[cell];
+    const std::uint32_t p = r.count++;
+    position_[i] = p;
+    if (p < inline_slots)
+      r.member[p] = i;
+    else
+      overflow_[cell].push_back(i);
   }
   void remove(std::uint32_t cell, std::uint32_t i) {
-    const std::int32_t p = prev_[i], n = next_[i];
-    if (p != empty)
-      next_[p] = n;
-    else
-      head_[cell] = n;
-    if (n != empty) prev_[n] = p;
+    Row& r = rows_[cell];
+    const std::uint32_t p = position_[i], last = --r.count;
+    if (last < inline_slots) {  // no overflow: the last member fills the hole
+      const std::uint32_t m = r.member[last];
+      r.member[p] = m;
+      position_[m] = p;
+      return;
+    }
+    auto it = overflow_.find(cell);
+    std::vector<std::uint32_t>& extra = it->second;
+    const std::uint32_t m = extra.back();  // the last member, at position `last`
+    extra.pop_back();
+    if (m != i) {
+      if (p < inline_slots)
+        r.member[p] = m;
+      else
+        extra[p - inline_slots] = m;
+      position_[m] = p;
+    }
+    if (extra.empty()) overflow_.erase(it);
   }
-  std::int32_t head(std::uint32_t cell) const { return head_[cell]; }
-  std::int32_t next(std::uint32_t i) const { return next_[i]; }
+
+  std::uint32_t count(std::uint32_t cell) const { return rows_[cell].count; }
+  const Row& row(std::uint32_t cell) const { return rows_[cell]; }
+  /// Members of a cell beyond the three of its row (call only when count > inline_slots).
+  const std::vector<std::uint32_t>& overflow(std::uint32_t cell) const {
+    return overflow_.at(cell);
+  }
+  /// Position of sphere i among the members of its cell (row slots first, then the overflow).
+  std::uint32_t position(std::uint32_t i) const { return position_[i]; }
+
+  /// Calls f(j) for every member j of the cell, in position order.
+  template <class F>
+  void for_each(std::uint32_t cell, F&& f) const {
+    const Row& r = rows_[cell];
+    const std::uint32_t n = std::min<std::uint32_t>(r.count, inline_slots);
+    for (std::uint32_t p = 0; p < n; ++p) f(r.member[p]);
+    if (r.count > inline_slots)
+      for (const std::uint32_t j : overflow_.at(cell)) f(j);
+  }
 
  private:
   int nx_ = 1, ny_ = 1;
   double wx_ = 1, wy_ = 1;
   bool periodic_x_ = true;
-  std::vector<std::int32_t> head_, next_, prev_;
+  std::vector<Row> rows_;
+  std::vector<std::uint32_t> position_;
+  std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> overflow_;
 };
 
 }  // namespace shaker::edmd

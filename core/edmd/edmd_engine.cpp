@@ -339,7 +339,7 @@ void EventDrivenEngine<Queue>::renumber() {
     p.partner2 = new_of_old[p.partner2];
   }
   grid_ = CellGrid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
-  for (std::uint32_t k = n; k-- > 0;) grid_.insert(spheres_[k].cell, k);  // lists in index order
+  for (std::uint32_t k = 0; k < n; ++k) grid_.insert(spheres_[k].cell, k);  // cells in index order
   for (auto& q : queues_) q.reset(n);
   for (std::uint32_t k = 0; k < n; ++k) schedule(k);
 }
@@ -466,15 +466,15 @@ double EventDrivenEngine<Queue>::max_overlap() const {
           if (slit_) continue;
           jx = (jx + grid.nx()) % grid.nx();
         }
-        for (std::int32_t j = grid.head(grid.index(jx, jy)); j != CellGrid::empty; j = grid.next(j)) {
-          if (static_cast<std::uint32_t>(j) <= i) continue;
+        grid.for_each(grid.index(jx, jy), [&](std::uint32_t j) {
+          if (j <= i) return;
           double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j];
           if (!slit_) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
           dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
           const double dz = p.z[i] - p.z[j];
           const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
           worst = std::max(worst, sigma_ - r);
-        }
+        });
       }
   }
   return worst;

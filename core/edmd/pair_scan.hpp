@@ -4,11 +4,12 @@
 /// by the serial engine and the parallel engine's domains (one code path, so both predict the
 /// bit-identical times).
 ///
-/// Two passes: the cell lists are walked first and every candidate's record is prefetched,
-/// then the predictions are computed. The records of the candidates are scattered over memory
-/// and each prediction needs one; walking the (small, cache-resident) lists ahead lets those
-/// cache misses overlap instead of coming one after another. Candidates are visited in the
-/// same order as a plain walk, so ties resolve identically.
+/// Two passes: the cells' rows are copied into a batch of candidates first (a fixed-size
+/// copy per cell, CellGrid::Row, so no branch depends on how many spheres a cell holds) and
+/// every candidate's record is prefetched; then the predictions are computed. The records are
+/// scattered over memory and each prediction needs one; gathering them ahead lets those cache
+/// misses overlap instead of coming one after another. Candidates are predicted in cell order
+/// and, within a cell, in the cell's member order, so ties resolve the same way everywhere.
 
 #include <cstdint>
 
@@ -19,10 +20,10 @@
 namespace shaker::edmd {
 
 struct PairScanGeometry {
-  double Lx, Ly;   ///< box (periodic images in y always, in x unless slit)
-  bool slit;       ///< no images in x: cells beyond the side walls are skipped
-  double g;        ///< gravity (both spheres fall alike; used to advance them to t)
-  double sigma2;   ///< contact distance squared
+  double Lx, Ly;  ///< box (periodic images in y always, in x unless slit)
+  bool slit;      ///< no images in x: cells beyond the side walls are skipped
+  double g;       ///< gravity (both spheres fall alike; used to advance them to t)
+  double sigma2;  ///< contact distance squared
 };
 
 /// Sphere i's flight evaluated at the scan time t (positions and vertical velocity).
@@ -43,8 +44,8 @@ inline double pair_time(const FlightAt& a, const Sphere& sj, double t, double sx
   const double dy = a.y - (sj.y + sj.vy * dtj + sy);
   const double dz = a.z - (sj.z + (sj.vz - 0.5 * geo.g * dtj) * dtj);
   const double uz = a.vz - (sj.vz - geo.g * dtj);
-  return t + kernels::predict_pair_collision(dx, dy, dz, a.vx - sj.vx, a.vy - sj.vy, uz,
-                                             geo.sigma2);
+  return t +
+         kernels::predict_pair_collision(dx, dy, dz, a.vx - sj.vx, a.vy - sj.vy, uz, geo.sigma2);
 }
 
 /// Keeps the earliest and the runner-up pair predictions (strict <: the first found wins ties).
@@ -90,55 +91,98 @@ inline bool neighbour_cell(const CellGrid& grid, const PairScanGeometry& geo, in
   return true;
 }
 
+/// A batch of pair candidates: sphere indices with the index of their cell's image shift.
+/// The members of a cell are appended with a fixed-size copy of its row (CellGrid::Row), so
+/// the buffer has room for a row's slots beyond the capacity.
+struct CandidateBatch {
+  static constexpr int capacity = 64;
+  std::uint32_t sphere[capacity + CellGrid::inline_slots];
+  std::uint8_t image[capacity + CellGrid::inline_slots];
+  int n = 0;
+
+  /// Appends the members of `cell` except `self` (if it is one), seen through image `img`,
+  /// and prefetches their records unless `prefetch` is null (already loaded for another
+  /// batch). `flush` empties the batch when it is full; the members keep their cell order.
+  template <class Flush>
+  [[gnu::always_inline]] void add_cell(const Sphere* prefetch, const CellGrid& grid,
+                                       std::uint32_t cell, std::uint8_t img, std::uint32_t self,
+                                       bool holds_self, Flush&& flush) {
+    const CellGrid::Row& r = grid.row(cell);
+    const int count = static_cast<int>(r.count);
+    if (count > CellGrid::inline_slots) [[unlikely]] {  // a crowded cell: member by member
+      grid.for_each(cell, [&](std::uint32_t j) {
+        if (holds_self && j == self) return;
+        if (n == capacity) flush();
+        if (prefetch) __builtin_prefetch(prefetch + j);
+        sphere[n] = j;
+        image[n++] = img;
+      });
+      return;
+    }
+    if (n > capacity - CellGrid::inline_slots) flush();
+    for (int q = 0; q < CellGrid::inline_slots; ++q) {  // slots beyond the count are ignored
+      sphere[n + q] = r.member[q];
+      image[n + q] = img;
+      // A slot beyond the count holds a former member (a valid index): a wasted prefetch at
+      // worst, cheaper than a branch on the count.
+      if (prefetch) __builtin_prefetch(prefetch + r.member[q]);
+    }
+    if (holds_self) {  // drop self: the last member takes its place
+      const auto p = static_cast<int>(grid.position(self));
+      sphere[n + p] = sphere[n + count - 1];
+      n += count - 1;
+    } else {
+      n += count;
+    }
+  }
+};
+
 /// Merges into p (earliest pair prediction and runner-up, with the partners' collision counts)
 /// the collisions of sphere i with every sphere of the cells (cx + dx, cy + dy), dx in
 /// [dx_first, dx_last], dy in [dy_first, dy_last], around i's cell, predicted at time t.
+/// Candidates are gathered first (their records prefetched), then predicted in that order.
 inline void scan_pairs(const Sphere* spheres, const CellGrid& grid, const PairScanGeometry& geo,
-                       std::uint32_t i, Plan& p, double t, int dx_first, int dx_last,
-                       int dy_first, int dy_last) {
-  constexpr int capacity = 64;
-  std::uint32_t cand[capacity];
-  std::uint8_t image[capacity];  // index into the shifts below
+                       std::uint32_t i, Plan& p, double t, int dx_first, int dx_last, int dy_first,
+                       int dy_last) {
+  CandidateBatch batch;
   double shift_x[9], shift_y[9];
-  int nc = 0, ncell = 0;
+  int ncell = 0;
   const FlightAt a = flight_at(spheres[i], t, geo.g);
   auto predict_candidates = [&]() {
-    for (int k = 0; k < nc; ++k) {
-      const Sphere& sj = spheres[cand[k]];
-      merge_pair(p, pair_time(a, sj, t, shift_x[image[k]], shift_y[image[k]], geo), cand[k],
-                 sj.count);
+    for (int k = 0; k < batch.n; ++k) {
+      const Sphere& sj = spheres[batch.sphere[k]];
+      merge_pair(p, pair_time(a, sj, t, shift_x[batch.image[k]], shift_y[batch.image[k]], geo),
+                 batch.sphere[k], sj.count);
     }
-    nc = 0;
+    batch.n = 0;
   };
-  const int cx = grid.cx(spheres[i].cell), cy = grid.cy(spheres[i].cell);
+  const std::uint32_t own = spheres[i].cell;
+  const int cx = grid.cx(own), cy = grid.cy(own);
   for (int oy = dy_first; oy <= dy_last; ++oy)
     for (int ox = dx_first; ox <= dx_last; ++ox) {
       std::uint32_t cell;
-      if (!neighbour_cell(grid, geo, cx, cy, ox, oy, cell, shift_x[ncell], shift_y[ncell])) continue;
-      const auto img = static_cast<std::uint8_t>(ncell++);
-      for (std::int32_t j = grid.head(cell); j != CellGrid::empty; j = grid.next(j)) {
-        if (static_cast<std::uint32_t>(j) == i) continue;
-        if (nc == capacity) predict_candidates();  // a crowded block: in batches, same order
-        __builtin_prefetch(&spheres[j]);
-        cand[nc] = static_cast<std::uint32_t>(j);
-        image[nc++] = img;
-      }
+      if (!neighbour_cell(grid, geo, cx, cy, ox, oy, cell, shift_x[ncell], shift_y[ncell]))
+        continue;
+      batch.add_cell(spheres, grid, cell, static_cast<std::uint8_t>(ncell++), i, cell == own,
+                     predict_candidates);
     }
   predict_candidates();
 }
 
 /// The full 3 x 3 pair scans of two spheres that just collided (i then j), in one walk over
-/// the union of their blocks: each neighbour record is loaded once for both. Each sphere sees
-/// its own candidates in the order of its own scan_pairs, with the same image shifts, so the
-/// result is bit-identical to scan_pairs(i) followed by scan_pairs(j). Needs nx, ny >= 4 (the
-/// union spans up to 4 cells, one periodic wrap); returns false, doing nothing, otherwise.
+/// the union of their blocks: a cell in both blocks is read once for both, and its records
+/// are loaded once. Each sphere sees its own candidates in the order of its own scan_pairs,
+/// with the same image shifts, so the result is bit-identical to scan_pairs(i) followed by
+/// scan_pairs(j). Needs nx, ny >= 4 (the union spans up to 4 cells, one periodic wrap);
+/// returns false, doing nothing, otherwise.
 inline bool scan_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
                               const PairScanGeometry& geo, std::uint32_t i, Plan& pi,
                               std::uint32_t j, Plan& pj, double t) {
   if (grid.nx() < 4 || grid.ny() < 4) return false;
-  const int cx = grid.cx(spheres[i].cell), cy = grid.cy(spheres[i].cell);
+  const std::uint32_t cell_i = spheres[i].cell, cell_j = spheres[j].cell;
+  const int cx = grid.cx(cell_i), cy = grid.cy(cell_i);
   // j's cell as an offset from i's, in -1..1 (neighbours; across the periodic seam too).
-  int djx = grid.cx(spheres[j].cell) - cx, djy = grid.cy(spheres[j].cell) - cy;
+  int djx = grid.cx(cell_j) - cx, djy = grid.cy(cell_j) - cy;
   if (djx > 1) djx -= grid.nx();
   if (djx < -1) djx += grid.nx();
   if (djy > 1) djy -= grid.ny();
@@ -151,37 +195,40 @@ inline bool scan_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
   double jsx, jsy;
   neighbour_cell(grid, geo, cx, cy, djx, djy, unused, jsx, jsy);
 
-  constexpr int capacity = 64;
-  std::uint32_t cand[capacity];
-  std::uint8_t image[capacity], whom[capacity];  // whom: bit 0 for i, bit 1 for j
+  // One batch per sphere (no per-candidate test of whose it is); a cell of both blocks is
+  // copied into both, its records loaded once.
+  CandidateBatch for_i, for_j;
   double shift_x[16], shift_y[16];
-  int nc = 0, ncell = 0;
+  int ncell = 0;
   auto predict_candidates = [&]() {
-    for (int k = 0; k < nc; ++k) {
-      const Sphere& s = spheres[cand[k]];
-      const double sx = shift_x[image[k]], sy = shift_y[image[k]];
-      if (whom[k] & 1) merge_pair(pi, pair_time(a, s, t, sx, sy, geo), cand[k], s.count);
-      // In j's own frame the image shift is sx - jsx (exact: sums of 0 and +-L).
-      if (whom[k] & 2) merge_pair(pj, pair_time(b, s, t, sx - jsx, sy - jsy, geo), cand[k], s.count);
+    for (int k = 0; k < for_i.n; ++k) {
+      const Sphere& s = spheres[for_i.sphere[k]];
+      merge_pair(pi, pair_time(a, s, t, shift_x[for_i.image[k]], shift_y[for_i.image[k]], geo),
+                 for_i.sphere[k], s.count);
     }
-    nc = 0;
+    for (int k = 0; k < for_j.n; ++k) {
+      const Sphere& s = spheres[for_j.sphere[k]];
+      // In j's own frame the image shift is sx - jsx (exact: sums of 0 and +-L).
+      const std::uint8_t im = for_j.image[k];
+      merge_pair(pj, pair_time(b, s, t, shift_x[im] - jsx, shift_y[im] - jsy, geo), for_j.sphere[k],
+                 s.count);
+    }
+    for_i.n = for_j.n = 0;
   };
   for (int oy = std::min(-1, djy - 1); oy <= std::max(1, djy + 1); ++oy)
     for (int ox = std::min(-1, djx - 1); ox <= std::max(1, djx + 1); ++ox) {
+      const bool in_i = ox >= -1 && ox <= 1 && oy >= -1 && oy <= 1;
+      const bool in_j = ox >= djx - 1 && ox <= djx + 1 && oy >= djy - 1 && oy <= djy + 1;
+      if (!in_i && !in_j) continue;  // a corner of the bounding rectangle, in neither block
       std::uint32_t cell;
-      if (!neighbour_cell(grid, geo, cx, cy, ox, oy, cell, shift_x[ncell], shift_y[ncell])) continue;
-      const bool for_i = ox >= -1 && ox <= 1 && oy >= -1 && oy <= 1;
-      const bool for_j = ox >= djx - 1 && ox <= djx + 1 && oy >= djy - 1 && oy <= djy + 1;
+      if (!neighbour_cell(grid, geo, cx, cy, ox, oy, cell, shift_x[ncell], shift_y[ncell]))
+        continue;
       const auto img = static_cast<std::uint8_t>(ncell++);
-      for (std::int32_t k = grid.head(cell); k != CellGrid::empty; k = grid.next(k)) {
-        const auto mask = static_cast<std::uint8_t>(
-            (for_i && static_cast<std::uint32_t>(k) != i) | ((for_j && static_cast<std::uint32_t>(k) != j) << 1));
-        if (!mask) continue;
-        if (nc == capacity) predict_candidates();
-        __builtin_prefetch(&spheres[k]);
-        cand[nc] = static_cast<std::uint32_t>(k);
-        image[nc] = img;
-        whom[nc++] = mask;
+      if (in_i) {
+        for_i.add_cell(spheres, grid, cell, img, i, cell == cell_i, predict_candidates);
+        if (in_j) for_j.add_cell(nullptr, grid, cell, img, j, cell == cell_j, predict_candidates);
+      } else {
+        for_j.add_cell(spheres, grid, cell, img, j, cell == cell_j, predict_candidates);
       }
     }
   predict_candidates();

@@ -81,8 +81,8 @@ void Domain::load(const ParticleSnapshot& initial, double now, const std::vector
   const std::size_t n = spheres_.size();
   image_x_ = initial.image_x;
   image_y_ = initial.image_y;
-  // The serial engine's construction, in its order (cell lists are built by insertion at the
-  // head, so the same order gives the same lists).
+  // The serial engine's construction, in its order (cells list their members in insertion
+  // order, so the same order gives the same cells).
   for (std::uint32_t i = 0; i < n; ++i) {
     Sphere& s = spheres_[i];
     s = {initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i], initial.vz[i], now, 0, 0};
@@ -534,7 +534,7 @@ void Domain::renumber(const std::vector<std::uint32_t>& order, const std::vector
   }
   // As the serial engine: cell lists in index order, calendar rebuilt.
   grid_ = CellGrid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
-  for (std::uint32_t k = n; k-- > 0;)
+  for (std::uint32_t k = 0; k < n; ++k)
     if (known_[k]) grid_.insert(spheres_[k].cell, k);
   queue_.reset(n);
   for (std::uint32_t k = 0; k < n; ++k)

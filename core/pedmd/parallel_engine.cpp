@@ -388,10 +388,9 @@ void ParallelEventDrivenEngine::gather_columns(int d, const StripPartition& next
     if (!(next_roles[c] & role_known) || (now_roles[c] & role_known)) continue;
     const Domain& src = *domains_[partition_.owner_of_column(c)];
     for (int cy = 0; cy < g.ny(); ++cy)
-      for (std::int32_t j = src.grid().head(g.index(c, cy)); j != CellGrid::empty; j = src.grid().next(j)) {
-        const auto i = static_cast<std::uint32_t>(j);
+      src.grid().for_each(g.index(c, cy), [&](std::uint32_t i) {
         me.adopt(i, src.sphere(i), src.plan(i), src.image_x(i), src.image_y(i));
-      }
+      });
   }
 }
 
@@ -406,10 +405,10 @@ void ParallelEventDrivenEngine::prune_columns(int d, const StripPartition& next)
     const bool gain_owner = (next_roles[c] & role_owned) && !(now_roles[c] & role_owned);
     if (!lose && !gain_owner) continue;
     for (int cy = 0; cy < g.ny(); ++cy)
-      for (std::int32_t j = g.head(g.index(c, cy)); j != CellGrid::empty; j = g.next(j)) {
-        if (lose) gone.push_back(static_cast<std::uint32_t>(j));
+      g.for_each(g.index(c, cy), [&](std::uint32_t j) {
+        if (lose) gone.push_back(j);
         if (gain_owner) owner_[j] = static_cast<std::uint16_t>(d);
-      }
+      });
   }
   for (const std::uint32_t i : gone) me.forget(i);
   me.set_roles(next_roles);
@@ -486,14 +485,14 @@ double ParallelEventDrivenEngine::max_overlap() const {
           if (slit) continue;
           jx = (jx + grid.nx()) % grid.nx();
         }
-        for (std::int32_t j = grid.head(grid.index(jx, jy)); j != CellGrid::empty; j = grid.next(j)) {
-          if (static_cast<std::uint32_t>(j) <= i) continue;
+        grid.for_each(grid.index(jx, jy), [&](std::uint32_t j) {
+          if (j <= i) return;
           double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j];
           if (!slit) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
           dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
           const double dz = p.z[i] - p.z[j];
           worst = std::max(worst, sigma - std::sqrt(dx * dx + dy * dy + dz * dz));
-        }
+        });
       }
   }
   return worst;
