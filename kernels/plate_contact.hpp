@@ -36,18 +36,6 @@ struct PlateContact {
   PlateSide side;
 };
 
-inline double plate_offset(const PlateDrive& d, double t) {
-  return d.amplitude * std::sin(d.omega * t + d.phase);
-}
-/// A omega cos(omega t + phase).
-inline double plate_velocity(const PlateDrive& d, double t) {
-  return d.amplitude * d.omega * std::cos(d.omega * t + d.phase);
-}
-/// -A omega^2 sin(omega t + phase).
-inline double plate_acceleration(const PlateDrive& d, double t) {
-  return -d.amplitude * d.omega * d.omega * std::sin(d.omega * t + d.phase);
-}
-
 namespace detail {
 
 inline constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -121,6 +109,22 @@ inline SinCos sincos_fast(double x) {
   const double c1 = (q & 1) ? sy : cy;
   return {(q & 2) ? -s1 : s1, ((q + 1) & 2) ? -c1 : c1};
 }
+
+}  // namespace detail
+
+inline double plate_offset(const PlateDrive& d, double t) {
+  return d.amplitude * detail::sincos_fast(d.omega * t + d.phase).s;
+}
+/// A omega cos(omega t + phase): the plate speed, evaluated at every plate contact.
+inline double plate_velocity(const PlateDrive& d, double t) {
+  return d.amplitude * d.omega * detail::sincos_fast(d.omega * t + d.phase).c;
+}
+/// -A omega^2 sin(omega t + phase).
+inline double plate_acceleration(const PlateDrive& d, double t) {
+  return -d.amplitude * d.omega * d.omega * detail::sincos_fast(d.omega * t + d.phase).s;
+}
+
+namespace detail {
 
 /// Smallest h > 0 with f + f1 h + (m/2) h^2 = 0 for f >= 0, or +inf if the quadratic stays
 /// positive. Written without cancellation in every branch.

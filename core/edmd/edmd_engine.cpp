@@ -99,6 +99,11 @@ void EventDrivenEngine<Queue>::schedule(std::uint32_t i) {
 template <class Queue>
 void EventDrivenEngine<Queue>::predict_all(std::uint32_t i, double t) {
   edmd::predict_flight(plans_[i], spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
+  predict_vertical(i, t);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::predict_vertical(std::uint32_t i, double t) {
   predict_pairs(i, t);
   edmd::predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last: up to the others
   schedule(i);
@@ -183,7 +188,7 @@ void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
     plans_[i].last_collision = t;
   }
   ++tally_.plate;
-  predict_all(i, t);
+  predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
 }
 
 template <class Queue>

@@ -21,8 +21,8 @@
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
-#include "core/edmd/pair_scan.hpp"
 #include "core/edmd/event_queue.hpp"
+#include "core/edmd/pair_scan.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
 #include "core/scene/scene.hpp"
@@ -31,9 +31,10 @@
 namespace shaker::edmd {
 
 struct EdmdOptions {
-  int domains = 1;                             ///< strips of cell columns
+  int domains = 1;                                ///< strips of cell columns
   std::vector<EventRecord>* event_log = nullptr;  ///< if set, every executed event is appended
-  /// Renumber spheres by cell every this many events (0: automatic, 50 N for N >= 10^4, else never).
+  /// Renumber spheres by cell every this many events (0: automatic, 50 N for N >= 10^4, else
+  /// never).
   std::uint64_t renumber_every = 0;
 };
 
@@ -74,11 +75,16 @@ class EventDrivenEngine final : public Engine {
   void process_next();
   void advance_sphere(Sphere& s, double t) const;
   void predict_all(std::uint32_t i, double t);
+  /// predict_all after a change of the vertical velocity alone (a plate contact): pairs and
+  /// plate, keeping the exits of the unchanged horizontal flight.
+  void predict_vertical(std::uint32_t i, double t);
   void predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t);
   void predict_pairs(std::uint32_t i, double t) {
     edmd::predict_pairs(spheres_.data(), grid_, pair_geometry(), i, plans_[i], t);
   }
-  edmd::PairScanGeometry pair_geometry() const { return {scene_.Lx, scene_.Ly, slit_, g_, sigma2_}; }
+  edmd::PairScanGeometry pair_geometry() const {
+    return {scene_.Lx, scene_.Ly, slit_, g_, sigma2_};
+  }
   void predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
                               int dy_last);
   void schedule(std::uint32_t i);
@@ -103,7 +109,7 @@ class EventDrivenEngine final : public Engine {
   std::vector<Sphere> spheres_;
   std::vector<Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
-  std::vector<std::uint32_t> id_;            ///< caller's index of each internal sphere
+  std::vector<std::uint32_t> id_;  ///< caller's index of each internal sphere
   std::uint64_t events_since_renumber_ = 0, renumber_every_ = 0;
   std::vector<std::uint16_t> owner_;         ///< domain of each sphere
   std::vector<std::uint16_t> column_owner_;  ///< domain of each cell column

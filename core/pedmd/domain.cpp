@@ -122,6 +122,10 @@ void Domain::schedule(std::uint32_t i) {
 
 void Domain::predict_all(std::uint32_t i, double t) {
   edmd::predict_flight(plans_[i], spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
+  predict_vertical(i, t);
+}
+
+void Domain::predict_vertical(std::uint32_t i, double t) {
   predict_pairs(i, t);
   edmd::predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last: up to the others
   schedule(i);
@@ -197,7 +201,7 @@ void Domain::collide_plate(std::uint32_t i, double t) {
     plans_[i].last_collision = t;
   }
   ++sink_->plate;
-  predict_all(i, t);
+  predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
 }
 
 void Domain::collide_wall(std::uint32_t i, double t) {

@@ -20,8 +20,8 @@
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
-#include "core/edmd/pair_scan.hpp"
 #include "core/edmd/event_queue.hpp"
+#include "core/edmd/pair_scan.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
 #include "core/pedmd/strip_partition.hpp"
@@ -50,7 +50,8 @@ class Domain {
 
   /// Starts from `initial` at time `now`: every sphere is binned, the known ones are predicted
   /// against all others (so their plans are those of the serial engine), the rest are dropped.
-  void load(const ParticleSnapshot& initial, double now, const std::vector<std::uint8_t>& column_roles);
+  void load(const ParticleSnapshot& initial, double now,
+            const std::vector<std::uint8_t>& column_roles);
   /// New column roles (after a repartition). Spheres are not added or dropped here.
   void set_roles(const std::vector<std::uint8_t>& column_roles);
 
@@ -106,7 +107,8 @@ class Domain {
 
   /// Renumbers the spheres: new index k holds old index order[k] (partners remapped through
   /// new_of_old); cell lists and calendar rebuilt. Outside a window.
-  void renumber(const std::vector<std::uint32_t>& order, const std::vector<std::uint32_t>& new_of_old);
+  void renumber(const std::vector<std::uint32_t>& order,
+                const std::vector<std::uint32_t>& new_of_old);
   /// Original sphere numbers (for the event log), owned by the engine.
   void set_ids(const std::vector<std::uint32_t>* ids) { ids_ = ids; }
 
@@ -117,11 +119,16 @@ class Domain {
   void process_next();
   void advance_sphere(edmd::Sphere& s, double t) const;
   void predict_all(std::uint32_t i, double t);
+  /// predict_all after a change of the vertical velocity alone (a plate contact): pairs and
+  /// plate, keeping the exits of the unchanged horizontal flight.
+  void predict_vertical(std::uint32_t i, double t);
   void predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t);
   void predict_pairs(std::uint32_t i, double t) {
     edmd::predict_pairs(spheres_.data(), grid_, pair_geometry(), i, plans_[i], t);
   }
-  edmd::PairScanGeometry pair_geometry() const { return {scene_.Lx, scene_.Ly, slit_, g_, sigma2_}; }
+  edmd::PairScanGeometry pair_geometry() const {
+    return {scene_.Lx, scene_.Ly, slit_, g_, sigma2_};
+  }
   void predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
                               int dy_last);
   void schedule(std::uint32_t i);
@@ -132,7 +139,8 @@ class Domain {
   bool cross_cell(std::uint32_t i, double t);
   double restitution(double e, std::uint32_t i, double t);
   void drop_in_window(std::uint32_t i);
-  void log_zone(std::uint8_t roles, double t, std::uint32_t i, std::uint32_t j, edmd::EventKind kind);
+  void log_zone(std::uint8_t roles, double t, std::uint32_t i, std::uint32_t j,
+                edmd::EventKind kind);
 
   void touch(std::uint32_t i) {
     if (epoch_[i] == epoch_now_) return;
@@ -164,7 +172,8 @@ class Domain {
   /// cell % nx by a multiply and a shift (exact for every cell of the grid, checked): roles
   /// are per column, and a 400-byte table stays in L1 where a per-cell one would not.
   std::uint32_t column_of(std::uint32_t cell) const {
-    const auto row = static_cast<std::uint32_t>((static_cast<std::uint64_t>(cell) * row_magic_) >> 40);
+    const auto row =
+        static_cast<std::uint32_t>((static_cast<std::uint64_t>(cell) * row_magic_) >> 40);
     return cell - row * nx_;
   }
   std::uint64_t row_magic_ = 0;
