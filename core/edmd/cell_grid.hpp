@@ -3,7 +3,7 @@
 /// The 2-D grid of cells in xy (columns spanning the full plate gap in z). A cell is at least
 /// one diameter wide, so a sphere can only touch spheres in its own and the 8 adjacent cells.
 ///
-/// Membership is a short array per cell: a 16-byte row {count, three members} (one load gives
+/// Membership is a short array per cell: a 16-byte row {three members, count} (one load gives
 /// the count and the usual members, and the three cells of a block row are contiguous), with
 /// the rare members beyond three in a per-cell overflow list. At the reference densities a
 /// cell holds 0.5 to 1 sphere on average, so the overflow is almost never used. The pair scans
@@ -24,10 +24,11 @@ class CellGrid {
  public:
   static constexpr int inline_slots = 3;  ///< members stored in the cell's own row
 
-  /// A cell's row: how many members it has, and the first three of them.
+  /// A cell's row: its first three members, and how many members it has (last, so that a
+  /// copy of the whole row puts the members first).
   struct alignas(16) Row {
-    std::uint32_t count;
     std::uint32_t member[inline_slots];
+    std::uint32_t count;
   };
 
   CellGrid() = default;
@@ -37,7 +38,7 @@ class CellGrid {
         wx_(Lx / nx_),
         wy_(Ly / ny_),
         periodic_x_(periodic_x),
-        rows_(static_cast<std::size_t>(nx_) * ny_, Row{0, {0, 0, 0}}),
+        rows_(static_cast<std::size_t>(nx_) * ny_, Row{{0, 0, 0}, 0}),
         position_(n_spheres, 0) {}
 
   int nx() const { return nx_; }

@@ -11,7 +11,9 @@
 /// misses overlap instead of coming one after another. Candidates are predicted in cell order
 /// and, within a cell, in the cell's member order, so ties resolve the same way everywhere.
 
+#include <algorithm>
 #include <cstdint>
+#include <cstring>
 
 #include "core/edmd/cell_grid.hpp"
 #include "core/edmd/sphere.hpp"
@@ -92,50 +94,79 @@ inline bool neighbour_cell(const CellGrid& grid, const PairScanGeometry& geo, in
 }
 
 /// A batch of pair candidates: sphere indices with the index of their cell's image shift.
-/// The members of a cell are appended with a fixed-size copy of its row (CellGrid::Row), so
-/// the buffer has room for a row's slots beyond the capacity.
+/// A cell's members are appended with one 16-byte copy of its row (CellGrid::Row: three
+/// member slots and the count), so the buffer has room for four slots beyond the capacity.
 struct CandidateBatch {
   static constexpr int capacity = 64;
-  std::uint32_t sphere[capacity + CellGrid::inline_slots];
-  std::uint8_t image[capacity + CellGrid::inline_slots];
+  static constexpr int row_slots = 4;
+  static_assert(sizeof(CellGrid::Row) == row_slots * sizeof(std::uint32_t));
+  std::uint32_t sphere[capacity + row_slots];
+  std::uint8_t image[capacity + row_slots];
   int n = 0;
 
   /// Appends the members of `cell` except `self` (if it is one), seen through image `img`,
-  /// and prefetches their records unless `prefetch` is null (already loaded for another
-  /// batch). `flush` empties the batch when it is full; the members keep their cell order.
-  template <class Flush>
-  [[gnu::always_inline]] void add_cell(const Sphere* prefetch, const CellGrid& grid,
+  /// prefetching their records if Prefetch (a cell already copied into another batch is
+  /// not prefetched again). `flush` empties the batch when it is full; the members keep
+  /// their cell order.
+  template <bool Prefetch, class Flush>
+  [[gnu::always_inline]] void add_cell(const Sphere* spheres, const CellGrid& grid,
                                        std::uint32_t cell, std::uint8_t img, std::uint32_t self,
                                        bool holds_self, Flush&& flush) {
-    const CellGrid::Row& r = grid.row(cell);
+    CellGrid::Row r;
+    std::memcpy(&r, &grid.row(cell), sizeof r);
     const int count = static_cast<int>(r.count);
     if (count > CellGrid::inline_slots) [[unlikely]] {  // a crowded cell: member by member
       grid.for_each(cell, [&](std::uint32_t j) {
         if (holds_self && j == self) return;
         if (n == capacity) flush();
-        if (prefetch) __builtin_prefetch(prefetch + j);
+        if constexpr (Prefetch) __builtin_prefetch(spheres + j);
         sphere[n] = j;
         image[n++] = img;
       });
       return;
     }
-    if (n > capacity - CellGrid::inline_slots) flush();
-    for (int q = 0; q < CellGrid::inline_slots; ++q) {  // slots beyond the count are ignored
-      sphere[n + q] = r.member[q];
-      image[n + q] = img;
-      // A slot beyond the count holds a former member (a valid index): a wasted prefetch at
-      // worst, cheaper than a branch on the count.
-      if (prefetch) __builtin_prefetch(prefetch + r.member[q]);
-    }
-    if (holds_self) {  // drop self: the last member takes its place
-      const auto p = static_cast<int>(grid.position(self));
-      sphere[n + p] = sphere[n + count - 1];
-      n += count - 1;
-    } else {
-      n += count;
-    }
+    if (n > capacity - row_slots) flush();
+    const int m = n;
+    // The whole row in one store: the members, then the count in a slot past them (ignored),
+    // and the image index four times. Slots beyond the count hold former members (valid
+    // indices): prefetching them too is cheaper than a branch on the count.
+    std::memcpy(sphere + m, &r, sizeof r);
+    const std::uint32_t img4 = img * 0x01010101u;
+    std::memcpy(image + m, &img4, sizeof img4);
+    if constexpr (Prefetch)
+      for (int q = 0; q < CellGrid::inline_slots; ++q) __builtin_prefetch(spheres + r.member[q]);
+    if (holds_self)  // drop self: the cell's last member takes its place
+      sphere[m + static_cast<int>(grid.position(self))] = r.member[count - 1];
+    n = m + count - static_cast<int>(holds_self);
   }
 };
+
+/// Offsets (ox, oy) of a block's cells from the scanning sphere's cell and whose block each
+/// is in: the walk of scan_pairs_of_two over the union of the 3 x 3 blocks of i and of its
+/// neighbour j at offset (djx, djy), row by row, the two corners in neither block left out.
+struct UnionWalk {
+  struct Step {
+    std::int8_t ox, oy;
+    bool in_i, in_j;
+  };
+  Step step[16];
+  int n = 0;
+};
+constexpr UnionWalk union_walk(int djx, int djy) {
+  UnionWalk w{};
+  for (int oy = std::min(-1, djy - 1); oy <= std::max(1, djy + 1); ++oy)
+    for (int ox = std::min(-1, djx - 1); ox <= std::max(1, djx + 1); ++ox) {
+      const bool in_i = ox >= -1 && ox <= 1 && oy >= -1 && oy <= 1;
+      const bool in_j = ox >= djx - 1 && ox <= djx + 1 && oy >= djy - 1 && oy <= djy + 1;
+      if (in_i || in_j)
+        w.step[w.n++] = {static_cast<std::int8_t>(ox), static_cast<std::int8_t>(oy), in_i, in_j};
+    }
+  return w;
+}
+/// The nine walks, indexed by (djy + 1) * 3 + djx + 1.
+inline constexpr UnionWalk union_walks[9] = {
+    union_walk(-1, -1), union_walk(0, -1), union_walk(1, -1), union_walk(-1, 0), union_walk(0, 0),
+    union_walk(1, 0),   union_walk(-1, 1), union_walk(0, 1),  union_walk(1, 1)};
 
 /// Merges into p (earliest pair prediction and runner-up, with the partners' collision counts)
 /// the collisions of sphere i with every sphere of the cells (cx + dx, cy + dy), dx in
@@ -158,14 +189,27 @@ inline void scan_pairs(const Sphere* spheres, const CellGrid& grid, const PairSc
   };
   const std::uint32_t own = spheres[i].cell;
   const int cx = grid.cx(own), cy = grid.cy(own);
-  for (int oy = dy_first; oy <= dy_last; ++oy)
-    for (int ox = dx_first; ox <= dx_last; ++ox) {
-      std::uint32_t cell;
-      if (!neighbour_cell(grid, geo, cx, cy, ox, oy, cell, shift_x[ncell], shift_y[ncell]))
-        continue;
-      batch.add_cell(spheres, grid, cell, static_cast<std::uint8_t>(ncell++), i, cell == own,
-                     predict_candidates);
+  if (cx + dx_first >= 0 && cx + dx_last < grid.nx() && cy + dy_first >= 0 &&
+      cy + dy_last < grid.ny()) {
+    // The block lies inside the grid (the common case): no wrap, no wall, one image shift 0.
+    shift_x[0] = shift_y[0] = 0.0;
+    for (int oy = dy_first; oy <= dy_last; ++oy) {
+      const auto row = static_cast<std::uint32_t>(static_cast<int>(own) + oy * grid.nx());
+      for (int ox = dx_first; ox <= dx_last; ++ox) {
+        const auto cell = static_cast<std::uint32_t>(static_cast<int>(row) + ox);
+        batch.add_cell<true>(spheres, grid, cell, 0, i, cell == own, predict_candidates);
+      }
     }
+  } else {
+    for (int oy = dy_first; oy <= dy_last; ++oy)
+      for (int ox = dx_first; ox <= dx_last; ++ox) {
+        std::uint32_t cell;
+        if (!neighbour_cell(grid, geo, cx, cy, ox, oy, cell, shift_x[ncell], shift_y[ncell]))
+          continue;
+        batch.add_cell<true>(spheres, grid, cell, static_cast<std::uint8_t>(ncell++), i,
+                             cell == own, predict_candidates);
+      }
+  }
   predict_candidates();
 }
 
@@ -215,22 +259,30 @@ inline bool scan_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
     }
     for_i.n = for_j.n = 0;
   };
-  for (int oy = std::min(-1, djy - 1); oy <= std::max(1, djy + 1); ++oy)
-    for (int ox = std::min(-1, djx - 1); ox <= std::max(1, djx + 1); ++ox) {
-      const bool in_i = ox >= -1 && ox <= 1 && oy >= -1 && oy <= 1;
-      const bool in_j = ox >= djx - 1 && ox <= djx + 1 && oy >= djy - 1 && oy <= djy + 1;
-      if (!in_i && !in_j) continue;  // a corner of the bounding rectangle, in neither block
-      std::uint32_t cell;
-      if (!neighbour_cell(grid, geo, cx, cy, ox, oy, cell, shift_x[ncell], shift_y[ncell]))
+  const UnionWalk& walk = union_walks[(djy + 1) * 3 + djx + 1];
+  const bool interior = cx + std::min(-1, djx - 1) >= 0 && cx + std::max(1, djx + 1) < grid.nx() &&
+                        cy + std::min(-1, djy - 1) >= 0 && cy + std::max(1, djy + 1) < grid.ny();
+  if (interior) shift_x[0] = shift_y[0] = 0.0;  // no wrap, no wall: one image, shift 0
+  for (int k = 0; k < walk.n; ++k) {
+    const UnionWalk::Step& step = walk.step[k];
+    std::uint32_t cell;
+    std::uint8_t img = 0;
+    if (interior) {
+      cell = static_cast<std::uint32_t>(static_cast<int>(cell_i) + step.oy * grid.nx() + step.ox);
+    } else {
+      if (!neighbour_cell(grid, geo, cx, cy, step.ox, step.oy, cell, shift_x[ncell],
+                          shift_y[ncell]))
         continue;
-      const auto img = static_cast<std::uint8_t>(ncell++);
-      if (in_i) {
-        for_i.add_cell(spheres, grid, cell, img, i, cell == cell_i, predict_candidates);
-        if (in_j) for_j.add_cell(nullptr, grid, cell, img, j, cell == cell_j, predict_candidates);
-      } else {
-        for_j.add_cell(spheres, grid, cell, img, j, cell == cell_j, predict_candidates);
-      }
+      img = static_cast<std::uint8_t>(ncell++);
     }
+    if (step.in_i) {
+      for_i.add_cell<true>(spheres, grid, cell, img, i, cell == cell_i, predict_candidates);
+      if (step.in_j)
+        for_j.add_cell<false>(spheres, grid, cell, img, j, cell == cell_j, predict_candidates);
+    } else {
+      for_j.add_cell<true>(spheres, grid, cell, img, j, cell == cell_j, predict_candidates);
+    }
+  }
   predict_candidates();
   return true;
 }
