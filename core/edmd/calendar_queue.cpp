@@ -32,8 +32,8 @@ void CalendarQueue::set_base(std::int64_t base) {
 }
 
 void CalendarQueue::rebuild(double width) {
-  std::vector<double> times;
-  times.reserve(n_);
+  std::vector<double>& times = scratch_;  // kept: a rebuild follows every reset
+  times.clear();
   for (const Node& nd : node_)
     if (nd.time < inf) times.push_back(nd.time);
   ++rebuilds_;

@@ -131,6 +131,7 @@ class CalendarQueue {
 
   std::vector<Node> node_;
   std::vector<std::int32_t> head_;
+  std::vector<double> scratch_;  ///< pending times, for rebuild()
   std::uint32_t n_ = 0, nb_ = 0, mask_ = 0;
   std::uint32_t top_ = 0;
   std::int32_t hint_ = empty;

@@ -89,6 +89,12 @@ class CellGrid {
     if (extra.empty()) overflow_.erase(it);
   }
 
+  /// Empties every cell (the grid keeps its size and memory).
+  void clear() {
+    for (Row& r : rows_) r.count = 0;
+    overflow_.clear();
+  }
+
   std::uint32_t count(std::uint32_t cell) const { return rows_[cell].count; }
   const Row& row(std::uint32_t cell) const { return rows_[cell]; }
   /// Members of a cell beyond the three of its row (call only when count > inline_slots).

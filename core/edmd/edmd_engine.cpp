@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/edmd/pair_scan.hpp"
+#include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
 #include "kernels/pair_collision.hpp"
 #include "kernels/wall_contact.hpp"
@@ -324,26 +325,28 @@ void EventDrivenEngine<Queue>::renumber() {
   events_since_renumber_ = 0;
   const std::uint32_t n = static_cast<std::uint32_t>(spheres_.size());
   const std::size_t ncell = static_cast<std::size_t>(grid_.nx()) * grid_.ny();
-  std::vector<std::uint32_t> start(ncell + 1, 0), order(n), new_of_old(n);
+  // Scratch kept between renumberings (allocating it afresh each time fragments the heap).
+  std::vector<std::uint32_t>& start = renumber_.start;
+  std::vector<std::uint32_t>& order = renumber_.order;
+  std::vector<std::uint32_t>& new_of_old = renumber_.new_of_old;
+  start.assign(ncell + 1, 0);
+  order.resize(n);
+  new_of_old.resize(n);
   for (const Sphere& sp : spheres_) ++start[sp.cell + 1];
   for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
   for (std::uint32_t i = 0; i < n; ++i) order[start[spheres_[i].cell]++] = i;
   for (std::uint32_t k = 0; k < n; ++k) new_of_old[order[k]] = k;
-  auto permute = [&](auto& v) {
-    auto copy = v;
-    for (std::uint32_t k = 0; k < n; ++k) v[k] = copy[order[k]];
-  };
-  permute(spheres_);
-  permute(plans_);
-  permute(image_x_);
-  permute(image_y_);
-  permute(owner_);
-  permute(id_);
+  permute_in_place(spheres_, order, renumber_.done);
+  permute_in_place(plans_, order, renumber_.done);
+  permute_in_place(image_x_, order, renumber_.done);
+  permute_in_place(image_y_, order, renumber_.done);
+  permute_in_place(owner_, order, renumber_.done);
+  permute_in_place(id_, order, renumber_.done);
   for (Plan& p : plans_) {
     p.partner = new_of_old[p.partner];
     p.partner2 = new_of_old[p.partner2];
   }
-  grid_ = CellGrid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
+  grid_.clear();
   for (std::uint32_t k = 0; k < n; ++k) grid_.insert(spheres_[k].cell, k);  // cells in index order
   for (auto& q : queues_) q.reset(n);
   for (std::uint32_t k = 0; k < n; ++k) schedule(k);

@@ -111,6 +111,10 @@ class EventDrivenEngine final : public Engine {
   std::vector<std::int32_t> image_x_, image_y_;
   std::vector<std::uint32_t> id_;  ///< caller's index of each internal sphere
   std::uint64_t events_since_renumber_ = 0, renumber_every_ = 0;
+  struct RenumberScratch {
+    std::vector<std::uint32_t> start, order, new_of_old;
+    std::vector<std::uint8_t> done;
+  } renumber_;
   std::vector<std::uint16_t> owner_;         ///< domain of each sphere
   std::vector<std::uint16_t> column_owner_;  ///< domain of each cell column
   CellGrid grid_;

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/edmd/pair_scan.hpp"
+#include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
 #include "kernels/pair_collision.hpp"
 #include "kernels/wall_contact.hpp"
@@ -523,21 +524,18 @@ void Domain::forget(std::uint32_t i) {
 
 void Domain::renumber(const std::vector<std::uint32_t>& order, const std::vector<std::uint32_t>& new_of_old) {
   const std::uint32_t n = static_cast<std::uint32_t>(spheres_.size());
-  auto permute = [&](auto& v) {
-    auto copy = v;
-    for (std::uint32_t k = 0; k < n; ++k) v[k] = copy[order[k]];
-  };
-  permute(spheres_);
-  permute(plans_);
-  permute(image_x_);
-  permute(image_y_);
-  permute(known_);
+  std::vector<std::uint8_t>& done = renumber_done_;  // scratch kept between renumberings
+  edmd::permute_in_place(spheres_, order, done);
+  edmd::permute_in_place(plans_, order, done);
+  edmd::permute_in_place(image_x_, order, done);
+  edmd::permute_in_place(image_y_, order, done);
+  edmd::permute_in_place(known_, order, done);
   for (Plan& p : plans_) {
     p.partner = new_of_old[p.partner];
     p.partner2 = new_of_old[p.partner2];
   }
   // As the serial engine: cell lists in index order, calendar rebuilt.
-  grid_ = CellGrid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
+  grid_.clear();
   for (std::uint32_t k = 0; k < n; ++k)
     if (known_[k]) grid_.insert(spheres_[k].cell, k);
   queue_.reset(n);

@@ -200,6 +200,7 @@ class Domain {
   bool log_events_ = false;
   const std::vector<std::uint32_t>* ids_ = nullptr;
   std::vector<edmd::EventRecord> event_log_;
+  std::vector<std::uint8_t> renumber_done_;  ///< scratch of renumber()
   std::vector<std::uint64_t> column_events_;
   std::uint32_t sample_ = 0;
   double origin_ = 0;  ///< for the event log only
