@@ -7,10 +7,11 @@
 /// the count and the usual members, and the three cells of a block row are contiguous), with
 /// the rare members beyond three in a per-cell overflow list. At the reference densities a
 /// cell holds 0.5 to 1 sphere on average, so the overflow is almost never used. The pair scans
-/// copy a row's three slots unconditionally and advance by its count: no branch depends on how
-/// many spheres a cell holds (a linked list mispredicts its loop exit once per cell, nine times
-/// per scan). Insert and remove are O(1) (remove moves the cell's last member into the hole);
-/// each sphere knows its position in its cell.
+/// copy a whole row in one store and advance by its count: no branch depends on how many
+/// spheres a cell holds, where walking a linked list ends in a branch on each cell's length
+/// (1.07x the throughput of the linked lists at L = 100, A3; docs/benchmarks.md). Insert and
+/// remove are O(1) (remove moves the cell's last member into the hole); each sphere knows its
+/// position in its cell.
 
 #include <algorithm>
 #include <cmath>
