@@ -85,44 +85,8 @@ void EventDrivenEngine<Queue>::advance_sphere(Sphere& s, double t) const {
 }
 
 template <class Queue>
-void EventDrivenEngine<Queue>::predict_pairs_in_cells(std::uint32_t i, double t, int dx_first,
-                                                      int dx_last, int dy_first, int dy_last) {
-  scan_pairs(spheres_.data(), grid_, pair_geometry(), i, plans_[i], t, dx_first, dx_last, dy_first,
-             dy_last);
-}
-
-template <class Queue>
 void EventDrivenEngine<Queue>::schedule(std::uint32_t i) {
-  const double t = next_event(plans_[i], spheres_[i], g_, gap_, drive_);
-  queues_[owner_[i]].update(i, t);
-}
-
-template <class Queue>
-void EventDrivenEngine<Queue>::predict_all(std::uint32_t i, double t) {
-  edmd::predict_flight(plans_[i], spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
-  predict_vertical(i, t);
-}
-
-template <class Queue>
-void EventDrivenEngine<Queue>::predict_vertical(std::uint32_t i, double t) {
-  predict_pairs(i, t);
-  edmd::predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last: up to the others
-  schedule(i);
-}
-
-template <class Queue>
-void EventDrivenEngine<Queue>::predict_after_pair_collision(std::uint32_t i, std::uint32_t j,
-                                                            double t) {
-  // predict_all(i, t) then predict_all(j, t), with the two pair scans in one walk.
-  Plan& pi = plans_[i];
-  Plan& pj = plans_[j];
-  edmd::predict_flight(pi, spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
-  edmd::predict_flight(pj, spheres_[j], grid_, slit_, wall_lo_, wall_hi_);
-  edmd::predict_pairs_of_two(spheres_.data(), grid_, pair_geometry(), i, pi, j, pj, t);
-  edmd::predict_plate(pi, spheres_[i], t, g_, gap_, drive_);
-  schedule(i);
-  edmd::predict_plate(pj, spheres_[j], t, g_, gap_, drive_);
-  schedule(j);
+  queues_[owner_[i]].update(i, next_event(plans_[i], spheres_[i], g_, gap_, drive_));
 }
 
 template <class Queue>
@@ -149,7 +113,7 @@ void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, do
   const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
   if (dx * ux + dy * uy + dz * uz >= 0.0) {
     // Grazing pair already receding at the contact (roundoff): no impulse, just re-predict.
-    predict_pairs(i, t);
+    predictor().predict_pairs(i, t);
     schedule(i);
     return;
   }
@@ -172,7 +136,9 @@ void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, do
   ++a.count;
   ++b.count;
   plans_[i].last_collision = plans_[j].last_collision = t;
-  predict_after_pair_collision(i, j, t);
+  predictor().predict_after_pair_collision(i, j, t);
+  schedule(i);
+  schedule(j);
 }
 
 template <class Queue>
@@ -189,7 +155,8 @@ void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
     plans_[i].last_collision = t;
   }
   ++tally_.plate;
-  predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
+  predictor().predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
+  schedule(i);
 }
 
 template <class Queue>
@@ -253,14 +220,7 @@ void EventDrivenEngine<Queue>::cross_cell(std::uint32_t i, double t) {
     owner_[i] = d;
   }
   ++tally_.cell;
-  edmd::predict_cell_exit(plans_[i], spheres_[i], grid_, slit_);
-  // Only the row or column of cells that just became adjacent can hold new partners.
-  switch (dir) {
-    case 0: predict_pairs_in_cells(i, t, -1, -1, -1, 1); break;
-    case 1: predict_pairs_in_cells(i, t, 1, 1, -1, 1); break;
-    case 2: predict_pairs_in_cells(i, t, -1, 1, -1, -1); break;
-    default: predict_pairs_in_cells(i, t, -1, 1, 1, 1); break;
-  }
+  predictor().predict_after_cell_crossing(i, t, dir);
   schedule(i);
 }
 
@@ -300,7 +260,7 @@ void EventDrivenEngine<Queue>::process_next() {
           p.t_pair2 = inf;
           p.second_known = false;  // what lies beyond is unknown until the next full scan
         } else {
-          predict_pairs(i, t);
+          predictor().predict_pairs(i, t);
         }
         schedule(i);
         return;

@@ -110,39 +110,8 @@ void Domain::advance_sphere(Sphere& s, double t) const {
   s.t = t;
 }
 
-void Domain::predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
-                                    int dy_last) {
-  scan_pairs(spheres_.data(), grid_, pair_geometry(), i, plans_[i], t, dx_first, dx_last, dy_first,
-             dy_last);
-}
-
 void Domain::schedule(std::uint32_t i) {
-  const double t = edmd::next_event(plans_[i], spheres_[i], g_, gap_, drive_);
-  queue_.update(i, t);
-}
-
-void Domain::predict_all(std::uint32_t i, double t) {
-  edmd::predict_flight(plans_[i], spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
-  predict_vertical(i, t);
-}
-
-void Domain::predict_vertical(std::uint32_t i, double t) {
-  predict_pairs(i, t);
-  edmd::predict_plate(plans_[i], spheres_[i], t, g_, gap_, drive_);  // last: up to the others
-  schedule(i);
-}
-
-void Domain::predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t) {
-  // predict_all(i, t) then predict_all(j, t), with the two pair scans in one walk.
-  Plan& pi = plans_[i];
-  Plan& pj = plans_[j];
-  edmd::predict_flight(pi, spheres_[i], grid_, slit_, wall_lo_, wall_hi_);
-  edmd::predict_flight(pj, spheres_[j], grid_, slit_, wall_lo_, wall_hi_);
-  edmd::predict_pairs_of_two(spheres_.data(), grid_, pair_geometry(), i, pi, j, pj, t);
-  edmd::predict_plate(pi, spheres_[i], t, g_, gap_, drive_);
-  schedule(i);
-  edmd::predict_plate(pj, spheres_[j], t, g_, gap_, drive_);
-  schedule(j);
+  queue_.update(i, edmd::next_event(plans_[i], spheres_[i], g_, gap_, drive_));
 }
 
 double Domain::restitution(double e, std::uint32_t i, double t) {
@@ -164,7 +133,7 @@ void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   const double dz = a.z - b.z;
   const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
   if (dx * ux + dy * uy + dz * uz >= 0.0) {
-    predict_pairs(i, t);
+    predictor().predict_pairs(i, t);
     schedule(i);
     return;
   }
@@ -186,7 +155,9 @@ void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   ++a.count;
   ++b.count;
   plans_[i].last_collision = plans_[j].last_collision = t;
-  predict_after_pair_collision(i, j, t);
+  predictor().predict_after_pair_collision(i, j, t);
+  schedule(i);
+  schedule(j);
 }
 
 void Domain::collide_plate(std::uint32_t i, double t) {
@@ -202,7 +173,8 @@ void Domain::collide_plate(std::uint32_t i, double t) {
     plans_[i].last_collision = t;
   }
   ++sink_->plate;
-  predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
+  predictor().predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
+  schedule(i);
 }
 
 void Domain::collide_wall(std::uint32_t i, double t) {
@@ -273,13 +245,7 @@ bool Domain::cross_cell(std::uint32_t i, double t) {
   grid_.insert(s.cell, i);
   if (role & role_band) note_band(i);
   ++sink_->cell;
-  edmd::predict_cell_exit(plans_[i], spheres_[i], grid_, slit_);
-  switch (dir) {
-    case 0: predict_pairs_in_cells(i, t, -1, -1, -1, 1); break;
-    case 1: predict_pairs_in_cells(i, t, 1, 1, -1, 1); break;
-    case 2: predict_pairs_in_cells(i, t, -1, 1, -1, -1); break;
-    default: predict_pairs_in_cells(i, t, -1, 1, 1, 1); break;
-  }
+  predictor().predict_after_cell_crossing(i, t, dir);
   schedule(i);
   return true;
 }
@@ -340,7 +306,7 @@ void Domain::process_next() {
           p.t_pair2 = inf;
           p.second_known = false;
         } else {
-          predict_pairs(i, t);
+          predictor().predict_pairs(i, t);
         }
         schedule(i);
         return;

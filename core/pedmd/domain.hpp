@@ -21,7 +21,7 @@
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
 #include "core/edmd/event_queue.hpp"
-#include "core/edmd/pair_scan.hpp"
+#include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
 #include "core/pedmd/strip_partition.hpp"
@@ -118,19 +118,16 @@ class Domain {
  private:
   void process_next();
   void advance_sphere(edmd::Sphere& s, double t) const;
-  void predict_all(std::uint32_t i, double t);
-  /// predict_all after a change of the vertical velocity alone (a plate contact): pairs and
-  /// plate, keeping the exits of the unchanged horizontal flight.
-  void predict_vertical(std::uint32_t i, double t);
-  void predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t);
-  void predict_pairs(std::uint32_t i, double t) {
-    edmd::predict_pairs(spheres_.data(), grid_, pair_geometry(), i, plans_[i], t);
+  /// The shared prediction rules over this engine's records (core/edmd/plan_predictor.hpp).
+  edmd::PlanPredictor predictor() {
+    return {spheres_.data(), plans_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_},
+            slit_, wall_lo_, wall_hi_, g_, gap_, drive_};
   }
-  edmd::PairScanGeometry pair_geometry() const {
-    return {scene_.Lx, scene_.Ly, slit_, g_, sigma2_};
+  /// Re-predicts sphere i's plan after any change of its velocity, and schedules it.
+  void predict_all(std::uint32_t i, double t) {
+    predictor().predict_all(i, t);
+    schedule(i);
   }
-  void predict_pairs_in_cells(std::uint32_t i, double t, int dx_first, int dx_last, int dy_first,
-                              int dy_last);
   void schedule(std::uint32_t i);
   void collide_pair(std::uint32_t i, std::uint32_t j, double t);
   void collide_plate(std::uint32_t i, double t);
