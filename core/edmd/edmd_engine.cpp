@@ -6,7 +6,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "core/edmd/pair_scan.hpp"
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
 #include "kernels/pair_collision.hpp"

@@ -7,7 +7,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "core/edmd/pair_scan.hpp"
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
 #include "kernels/pair_collision.hpp"
@@ -19,7 +18,6 @@ using edmd::CellGrid;
 using edmd::EventKind;
 using edmd::Plan;
 using edmd::Sphere;
-using edmd::scan_pairs;
 
 namespace {
 constexpr double inf = std::numeric_limits<double>::infinity();
