@@ -77,3 +77,25 @@ TEST(CellGrid, LocateClampsToTheBox) {
   EXPECT_EQ(grid.locate(10.0, 7.5), grid.index(9, 6));  // the far faces belong to the last cells
   EXPECT_EQ(grid.locate(4.99, 1.08), grid.index(4, 1));
 }
+
+TEST(CellGrid, RowAndColumnMatchIntegerDivision) {
+  // cx, cy use a multiply and a shift instead of % and /: exact for every 32-bit cell index,
+  // checked against the division for grid widths from 1 to a million and for the largest
+  // indices (which no real grid reaches, but the bound in the proof covers them).
+  std::mt19937_64 rng(11);
+  for (const double width : {1.0, 2.0, 3.0, 7.0, 100.0, 400.0, 1023.0, 4096.0, 65537.0, 1e6}) {
+    const CellGrid grid(width, 1.0, 1.0, true, 1);
+    const auto nx = static_cast<std::uint32_t>(grid.nx());
+    ASSERT_EQ(nx, static_cast<std::uint32_t>(width));
+    auto check = [&](std::uint32_t cell) {
+      ASSERT_EQ(grid.cy(cell), static_cast<int>(cell / nx)) << "nx " << nx << " cell " << cell;
+      ASSERT_EQ(grid.cx(cell), static_cast<int>(cell % nx)) << "nx " << nx << " cell " << cell;
+    };
+    for (std::uint32_t c = 0; c < 200000; ++c) check(c);
+    for (std::uint32_t k = 0; k < 4096; ++k) check(0xFFFFFFFFu - k);
+    for (int k = 0; k < 200000; ++k) check(static_cast<std::uint32_t>(rng()));
+    // Around multiples of nx, where a too-small multiplier would round down.
+    for (std::uint32_t q = 1; q < 0xFFFFFFFFu / nx && q < (1u << 20); q = q * 3 + 1)
+      for (const std::uint32_t c : {q * nx - 1, q * nx, q * nx + 1}) check(c);
+  }
+}

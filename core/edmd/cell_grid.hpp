@@ -39,6 +39,7 @@ class CellGrid {
         wx_(Lx / nx_),
         wy_(Ly / ny_),
         periodic_x_(periodic_x),
+        row_magic_((std::uint64_t{1} << 63) / static_cast<std::uint64_t>(nx_) + 1),
         rows_(static_cast<std::size_t>(nx_) * ny_, Row{{0, 0, 0}, 0}),
         position_(n_spheres, 0) {}
 
@@ -48,8 +49,15 @@ class CellGrid {
   double wy() const { return wy_; }
   bool periodic_x() const { return periodic_x_; }
   std::uint32_t index(int cx, int cy) const { return static_cast<std::uint32_t>(cy * nx_ + cx); }
-  int cx(std::uint32_t cell) const { return static_cast<int>(cell) % nx_; }
-  int cy(std::uint32_t cell) const { return static_cast<int>(cell) / nx_; }
+  /// Row and column of a cell. cell / nx by a multiply and a shift instead of a division
+  /// (a division is ~15 cycles on the chain of every event): with m = floor(2^63 / nx) + 1,
+  /// cell * m / 2^63 = cell / nx + delta, 0 < delta < cell / 2^63 < 2^-31 <= 1 / nx, which
+  /// never reaches the next integer, so the floor is exact for every 32-bit cell.
+  int cy(std::uint32_t cell) const {
+    __extension__ typedef unsigned __int128 u128;  // GCC/Clang; one mul instruction on x86-64
+    return static_cast<int>((static_cast<u128>(cell) * row_magic_) >> 63);
+  }
+  int cx(std::uint32_t cell) const { return static_cast<int>(cell) - cy(cell) * nx_; }
 
   /// Cell of a point inside the box (clamped, so a point on the far face is in the last cell).
   std::uint32_t locate(double x, double y) const {
@@ -119,6 +127,7 @@ class CellGrid {
   int nx_ = 1, ny_ = 1;
   double wx_ = 1, wy_ = 1;
   bool periodic_x_ = true;
+  std::uint64_t row_magic_ = (std::uint64_t{1} << 63) + 1;  ///< for nx = 1
   std::vector<Row> rows_;
   std::vector<std::uint32_t> position_;
   std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> overflow_;

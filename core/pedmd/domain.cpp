@@ -64,11 +64,6 @@ Domain::Domain(const Scene& scene, double phase, double origin, int index, std::
   epoch_.assign(n, 0);
   band_stamp_.assign(n, 0);
   column_events_.assign(grid_.nx(), 0);
-  nx_ = static_cast<std::uint32_t>(grid_.nx());
-  row_magic_ = (std::uint64_t{1} << 40) / nx_ + 1;
-  const std::uint32_t ncell = nx_ * static_cast<std::uint32_t>(grid_.ny());
-  for (std::uint32_t c = 0; c < ncell; ++c)
-    if (column_of(c) != c % nx_) throw std::logic_error("Domain: cell grid too large for the column map");
 }
 
 void Domain::set_roles(const std::vector<std::uint8_t>& column_roles) {

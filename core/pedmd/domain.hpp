@@ -166,15 +166,10 @@ class Domain {
   std::vector<std::int32_t> image_x_, image_y_;
   std::vector<std::uint8_t> known_;
   std::vector<std::uint8_t> column_role_;
-  /// cell % nx by a multiply and a shift (exact for every cell of the grid, checked): roles
-  /// are per column, and a 400-byte table stays in L1 where a per-cell one would not.
+  /// Roles are per column: a 400-byte table stays in L1 where a per-cell one would not.
   std::uint32_t column_of(std::uint32_t cell) const {
-    const auto row =
-        static_cast<std::uint32_t>((static_cast<std::uint64_t>(cell) * row_magic_) >> 40);
-    return cell - row * nx_;
+    return static_cast<std::uint32_t>(grid_.cx(cell));
   }
-  std::uint64_t row_magic_ = 0;
-  std::uint32_t nx_ = 1;
   edmd::CellGrid grid_;
   edmd::CalendarQueue queue_;
 
