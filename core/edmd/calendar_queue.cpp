@@ -115,13 +115,16 @@ void CalendarQueue::settle() {
       continue;
     }
     std::uint32_t best = static_cast<std::uint32_t>(i);
-    std::int32_t second = empty;
+    std::int32_t second = empty;  // the bucket's runner-up: most often the next event
     for (i = node_[i].next; i != empty; i = node_[i].next) {
-      if (event_before(node_[i].time, static_cast<std::uint32_t>(i), node_[best].time, best)) {
+      const double ti = node_[i].time;
+      if (event_before(ti, static_cast<std::uint32_t>(i), node_[best].time, best)) {
         second = static_cast<std::int32_t>(best);
         best = static_cast<std::uint32_t>(i);
-      } else if (second == empty) {
-        second = i;  // a hint only: any other entry of the bucket will do
+      } else if (second == empty || event_before(ti, static_cast<std::uint32_t>(i),
+                                                 node_[second].time,
+                                                 static_cast<std::uint32_t>(second))) {
+        second = i;
       }
     }
     // Likely the event after this one: another entry of this bucket, else the next bucket's.

@@ -60,6 +60,9 @@ EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSn
   // Renumbering pays off once the sphere records outgrow the caches (~10^4 spheres).
   renumber_every_ = options.renumber_every ? options.renumber_every
                   : n >= 10000 ? 50 * static_cast<std::uint64_t>(n) : ~std::uint64_t{0};
+  // So does prefetching the next event's partner (at L = 100 the records are in L2 and the
+  // prefetches are only extra work).
+  prefetch_partner_ = n >= 10000;
   for (std::uint32_t i = 0; i < n; ++i) {
     Sphere& s = spheres_[i];
     s = {initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i], initial.vz[i],
@@ -232,6 +235,7 @@ void EventDrivenEngine<Queue>::process_next() {
       d = k;
   const std::uint32_t i = queues_[d].top();
   const double t = queues_[d].top_time();
+  std::int32_t hint = -1;
   if constexpr (requires { queues_[d].likely_next(); }) {
     // Start loading the records of the probable next event while this one is processed: at
     // large N they are cache misses on the critical path of the next event.
@@ -239,6 +243,7 @@ void EventDrivenEngine<Queue>::process_next() {
       __builtin_prefetch(&plans_[k]);
       __builtin_prefetch(&plans_[k].next);  // a plan may straddle two cache lines
       __builtin_prefetch(&spheres_[k]);
+      hint = k;
     }
   }
   Plan& p = plans_[i];
@@ -270,6 +275,15 @@ void EventDrivenEngine<Queue>::process_next() {
     case EventKind::wall: collide_wall(i, t); break;
     case EventKind::cell: cross_cell(i, t); break;
     case EventKind::none: return;
+  }
+  if (prefetch_partner_ && hint >= 0) {
+    // The probable next event's plan has arrived by now: start loading its partner's records,
+    // which the next event reads first (whether its prediction is stale).
+    const std::uint32_t partner = plans_[static_cast<std::uint32_t>(hint)].partner;
+    if (partner < spheres_.size()) {
+      __builtin_prefetch(&spheres_[partner]);
+      __builtin_prefetch(&plans_[partner]);
+    }
   }
   if (options_.event_log) options_.event_log->push_back({origin_ + t, id_[i], id_[j], kind});
   if (++events_since_renumber_ >= renumber_every_) renumber();

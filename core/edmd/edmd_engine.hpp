@@ -108,6 +108,7 @@ class EventDrivenEngine final : public Engine {
   std::vector<std::int32_t> image_x_, image_y_;
   std::vector<std::uint32_t> id_;  ///< caller's index of each internal sphere
   std::uint64_t events_since_renumber_ = 0, renumber_every_ = 0;
+  bool prefetch_partner_ = false;  ///< prefetch the probable next event's partner too
   struct RenumberScratch {
     std::vector<std::uint32_t> start, order, new_of_old;
     std::vector<std::uint8_t> done;
