@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/edmd/overlap_validator.hpp"
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
 #include "kernels/pair_collision.hpp"
@@ -426,39 +427,9 @@ void EventDrivenEngine<Queue>::set_amplitude(double amplitude) {
 
 template <class Queue>
 double EventDrivenEngine<Queue>::max_overlap() const {
-  // An independent check: positions at now_, binned afresh, every pair within one cell.
   ParticleSnapshot p;
   snapshot(p);
-  const std::size_t n = p.size();
-  CellGrid grid(scene_.Lx, scene_.Ly, sigma_, !slit_, n);
-  for (std::uint32_t i = 0; i < n; ++i) grid.insert(grid.locate(p.x[i], p.y[i]), i);
-  double worst = 0.0;
-  const double off = kernels::plate_offset(drive_, now_);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    worst = std::max(worst, gap_.z_lo + off - p.z[i]);
-    worst = std::max(worst, p.z[i] - (gap_.z_hi + off));
-    if (slit_) worst = std::max({worst, wall_lo_ - p.x[i], p.x[i] - wall_hi_});
-    const std::uint32_t c = grid.locate(p.x[i], p.y[i]);
-    const int cx = grid.cx(c), cy = grid.cy(c);
-    for (int ddy = -1; ddy <= 1; ++ddy)
-      for (int ddx = -1; ddx <= 1; ++ddx) {
-        int jx = cx + ddx, jy = (cy + ddy + grid.ny()) % grid.ny();
-        if (jx < 0 || jx >= grid.nx()) {
-          if (slit_) continue;
-          jx = (jx + grid.nx()) % grid.nx();
-        }
-        grid.for_each(grid.index(jx, jy), [&](std::uint32_t j) {
-          if (j <= i) return;
-          double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j];
-          if (!slit_) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
-          dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
-          const double dz = p.z[i] - p.z[j];
-          const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
-          worst = std::max(worst, sigma_ - r);
-        });
-      }
-  }
-  return worst;
+  return max_hard_sphere_overlap(p, scene_, kernels::plate_offset(drive_, now_));
 }
 
 template <class Queue>

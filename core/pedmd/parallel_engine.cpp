@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "core/edmd/edmd_engine.hpp"
+#include "core/edmd/overlap_validator.hpp"
 #include "core/pedmd/load_balancer.hpp"
 
 namespace shaker::pedmd {
@@ -461,41 +462,7 @@ double ParallelEventDrivenEngine::max_overlap() const {
   // The serial engine's independent check, on the assembled snapshot.
   ParticleSnapshot p;
   snapshot(p);
-  const std::size_t n = p.size();
-  const bool slit = scene_.geometry == Geometry::slit;
-  const double sigma = scene_.diameter;
-  CellGrid grid(scene_.Lx, scene_.Ly, sigma, !slit, n);
-  for (std::uint32_t i = 0; i < n; ++i) grid.insert(grid.locate(p.x[i], p.y[i]), i);
-  double worst = 0.0;
-  const kernels::PlateDrive& drive = domains_[0]->drive();
-  const double off = kernels::plate_offset(drive, now_);
-  const double z_lo = -0.5 * scene_.Lz + 0.5 * sigma, z_hi = 0.5 * scene_.Lz - 0.5 * sigma;
-  const double wall_lo = 0.5 * sigma, wall_hi = scene_.Lx - 0.5 * sigma;
-  for (std::uint32_t i = 0; i < n; ++i) {
-    worst = std::max(worst, z_lo + off - p.z[i]);
-    worst = std::max(worst, p.z[i] - (z_hi + off));
-    if (slit) worst = std::max({worst, wall_lo - p.x[i], p.x[i] - wall_hi});
-    const std::uint32_t c = grid.locate(p.x[i], p.y[i]);
-    const int cx = grid.cx(c), cy = grid.cy(c);
-    for (int ddy = -1; ddy <= 1; ++ddy)
-      for (int ddx = -1; ddx <= 1; ++ddx) {
-        int jx = cx + ddx;
-        const int jy = (cy + ddy + grid.ny()) % grid.ny();
-        if (jx < 0 || jx >= grid.nx()) {
-          if (slit) continue;
-          jx = (jx + grid.nx()) % grid.nx();
-        }
-        grid.for_each(grid.index(jx, jy), [&](std::uint32_t j) {
-          if (j <= i) return;
-          double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j];
-          if (!slit) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
-          dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
-          const double dz = p.z[i] - p.z[j];
-          worst = std::max(worst, sigma - std::sqrt(dx * dx + dy * dy + dz * dz));
-        });
-      }
-  }
-  return worst;
+  return edmd::max_hard_sphere_overlap(p, scene_, kernels::plate_offset(domains_[0]->drive(), now_));
 }
 
 std::vector<edmd::EventRecord> ParallelEventDrivenEngine::event_log() const {
