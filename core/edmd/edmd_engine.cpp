@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/edmd/collision_rules.hpp"
 #include "core/edmd/overlap_validator.hpp"
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
@@ -32,8 +33,7 @@ EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSn
   sigma_ = scene.diameter;
   sigma2_ = sigma_ * sigma_;
   g_ = scene.driving.gravity;
-  mass_ = scene.mass;
-  tc_ = scene.collapse.tc;
+  rules_ = CollisionRules::of(scene);
   gap_ = {-0.5 * scene.Lz + 0.5 * sigma_, 0.5 * scene.Lz - 0.5 * sigma_};
   slit_ = scene.geometry == Geometry::slit;
   wall_lo_ = 0.5 * sigma_;
@@ -79,12 +79,7 @@ EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSn
 
 template <class Queue>
 void EventDrivenEngine<Queue>::advance_sphere(Sphere& s, double t) const {
-  const double dt = t - s.t;
-  s.x += s.vx * dt;
-  s.y += s.vy * dt;
-  s.z += (s.vz - 0.5 * g_ * dt) * dt;
-  s.vz -= g_ * dt;
-  s.t = t;
+  advance_flight(s, t, g_);
 }
 
 template <class Queue>
@@ -93,52 +88,14 @@ void EventDrivenEngine<Queue>::schedule(std::uint32_t i) {
 }
 
 template <class Queue>
-double EventDrivenEngine<Queue>::restitution(double e, std::uint32_t i, double t) {
-  // TC model: a sphere still "in contact" (previous collision less than tc ago) collides
-  // elastically, which stops the geometric cascade of inelastic collapse.
-  if (t - plans_[i].last_collision < tc_) {
-    ++tally_.collapse;
-    return 1.0;
-  }
-  return e;
-}
-
-template <class Queue>
 void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
-  Sphere& a = spheres_[i];
-  Sphere& b = spheres_[j];
-  advance_sphere(a, t);
-  advance_sphere(b, t);
-  double dx = a.x - b.x, dy = a.y - b.y;
-  if (!slit_) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
-  dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
-  const double dz = a.z - b.z;
-  const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
-  if (dx * ux + dy * uy + dz * uz >= 0.0) {
-    // Grazing pair already receding at the contact (roundoff): no impulse, just re-predict.
-    predictor().predict_pairs(i, t);
+  advance_sphere(spheres_[i], t);
+  advance_sphere(spheres_[j], t);
+  if (!collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, rules_, tally_)) {
+    predictor().predict_pairs(i, t);  // grazing, already receding: no impulse, re-predict
     schedule(i);
     return;
   }
-  double e = scene_.restitution.pair;
-  if (t - plans_[i].last_collision < tc_ || t - plans_[j].last_collision < tc_) {
-    ++tally_.collapse;
-    e = 1.0;
-  }
-  const kernels::PairImpulse dv = kernels::pair_collision_impulse(dx, dy, dz, ux, uy, uz, e);
-  a.vx += dv.dvx;
-  a.vy += dv.dvy;
-  a.vz += dv.dvz;
-  b.vx -= dv.dvx;
-  b.vy -= dv.dvy;
-  b.vz -= dv.dvz;
-  // Collisional virial dp_i . r_ij of the projected motion (PHYSICS.md, P_int).
-  tally_.virial += mass_ * (dv.dvx * dx + dv.dvy * dy);
-  tally_.contact_distance += std::sqrt(dx * dx + dy * dy);  // projected distance at contact, s
-  ++tally_.pair;
-  ++a.count;
-  ++b.count;
-  plans_[i].last_collision = plans_[j].last_collision = t;
   predictor().predict_after_pair_collision(i, j, t);
   schedule(i);
   schedule(j);
@@ -146,76 +103,28 @@ void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, do
 
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
-  Sphere& s = spheres_[i];
-  advance_sphere(s, t);
-  const double vp = kernels::plate_velocity(drive_, t);
-  const double u = s.vz - vp;  // velocity relative to the plate
-  const bool bottom = plans_[i].plate_side == static_cast<std::uint8_t>(kernels::PlateSide::bottom);
-  if ((bottom && u < 0.0) || (!bottom && u > 0.0)) {
-    const double e = restitution(scene_.restitution.plate, i, t);
-    s.vz = vp - e * u;  // relative normal velocity reversed and scaled by e
-    ++s.count;
-    plans_[i].last_collision = t;
-  }
-  ++tally_.plate;
+  advance_sphere(spheres_[i], t);
+  collide_plate_at_contact(spheres_[i], plans_[i], t, drive_, rules_, tally_);
   predictor().predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
   schedule(i);
 }
 
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
-  Sphere& s = spheres_[i];
-  advance_sphere(s, t);
-  const bool low = plans_[i].wall_side == 0;
-  if ((low && s.vx < 0.0) || (!low && s.vx > 0.0)) {
-    const double e = restitution(scene_.restitution.wall, i, t);
-    tally_.wall_impulse += mass_ * (1.0 + e) * std::abs(s.vx);  // dp . n_w, n_w inward
-    s.vx = kernels::wall_reflect(s.vx, e);
-    ++s.count;
-    plans_[i].last_collision = t;
-  }
-  ++tally_.wall;
+  advance_sphere(spheres_[i], t);
+  collide_wall_at_contact(spheres_[i], plans_[i], t, rules_, tally_);
   predict_all(i, t);
 }
 
 template <class Queue>
 void EventDrivenEngine<Queue>::cross_cell(std::uint32_t i, double t) {
   Sphere& s = spheres_[i];
-  Plan& p = plans_[i];
-  int cx = grid_.cx(s.cell), cy = grid_.cy(s.cell);
-  const std::uint8_t dir = p.cell_dir;
-  switch (dir) {
-    case 0:
-      if (--cx < 0) {  // periodic wrap: the sphere re-enters at x + Lx
-        cx = grid_.nx() - 1;
-        s.x += scene_.Lx;
-        --image_x_[i];
-      }
-      break;
-    case 1:
-      if (++cx == grid_.nx()) {
-        cx = 0;
-        s.x -= scene_.Lx;
-        ++image_x_[i];
-      }
-      break;
-    case 2:
-      if (--cy < 0) {
-        cy = grid_.ny() - 1;
-        s.y += scene_.Ly;
-        --image_y_[i];
-      }
-      break;
-    default:
-      if (++cy == grid_.ny()) {
-        cy = 0;
-        s.y -= scene_.Ly;
-        ++image_y_[i];
-      }
-      break;
-  }
+  const std::uint8_t dir = plans_[i].cell_dir;
+  const CellStep step = step_into_next_cell(s, grid_, scene_.Lx, scene_.Ly, dir);
+  image_x_[i] += step.image_x_step;
+  image_y_[i] += step.image_y_step;
   grid_.remove(s.cell, i);
-  s.cell = grid_.index(cx, cy);
+  s.cell = step.cell;
   grid_.insert(s.cell, i);
   const auto d = static_cast<std::uint16_t>(domain_of_cell(s.cell));
   if (d != owner_[i]) {  // migrate to the neighbouring strip's calendar

@@ -21,6 +21,7 @@
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
+#include "core/edmd/collision_rules.hpp"
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
@@ -89,7 +90,6 @@ class EventDrivenEngine final : public Engine {
   void collide_plate(std::uint32_t i, double t);
   void collide_wall(std::uint32_t i, double t);
   void cross_cell(std::uint32_t i, double t);
-  double restitution(double e, std::uint32_t i, double t);
   int domain_of_cell(std::uint32_t cell) const { return column_owner_[grid_.cx(cell)]; }
   void rebase();
   void renumber();
@@ -98,7 +98,8 @@ class EventDrivenEngine final : public Engine {
   EdmdOptions options_;
   kernels::PlateDrive drive_;
   kernels::PlateGap gap_;
-  double sigma_, sigma2_, g_, mass_, tc_;
+  double sigma_, sigma2_, g_;
+  CollisionRules rules_;
   double wall_lo_, wall_hi_;
   bool slit_;
   double origin_;

@@ -48,8 +48,7 @@ Domain::Domain(const Scene& scene, double phase, double origin, int index, std::
   sigma_ = scene.diameter;
   sigma2_ = sigma_ * sigma_;
   g_ = scene.driving.gravity;
-  mass_ = scene.mass;
-  tc_ = scene.collapse.tc;
+  rules_ = edmd::CollisionRules::of(scene);
   gap_ = {-0.5 * scene.Lz + 0.5 * sigma_, 0.5 * scene.Lz - 0.5 * sigma_};
   slit_ = scene.geometry == Geometry::slit;
   wall_lo_ = 0.5 * sigma_;
@@ -92,140 +91,52 @@ void Domain::load(const ParticleSnapshot& initial, double now, const std::vector
     if (!known_[i]) grid_.remove(spheres_[i].cell, i);
 }
 
-// ---- the serial engine's dynamics (core/edmd/edmd_engine.cpp), unchanged ----------------
+// ---- the dynamics, shared with the serial engine (core/edmd/collision_rules.hpp) ---------
 
-void Domain::advance_sphere(Sphere& s, double t) const {
-  const double dt = t - s.t;
-  s.x += s.vx * dt;
-  s.y += s.vy * dt;
-  s.z += (s.vz - 0.5 * g_ * dt) * dt;
-  s.vz -= g_ * dt;
-  s.t = t;
-}
+void Domain::advance_sphere(Sphere& s, double t) const { edmd::advance_flight(s, t, g_); }
 
 void Domain::schedule(std::uint32_t i) {
   queue_.update(i, edmd::next_event(plans_[i], spheres_[i], g_, gap_, drive_));
 }
 
-double Domain::restitution(double e, std::uint32_t i, double t) {
-  if (t - plans_[i].last_collision < tc_) {
-    ++sink_->collapse;
-    return 1.0;
-  }
-  return e;
-}
-
 void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
-  Sphere& a = spheres_[i];
-  Sphere& b = spheres_[j];
-  advance_sphere(a, t);
-  advance_sphere(b, t);
-  double dx = a.x - b.x, dy = a.y - b.y;
-  if (!slit_) dx -= scene_.Lx * std::nearbyint(dx / scene_.Lx);
-  dy -= scene_.Ly * std::nearbyint(dy / scene_.Ly);
-  const double dz = a.z - b.z;
-  const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
-  if (dx * ux + dy * uy + dz * uz >= 0.0) {
+  advance_sphere(spheres_[i], t);
+  advance_sphere(spheres_[j], t);
+  if (!edmd::collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, rules_,
+                                     *sink_)) {
     predictor().predict_pairs(i, t);
     schedule(i);
     return;
   }
-  double e = scene_.restitution.pair;
-  if (t - plans_[i].last_collision < tc_ || t - plans_[j].last_collision < tc_) {
-    ++sink_->collapse;
-    e = 1.0;
-  }
-  const kernels::PairImpulse dv = kernels::pair_collision_impulse(dx, dy, dz, ux, uy, uz, e);
-  a.vx += dv.dvx;
-  a.vy += dv.dvy;
-  a.vz += dv.dvz;
-  b.vx -= dv.dvx;
-  b.vy -= dv.dvy;
-  b.vz -= dv.dvz;
-  sink_->virial += mass_ * (dv.dvx * dx + dv.dvy * dy);
-  sink_->contact_distance += std::sqrt(dx * dx + dy * dy);
-  ++sink_->pair;
-  ++a.count;
-  ++b.count;
-  plans_[i].last_collision = plans_[j].last_collision = t;
   predictor().predict_after_pair_collision(i, j, t);
   schedule(i);
   schedule(j);
 }
 
 void Domain::collide_plate(std::uint32_t i, double t) {
-  Sphere& s = spheres_[i];
-  advance_sphere(s, t);
-  const double vp = kernels::plate_velocity(drive_, t);
-  const double u = s.vz - vp;
-  const bool bottom = plans_[i].plate_side == static_cast<std::uint8_t>(kernels::PlateSide::bottom);
-  if ((bottom && u < 0.0) || (!bottom && u > 0.0)) {
-    const double e = restitution(scene_.restitution.plate, i, t);
-    s.vz = vp - e * u;
-    ++s.count;
-    plans_[i].last_collision = t;
-  }
-  ++sink_->plate;
+  advance_sphere(spheres_[i], t);
+  edmd::collide_plate_at_contact(spheres_[i], plans_[i], t, drive_, rules_, *sink_);
   predictor().predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
   schedule(i);
 }
 
 void Domain::collide_wall(std::uint32_t i, double t) {
-  Sphere& s = spheres_[i];
-  advance_sphere(s, t);
-  const bool low = plans_[i].wall_side == 0;
-  if ((low && s.vx < 0.0) || (!low && s.vx > 0.0)) {
-    const double e = restitution(scene_.restitution.wall, i, t);
-    sink_->wall_impulse += mass_ * (1.0 + e) * std::abs(s.vx);
-    s.vx = kernels::wall_reflect(s.vx, e);
-    ++s.count;
-    plans_[i].last_collision = t;
-  }
-  ++sink_->wall;
+  advance_sphere(spheres_[i], t);
+  edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, rules_, *sink_);
   predict_all(i, t);
 }
 
 bool Domain::cross_cell(std::uint32_t i, double t) {
   Sphere& s = spheres_[i];
-  Plan& p = plans_[i];
-  int cx = grid_.cx(s.cell), cy = grid_.cy(s.cell);
-  const std::uint8_t dir = p.cell_dir;
-  switch (dir) {
-    case 0:
-      if (--cx < 0) {
-        cx = grid_.nx() - 1;
-        s.x += scene_.Lx;
-        image_undo_.push_back({i, image_x_[i], image_y_[i]});
-        --image_x_[i];
-      }
-      break;
-    case 1:
-      if (++cx == grid_.nx()) {
-        cx = 0;
-        s.x -= scene_.Lx;
-        image_undo_.push_back({i, image_x_[i], image_y_[i]});
-        ++image_x_[i];
-      }
-      break;
-    case 2:
-      if (--cy < 0) {
-        cy = grid_.ny() - 1;
-        s.y += scene_.Ly;
-        image_undo_.push_back({i, image_x_[i], image_y_[i]});
-        --image_y_[i];
-      }
-      break;
-    default:
-      if (++cy == grid_.ny()) {
-        cy = 0;
-        s.y -= scene_.Ly;
-        image_undo_.push_back({i, image_x_[i], image_y_[i]});
-        ++image_y_[i];
-      }
-      break;
+  const std::uint8_t dir = plans_[i].cell_dir;
+  const edmd::CellStep step = edmd::step_into_next_cell(s, grid_, scene_.Lx, scene_.Ly, dir);
+  if (step.image_x_step != 0 || step.image_y_step != 0) {
+    image_undo_.push_back({i, image_x_[i], image_y_[i]});
+    image_x_[i] += step.image_x_step;
+    image_y_[i] += step.image_y_step;
   }
   grid_.remove(s.cell, i);
-  s.cell = grid_.index(cx, cy);
+  s.cell = step.cell;
   const std::uint8_t role = cell_role(s.cell);
   if (!(role & role_known)) {
     // Out of the halo: beyond here the domain knows nothing, so it stops simulating the sphere.

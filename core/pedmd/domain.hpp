@@ -20,6 +20,7 @@
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
+#include "core/edmd/collision_rules.hpp"
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
@@ -134,7 +135,6 @@ class Domain {
   void collide_wall(std::uint32_t i, double t);
   /// Returns false if the sphere left the known columns (and was dropped).
   bool cross_cell(std::uint32_t i, double t);
-  double restitution(double e, std::uint32_t i, double t);
   void drop_in_window(std::uint32_t i);
   void log_zone(std::uint8_t roles, double t, std::uint32_t i, std::uint32_t j,
                 edmd::EventKind kind);
@@ -158,7 +158,8 @@ class Domain {
   int index_;
   kernels::PlateDrive drive_;
   kernels::PlateGap gap_;
-  double sigma_, sigma2_, g_, mass_, tc_;
+  double sigma_, sigma2_, g_;
+  edmd::CollisionRules rules_;
   double wall_lo_, wall_hi_;
   bool slit_;
   std::vector<edmd::Sphere> spheres_;

@@ -1,0 +1,169 @@
+#pragma once
+/// \file
+/// What an event does to the spheres it involves: free flight to the event, the pair, plate
+/// and side-wall collision rules with the TC model, and the step into the next cell. Shared by
+/// the serial engine (edmd_engine.cpp) and the domains of the parallel engine (pedmd/domain.cpp),
+/// which must execute the bit-identical event sequence; the engines keep only their own
+/// bookkeeping (calendars, ownership, the parallel window's undo records).
+/// PHYSICS.md "The model"; docs/physics.md for the collapse rule.
+
+#include <cmath>
+#include <cstdint>
+
+#include "core/edmd/cell_grid.hpp"
+#include "core/edmd/sphere.hpp"
+#include "core/engine/engine.hpp"
+#include "core/scene/scene.hpp"
+#include "kernels/pair_collision.hpp"
+#include "kernels/plate_contact.hpp"
+#include "kernels/wall_contact.hpp"
+
+namespace shaker::edmd {
+
+/// The scene's constants that the collision rules read.
+struct CollisionRules {
+  double Lx, Ly;
+  bool slit;    ///< no periodic image in x
+  double g;     ///< gravity
+  double mass;  ///< of every sphere
+  double tc;    ///< TC model: a sphere that collided less than tc ago collides elastically
+  double e_pair, e_plate, e_wall;
+
+  static CollisionRules of(const Scene& s) {
+    return {s.Lx, s.Ly, s.geometry == Geometry::slit, s.driving.gravity, s.mass, s.collapse.tc,
+            s.restitution.pair, s.restitution.plate, s.restitution.wall};
+  }
+};
+
+/// Moves a sphere along its parabola from its reference time to t (lazy update).
+inline void advance_flight(Sphere& s, double t, double g) {
+  const double dt = t - s.t;
+  s.x += s.vx * dt;
+  s.y += s.vy * dt;
+  s.z += (s.vz - 0.5 * g * dt) * dt;
+  s.vz -= g * dt;
+  s.t = t;
+}
+
+/// TC model: a sphere still "in contact" (previous collision less than tc ago) collides
+/// elastically, which stops the geometric cascade of inelastic collapse.
+inline double restitution_with_tc(double e, const Plan& p, double t, const CollisionRules& r,
+                                  Tally& tally) {
+  if (t - p.last_collision < r.tc) {
+    ++tally.collapse;
+    return 1.0;
+  }
+  return e;
+}
+
+/// The pair collision of spheres a and b (plans pa, pb), both advanced to their contact at t:
+/// the normal relative velocity is reversed and scaled by e (elastic under the TC model), the
+/// collisional virial and contact distance are tallied. Returns false, changing nothing, for a
+/// grazing pair already receding at the contact (roundoff): the caller only re-predicts.
+inline bool collide_pair_at_contact(Sphere& a, Sphere& b, Plan& pa, Plan& pb, double t,
+                                    const CollisionRules& r, Tally& tally) {
+  double dx = a.x - b.x, dy = a.y - b.y;
+  if (!r.slit) dx -= r.Lx * std::nearbyint(dx / r.Lx);  // minimum image
+  dy -= r.Ly * std::nearbyint(dy / r.Ly);
+  const double dz = a.z - b.z;
+  const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
+  if (dx * ux + dy * uy + dz * uz >= 0.0) return false;
+  double e = r.e_pair;
+  if (t - pa.last_collision < r.tc || t - pb.last_collision < r.tc) {
+    ++tally.collapse;
+    e = 1.0;
+  }
+  const kernels::PairImpulse dv = kernels::pair_collision_impulse(dx, dy, dz, ux, uy, uz, e);
+  a.vx += dv.dvx;
+  a.vy += dv.dvy;
+  a.vz += dv.dvz;
+  b.vx -= dv.dvx;
+  b.vy -= dv.dvy;
+  b.vz -= dv.dvz;
+  // Collisional virial dp_i . r_ij of the projected motion (PHYSICS.md, P_int).
+  tally.virial += r.mass * (dv.dvx * dx + dv.dvy * dy);
+  tally.contact_distance += std::sqrt(dx * dx + dy * dy);  // projected distance at contact, s
+  ++tally.pair;
+  ++a.count;
+  ++b.count;
+  pa.last_collision = pb.last_collision = t;
+  return true;
+}
+
+/// The plate contact of sphere s (advanced to t) on the side its plan predicted: if it moves
+/// into that plate, its velocity relative to the plate is reversed and scaled by e.
+inline void collide_plate_at_contact(Sphere& s, Plan& p, double t, const kernels::PlateDrive& drive,
+                                     const CollisionRules& r, Tally& tally) {
+  const double vp = kernels::plate_velocity(drive, t);
+  const double u = s.vz - vp;  // velocity relative to the plate
+  const bool bottom = p.plate_side == static_cast<std::uint8_t>(kernels::PlateSide::bottom);
+  if ((bottom && u < 0.0) || (!bottom && u > 0.0)) {
+    const double e = restitution_with_tc(r.e_plate, p, t, r, tally);
+    s.vz = vp - e * u;
+    ++s.count;
+    p.last_collision = t;
+  }
+  ++tally.plate;
+}
+
+/// The side-wall contact of sphere s (advanced to t) on the side its plan predicted; the
+/// impulse on the wall dp . n_w (n_w the inward normal) is tallied for P_wall.
+inline void collide_wall_at_contact(Sphere& s, Plan& p, double t, const CollisionRules& r,
+                                    Tally& tally) {
+  const bool low = p.wall_side == 0;
+  if ((low && s.vx < 0.0) || (!low && s.vx > 0.0)) {
+    const double e = restitution_with_tc(r.e_wall, p, t, r, tally);
+    tally.wall_impulse += r.mass * (1.0 + e) * std::abs(s.vx);
+    s.vx = kernels::wall_reflect(s.vx, e);
+    ++s.count;
+    p.last_collision = t;
+  }
+  ++tally.wall;
+}
+
+/// The cell that sphere s enters through face `dir` of its cell (0: -x, 1: +x, 2: -y, 3: +y).
+/// Through a periodic seam its position wraps by one box length, and image_x or image_y (the
+/// count of wraps) changes by `image_step`.
+struct CellStep {
+  std::uint32_t cell;
+  int image_x_step, image_y_step;
+};
+inline CellStep step_into_next_cell(Sphere& s, const CellGrid& grid, double Lx, double Ly,
+                                    std::uint8_t dir) {
+  int cx = grid.cx(s.cell), cy = grid.cy(s.cell);
+  CellStep step{0, 0, 0};
+  switch (dir) {
+    case 0:
+      if (--cx < 0) {  // periodic wrap: the sphere re-enters at x + Lx
+        cx = grid.nx() - 1;
+        s.x += Lx;
+        step.image_x_step = -1;
+      }
+      break;
+    case 1:
+      if (++cx == grid.nx()) {
+        cx = 0;
+        s.x -= Lx;
+        step.image_x_step = 1;
+      }
+      break;
+    case 2:
+      if (--cy < 0) {
+        cy = grid.ny() - 1;
+        s.y += Ly;
+        step.image_y_step = -1;
+      }
+      break;
+    default:
+      if (++cy == grid.ny()) {
+        cy = 0;
+        s.y -= Ly;
+        step.image_y_step = 1;
+      }
+      break;
+  }
+  step.cell = grid.index(cx, cy);
+  return step;
+}
+
+}  // namespace shaker::edmd
