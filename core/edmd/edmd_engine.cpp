@@ -10,8 +10,6 @@
 #include "core/edmd/overlap_validator.hpp"
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
-#include "kernels/pair_collision.hpp"
-#include "kernels/wall_contact.hpp"
 
 namespace shaker::edmd {
 

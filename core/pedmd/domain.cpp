@@ -9,8 +9,6 @@
 
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
-#include "kernels/pair_collision.hpp"
-#include "kernels/wall_contact.hpp"
 
 namespace shaker::pedmd {
 
