@@ -122,8 +122,8 @@ inline void collide_wall_at_contact(Sphere& s, Plan& p, double t, const Collisio
 }
 
 /// The cell that sphere s enters through face `dir` of its cell (0: -x, 1: +x, 2: -y, 3: +y).
-/// Through a periodic seam its position wraps by one box length, and image_x or image_y (the
-/// count of wraps) changes by `image_step`.
+/// Through a periodic seam its position wraps by one box length, and the caller's count of
+/// wraps (image_x or image_y) changes by image_x_step or image_y_step (+-1; 0 elsewhere).
 struct CellStep {
   std::uint32_t cell;
   int image_x_step, image_y_step;
