@@ -15,7 +15,7 @@ using namespace shaker::edmd;
 namespace {
 
 CollisionRules rules(bool slit = false) {
-  return {10.0, 8.0, slit, 1.0, 2.0, 1e-4, 0.8, 0.7, 0.6};  // Lx, Ly, slit, g, mass, tc, e's
+  return {10.0, 8.0, slit, 2.0, 1e-4, 0.8, 0.7, 0.6};  // Lx, Ly, slit, mass, tc, e's
 }
 Sphere sphere(double x, double y, double z, double vx, double vy, double vz) {
   return {x, y, z, vx, vy, vz, 0.0, 0, 0};

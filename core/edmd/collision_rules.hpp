@@ -24,13 +24,12 @@ namespace shaker::edmd {
 struct CollisionRules {
   double Lx, Ly;
   bool slit;    ///< no periodic image in x
-  double g;     ///< gravity
   double mass;  ///< of every sphere
   double tc;    ///< TC model: a sphere that collided less than tc ago collides elastically
   double e_pair, e_plate, e_wall;
 
   static CollisionRules of(const Scene& s) {
-    return {s.Lx, s.Ly, s.geometry == Geometry::slit, s.driving.gravity, s.mass, s.collapse.tc,
+    return {s.Lx, s.Ly, s.geometry == Geometry::slit, s.mass, s.collapse.tc,
             s.restitution.pair, s.restitution.plate, s.restitution.wall};
   }
 };

@@ -26,22 +26,13 @@ EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSn
     : scene_(scene), options_(options) {
   // Local clock: absolute time = origin_ + local; the plate phase absorbs omega * origin_.
   origin_ = initial.time;
-  drive_ = {scene.driving.amplitude, scene.driving.omega,
-            std::remainder(phase + scene.driving.omega * origin_, 2.0 * M_PI)};
-  sigma_ = scene.diameter;
-  sigma2_ = sigma_ * sigma_;
-  g_ = scene.driving.gravity;
-  rules_ = CollisionRules::of(scene);
-  gap_ = {-0.5 * scene.Lz + 0.5 * sigma_, 0.5 * scene.Lz - 0.5 * sigma_};
-  slit_ = scene.geometry == Geometry::slit;
-  wall_lo_ = 0.5 * sigma_;
-  wall_hi_ = scene.Lx - 0.5 * sigma_;
+  k_ = EventConstants::of(scene, phase, origin_);
   now_ = 0.0;
 
   const std::size_t n = initial.size();
   if (n >= std::numeric_limits<std::uint32_t>::max())
     throw std::invalid_argument("event-driven engine: too many spheres");
-  grid_ = CellGrid(scene.Lx, scene.Ly, sigma_, !slit_, n);
+  grid_ = CellGrid(scene.Lx, scene.Ly, k_.sigma, !k_.slit, n);
   const int nd = std::max(1, std::min(options.domains, grid_.nx()));
   column_owner_.resize(grid_.nx());
   for (int c = 0; c < grid_.nx(); ++c)
@@ -77,19 +68,19 @@ EventDrivenEngine<Queue>::EventDrivenEngine(const Scene& scene, const ParticleSn
 
 template <class Queue>
 void EventDrivenEngine<Queue>::advance_sphere(Sphere& s, double t) const {
-  advance_flight(s, t, g_);
+  advance_flight(s, t, k_.g);
 }
 
 template <class Queue>
 void EventDrivenEngine<Queue>::schedule(std::uint32_t i) {
-  queues_[owner_[i]].update(i, next_event(plans_[i], spheres_[i], g_, gap_, drive_));
+  queues_[owner_[i]].update(i, next_event(plans_[i], spheres_[i], k_.g, k_.gap, k_.drive));
 }
 
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   advance_sphere(spheres_[i], t);
   advance_sphere(spheres_[j], t);
-  if (!collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, rules_, tally_)) {
+  if (!collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules, tally_)) {
     predictor().predict_pairs(i, t);  // grazing, already receding: no impulse, re-predict
     schedule(i);
     return;
@@ -102,7 +93,7 @@ void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, do
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  collide_plate_at_contact(spheres_[i], plans_[i], t, drive_, rules_, tally_);
+  collide_plate_at_contact(spheres_[i], plans_[i], t, k_.drive, k_.rules, tally_);
   predictor().predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
   schedule(i);
 }
@@ -110,7 +101,7 @@ void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  collide_wall_at_contact(spheres_[i], plans_[i], t, rules_, tally_);
+  collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, tally_);
   predict_all(i, t);
 }
 
@@ -238,7 +229,7 @@ void EventDrivenEngine<Queue>::rebase() {
   const double delta = now_;
   origin_ += delta;
   now_ = 0.0;
-  drive_.phase = std::remainder(drive_.phase + drive_.omega * delta, 2.0 * M_PI);
+  k_.drive.phase = std::remainder(k_.drive.phase + k_.drive.omega * delta, 2.0 * M_PI);
   for (auto& s : spheres_) s.t -= delta;
   // Every key moves back by delta: the calendars are refilled (a calendar queue files times
   // by absolute bucket and accepts no time before its current bucket).
@@ -290,7 +281,7 @@ void EventDrivenEngine<Queue>::snapshot(ParticleSnapshot& out) const {
     Sphere s = spheres_[i];
     advance_sphere(s, now_);
     int ix = image_x_[i], iy = image_y_[i];
-    if (!slit_) {
+    if (!k_.slit) {
       if (s.x < 0.0) { s.x += scene_.Lx; --ix; }
       else if (s.x >= scene_.Lx) { s.x -= scene_.Lx; ++ix; }
     }
@@ -318,14 +309,14 @@ void EventDrivenEngine<Queue>::set_amplitude(double amplitude) {
   // whole layer with them, velocities unchanged. Every sphere keeps its position relative to
   // both plates and to every other sphere, so the jump can put no sphere inside a plate and
   // create no overlap (see docs/physics.md, "Quench").
-  const double phase = drive_.omega * now_ + drive_.phase;
-  const double delta = (amplitude - drive_.amplitude) * std::sin(phase);
-  drive_.amplitude = amplitude;
+  const double phase = k_.drive.omega * now_ + k_.drive.phase;
+  const double delta = (amplitude - k_.drive.amplitude) * std::sin(phase);
+  k_.drive.amplitude = amplitude;
   for (auto& s : spheres_) s.z += delta;
   for (std::uint32_t i = 0; i < spheres_.size(); ++i) {
     const Sphere& s = spheres_[i];
     const kernels::PlateContact pc =
-        kernels::predict_plate_contact(s.t, s.z, s.vz, g_, now_, gap_, drive_);
+        kernels::predict_plate_contact(s.t, s.z, s.vz, k_.g, now_, k_.gap, k_.drive);
     plans_[i].t_plate = pc.time;
     plans_[i].plate_side = static_cast<std::uint8_t>(pc.side);
     schedule(i);
@@ -336,7 +327,7 @@ template <class Queue>
 double EventDrivenEngine<Queue>::max_overlap() const {
   ParticleSnapshot p;
   snapshot(p);
-  return max_hard_sphere_overlap(p, scene_, kernels::plate_offset(drive_, now_));
+  return max_hard_sphere_overlap(p, scene_, kernels::plate_offset(k_.drive, now_));
 }
 
 template <class Queue>

@@ -21,7 +21,7 @@
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
-#include "core/edmd/collision_rules.hpp"
+#include "core/edmd/event_constants.hpp"
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
@@ -66,7 +66,7 @@ class EventDrivenEngine final : public Engine {
   /// Total events executed, by kind (pair, plate, wall, cell, stale pair predictions).
   const Tally& totals() const { return totals_; }
   std::uint64_t stale_events() const { return stale_; }
-  const kernels::PlateDrive& drive() const { return drive_; }
+  const kernels::PlateDrive& drive() const { return k_.drive; }
   /// Internal state, for tests and diagnostics (times local: absolute minus origin()).
   double origin() const { return origin_; }
   const Sphere& sphere(std::uint32_t i) const { return spheres_[i]; }
@@ -76,10 +76,7 @@ class EventDrivenEngine final : public Engine {
   void process_next();
   void advance_sphere(Sphere& s, double t) const;
   /// The shared prediction rules over this engine's records (core/edmd/plan_predictor.hpp).
-  edmd::PlanPredictor predictor() {
-    return {spheres_.data(), plans_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_},
-            slit_, wall_lo_, wall_hi_, g_, gap_, drive_};
-  }
+  edmd::PlanPredictor predictor() { return k_.predictor(spheres_.data(), plans_.data(), grid_); }
   /// Re-predicts sphere i's plan after any change of its velocity, and schedules it.
   void predict_all(std::uint32_t i, double t) {
     predictor().predict_all(i, t);
@@ -96,12 +93,7 @@ class EventDrivenEngine final : public Engine {
 
   Scene scene_;
   EdmdOptions options_;
-  kernels::PlateDrive drive_;
-  kernels::PlateGap gap_;
-  double sigma_, sigma2_, g_;
-  CollisionRules rules_;
-  double wall_lo_, wall_hi_;
-  bool slit_;
+  EventConstants k_;  ///< the scene's constants of the event rules
   double origin_;
   double now_;
   std::vector<Sphere> spheres_;

@@ -41,17 +41,8 @@ bool same_plan(const Plan& a, const Plan& b) {
 Domain::Domain(const Scene& scene, double phase, double origin, int index, std::size_t n)
     : scene_(scene), index_(index) {
   // The serial engine's local clock: times relative to `origin`, phase reduced likewise.
-  drive_ = {scene.driving.amplitude, scene.driving.omega,
-            std::remainder(phase + scene.driving.omega * origin, 2.0 * M_PI)};
-  sigma_ = scene.diameter;
-  sigma2_ = sigma_ * sigma_;
-  g_ = scene.driving.gravity;
-  rules_ = edmd::CollisionRules::of(scene);
-  gap_ = {-0.5 * scene.Lz + 0.5 * sigma_, 0.5 * scene.Lz - 0.5 * sigma_};
-  slit_ = scene.geometry == Geometry::slit;
-  wall_lo_ = 0.5 * sigma_;
-  wall_hi_ = scene.Lx - 0.5 * sigma_;
-  grid_ = CellGrid(scene.Lx, scene.Ly, sigma_, !slit_, n);
+  k_ = edmd::EventConstants::of(scene, phase, origin);
+  grid_ = CellGrid(scene.Lx, scene.Ly, k_.sigma, !k_.slit, n);
   queue_.reset(n);
   spheres_.resize(n);
   plans_.resize(n);
@@ -91,16 +82,16 @@ void Domain::load(const ParticleSnapshot& initial, double now, const std::vector
 
 // ---- the dynamics, shared with the serial engine (core/edmd/collision_rules.hpp) ---------
 
-void Domain::advance_sphere(Sphere& s, double t) const { edmd::advance_flight(s, t, g_); }
+void Domain::advance_sphere(Sphere& s, double t) const { edmd::advance_flight(s, t, k_.g); }
 
 void Domain::schedule(std::uint32_t i) {
-  queue_.update(i, edmd::next_event(plans_[i], spheres_[i], g_, gap_, drive_));
+  queue_.update(i, edmd::next_event(plans_[i], spheres_[i], k_.g, k_.gap, k_.drive));
 }
 
 void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   advance_sphere(spheres_[i], t);
   advance_sphere(spheres_[j], t);
-  if (!edmd::collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, rules_,
+  if (!edmd::collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules,
                                      *sink_)) {
     predictor().predict_pairs(i, t);
     schedule(i);
@@ -113,14 +104,14 @@ void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
 
 void Domain::collide_plate(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  edmd::collide_plate_at_contact(spheres_[i], plans_[i], t, drive_, rules_, *sink_);
+  edmd::collide_plate_at_contact(spheres_[i], plans_[i], t, k_.drive, k_.rules, *sink_);
   predictor().predict_vertical(i, t);  // vz alone changed: the wall and cell exits stay valid
   schedule(i);
 }
 
 void Domain::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, rules_, *sink_);
+  edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, *sink_);
   predict_all(i, t);
 }
 
@@ -327,16 +318,16 @@ void Domain::restore() {
 }
 
 void Domain::set_amplitude(double amplitude, double now) {
-  const double phase = drive_.omega * now + drive_.phase;
-  const double delta = (amplitude - drive_.amplitude) * std::sin(phase);
-  drive_.amplitude = amplitude;
+  const double phase = k_.drive.omega * now + k_.drive.phase;
+  const double delta = (amplitude - k_.drive.amplitude) * std::sin(phase);
+  k_.drive.amplitude = amplitude;
   const std::size_t n = spheres_.size();
   for (std::uint32_t i = 0; i < n; ++i)
     if (known_[i]) spheres_[i].z += delta;
   for (std::uint32_t i = 0; i < n; ++i) {
     if (!known_[i]) continue;
     const Sphere& s = spheres_[i];
-    const kernels::PlateContact pc = kernels::predict_plate_contact(s.t, s.z, s.vz, g_, now, gap_, drive_);
+    const kernels::PlateContact pc = kernels::predict_plate_contact(s.t, s.z, s.vz, k_.g, now, k_.gap, k_.drive);
     plans_[i].t_plate = pc.time;
     plans_[i].plate_side = static_cast<std::uint8_t>(pc.side);
     schedule(i);
@@ -344,7 +335,7 @@ void Domain::set_amplitude(double amplitude, double now) {
 }
 
 void Domain::rebase(double delta) {
-  drive_.phase = std::remainder(drive_.phase + drive_.omega * delta, 2.0 * M_PI);
+  k_.drive.phase = std::remainder(k_.drive.phase + k_.drive.omega * delta, 2.0 * M_PI);
   const std::size_t n = spheres_.size();
   queue_.reset(n);  // every key moves back by delta (as in the serial engine)
   for (std::uint32_t i = 0; i < n; ++i) {

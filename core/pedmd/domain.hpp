@@ -20,7 +20,7 @@
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/cell_grid.hpp"
-#include "core/edmd/collision_rules.hpp"
+#include "core/edmd/event_constants.hpp"
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
@@ -86,7 +86,7 @@ class Domain {
   std::uint8_t cell_role(std::uint32_t cell) const { return column_role_[column_of(cell)]; }
   const std::vector<std::uint8_t>& column_roles() const { return column_role_; }
   const edmd::CellGrid& grid() const { return grid_; }
-  const kernels::PlateDrive& drive() const { return drive_; }
+  const kernels::PlateDrive& drive() const { return k_.drive; }
 
   /// Spheres touched this window while in (or on entering) a band column, and for each
   /// whether it ends the window in an owned column (set by finish_window()).
@@ -120,10 +120,7 @@ class Domain {
   void process_next();
   void advance_sphere(edmd::Sphere& s, double t) const;
   /// The shared prediction rules over this engine's records (core/edmd/plan_predictor.hpp).
-  edmd::PlanPredictor predictor() {
-    return {spheres_.data(), plans_.data(), grid_, {scene_.Lx, scene_.Ly, slit_, g_, sigma2_},
-            slit_, wall_lo_, wall_hi_, g_, gap_, drive_};
-  }
+  edmd::PlanPredictor predictor() { return k_.predictor(spheres_.data(), plans_.data(), grid_); }
   /// Re-predicts sphere i's plan after any change of its velocity, and schedules it.
   void predict_all(std::uint32_t i, double t) {
     predictor().predict_all(i, t);
@@ -156,12 +153,7 @@ class Domain {
 
   Scene scene_;
   int index_;
-  kernels::PlateDrive drive_;
-  kernels::PlateGap gap_;
-  double sigma_, sigma2_, g_;
-  edmd::CollisionRules rules_;
-  double wall_lo_, wall_hi_;
-  bool slit_;
+  edmd::EventConstants k_;  ///< the scene's constants of the event rules
   std::vector<edmd::Sphere> spheres_;
   std::vector<edmd::Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
