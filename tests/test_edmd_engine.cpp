@@ -156,6 +156,37 @@ TEST(EdmdEngine, DomainStripsDoNotChangeTheSerialEventSequence) {
   for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << "event " << k;
 }
 
+TEST(EdmdEngine, SteppingEventByEventRunsTheSameEventsAsAdvanceTo) {
+  Scene s = parse_scene("[geometry]\nL = 16\n", "t", {"driving.amplitude=0.05"});
+  std::vector<edmd::EventRecord> a, b;
+  edmd::EdmdOptions oa, ob;
+  oa.event_log = &a;
+  ob.event_log = &b;
+  CalendarEngine whole(s, start(s, 1.0, 0.0, 7), 1.0, oa);
+  CalendarEngine stepped(s, start(s, 1.0, 0.0, 7), 1.0, ob);
+  whole.advance_to(2.0);
+  ASSERT_GT(a.size(), 1000u);
+  std::size_t steps = 0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    // A step that pops a stale pair prediction re-predicts it and logs no event.
+    while (b.size() == k && steps < 4 * a.size()) {
+      stepped.step();
+      ++steps;
+    }
+    ASSERT_EQ(b.size(), k + 1);
+    ASSERT_EQ(b[k], a[k]) << "event " << k;
+    ASSERT_EQ(stepped.time(), a[k].time) << "the clock stops at the event, event " << k;
+  }
+  EXPECT_GT(steps, a.size());  // stale predictions were among the steps
+  stepped.advance_to(2.0);      // what is left before t = 2 is stale predictions only
+  EXPECT_EQ(b.size(), a.size());
+  ParticleSnapshot p, q;
+  whole.snapshot(p);
+  stepped.snapshot(q);
+  EXPECT_EQ(p.x, q.x);
+  EXPECT_EQ(p.vz, q.vz);
+}
+
 TEST(EdmdEngine, QuenchCarriesTheLayerWithThePlates) {
   // Phase pi/2: the plates jump by A_F - A_I = -0.048 at t = 0; every gap must be unchanged.
   Scene s = parse_scene("[geometry]\nL = 20\n", "t", {"driving.amplitude=0.05", "driving.quench_to=0.002"});

@@ -254,8 +254,7 @@ void EventDrivenEngine<Queue>::advance_to(double t_abs) {
   double last = -inf;
   std::uint64_t same = 0;
   for (;;) {
-    double t_next = inf;
-    for (auto& q : queues_) t_next = std::min(t_next, q.top_time());
+    const double t_next = next_entry_time();
     if (!(t_next < t_stop)) break;
     if (t_next == last) {
       if (++same > stall_limit)
@@ -270,6 +269,22 @@ void EventDrivenEngine<Queue>::advance_to(double t_abs) {
     process_next();
   }
   now_ = t_stop;
+}
+
+template <class Queue>
+double EventDrivenEngine<Queue>::next_entry_time() {
+  double t = inf;
+  for (auto& q : queues_) t = std::min(t, q.top_time());
+  return t;
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::step() {
+  if (now_ > rebase_interval) rebase();
+  const double t_next = next_entry_time();
+  if (!(t_next < inf)) return;
+  now_ = t_next;
+  process_next();
 }
 
 template <class Queue>

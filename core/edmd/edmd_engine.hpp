@@ -64,6 +64,12 @@ class EventDrivenEngine final : public Engine {
   std::vector<std::pair<std::string, double>> extra_stats() const override;
 
   /// Total events executed, by kind (pair, plate, wall, cell, stale pair predictions).
+  /// Processes the one next calendar entry, whatever its time, and leaves the clock at it
+  /// (nothing if none is pending): an event, or a stale pair prediction, which is re-predicted
+  /// and logs no event. The unit of work of benchmarks that drive engines entry by entry
+  /// (benchmarks/bench_edmd_interleave.cpp); the same events as advance_to.
+  void step();
+
   const Tally& totals() const { return totals_; }
   std::uint64_t stale_events() const { return stale_; }
   const kernels::PlateDrive& drive() const { return k_.drive; }
@@ -74,6 +80,7 @@ class EventDrivenEngine final : public Engine {
 
  private:
   void process_next();
+  double next_entry_time();  ///< earliest entry of all calendars (they settle lazily)
   void advance_sphere(Sphere& s, double t) const;
   /// The shared prediction rules over this engine's records (core/edmd/plan_predictor.hpp).
   edmd::PlanPredictor predictor() { return k_.predictor(spheres_.data(), plans_.data(), grid_); }
