@@ -63,13 +63,13 @@ class EventDrivenEngine final : public Engine {
   int domains() const override { return static_cast<int>(queues_.size()); }
   std::vector<std::pair<std::string, double>> extra_stats() const override;
 
-  /// Total events executed, by kind (pair, plate, wall, cell, stale pair predictions).
   /// Processes the one next calendar entry, whatever its time, and leaves the clock at it
   /// (nothing if none is pending): an event, or a stale pair prediction, which is re-predicted
   /// and logs no event. The unit of work of benchmarks that drive engines entry by entry
   /// (benchmarks/bench_edmd_interleave.cpp); the same events as advance_to.
   void step();
 
+  /// Total events executed, by kind (pair, plate, wall, cell, stale pair predictions).
   const Tally& totals() const { return totals_; }
   std::uint64_t stale_events() const { return stale_; }
   const kernels::PlateDrive& drive() const { return k_.drive; }
