@@ -43,8 +43,8 @@ struct EventConstants {
 
   /// The shared prediction rules (plan_predictor.hpp) over an engine's records.
   PlanPredictor predictor(Sphere* spheres, Plan* plans, const CellGrid& grid) const {
-    return {spheres, plans, grid, {rules.Lx, rules.Ly, slit, g, sigma2}, slit, wall_lo, wall_hi,
-            g, gap, drive};
+    return {spheres, plans, grid, {rules.Lx, rules.Ly, slit, g, sigma2}, wall_lo, wall_hi, gap,
+            drive};
   }
 };
 

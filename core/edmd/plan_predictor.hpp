@@ -21,10 +21,8 @@ struct PlanPredictor {
   Sphere* spheres;
   Plan* plans;
   const CellGrid& grid;
-  PairScanGeometry pairs;
-  bool slit;
+  PairScanGeometry pairs;   ///< also the geometry (slit) and gravity of the other rules
   double wall_lo, wall_hi;  ///< side walls (slit)
-  double g;
   kernels::PlateGap gap;
   kernels::PlateDrive drive;
 
@@ -35,28 +33,28 @@ struct PlanPredictor {
   /// After any change of i's velocity: wall and cell exits, pairs, then the plate contact up
   /// to those (plan_rules.hpp, deferred plate prediction).
   void predict_all(std::uint32_t i, double t) const {
-    predict_flight(plans[i], spheres[i], grid, slit, wall_lo, wall_hi);
+    predict_flight(plans[i], spheres[i], grid, pairs.slit, wall_lo, wall_hi);
     predict_vertical(i, t);
   }
   /// After a change of the vertical velocity alone (a plate contact): pairs and plate; the
   /// exits of the unchanged horizontal flight stay valid.
   void predict_vertical(std::uint32_t i, double t) const {
     predict_pairs(i, t);
-    predict_plate(plans[i], spheres[i], t, g, gap, drive);  // last: up to the others
+    predict_plate(plans[i], spheres[i], t, pairs.g, gap, drive);  // last: up to the others
   }
   /// predict_all(i) and predict_all(j) after their collision, the two pair scans in one walk.
   void predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t) const {
-    predict_flight(plans[i], spheres[i], grid, slit, wall_lo, wall_hi);
-    predict_flight(plans[j], spheres[j], grid, slit, wall_lo, wall_hi);
+    predict_flight(plans[i], spheres[i], grid, pairs.slit, wall_lo, wall_hi);
+    predict_flight(plans[j], spheres[j], grid, pairs.slit, wall_lo, wall_hi);
     predict_pairs_of_two(spheres, grid, pairs, i, plans[i], j, plans[j], t);
-    predict_plate(plans[i], spheres[i], t, g, gap, drive);
-    predict_plate(plans[j], spheres[j], t, g, gap, drive);
+    predict_plate(plans[i], spheres[i], t, pairs.g, gap, drive);
+    predict_plate(plans[j], spheres[j], t, pairs.g, gap, drive);
   }
   /// After i crossed into a new cell in direction dir (0: -x, 1: +x, 2: -y, 3: +y): its next
   /// cell exit, and the pairs in the row or column of cells that just became adjacent (the
   /// only cells that can hold new partners).
   void predict_after_cell_crossing(std::uint32_t i, double t, std::uint8_t dir) const {
-    predict_cell_exit(plans[i], spheres[i], grid, slit);
+    predict_cell_exit(plans[i], spheres[i], grid, pairs.slit);
     switch (dir) {
       case 0:
         scan_pairs(spheres, grid, pairs, i, plans[i], t, -1, -1, -1, 1);
