@@ -1,7 +1,13 @@
 #!/usr/bin/python3
-"""Event-driven engine throughput: events/s by kind and peak memory for the bulk steady
-states (issue: engine, "Benchmarks"). A fixed workload per case: equilibrate, then a
-production window; figures are those of the production window, from `shaker --json`.
+"""Event-driven engine throughput: events/s by kind and peak memory for the bulk steady states
+(issue: engine, "Benchmarks"). A fixed workload per case: equilibrate, then a production
+window of about --events counted events (pair + plate); figures are those of the production
+window, from `shaker --json`.
+
+The window is sized by events, not by time: the event rate per tau0 differs by more than ten
+between A1 and A3 (about 34 events per sphere per tau0 at A3, 2-3 at A1), so a fixed time
+would measure A1 over a tenth of a second. A short probe run (same equilibration, production
+--probe tau0) gives the case's rate; the measured run then lasts events / rate.
 
     benchmarks/edmd_throughput.py [--shaker build/drivers/shaker] [--sizes 100 400]
 """
@@ -14,28 +20,46 @@ import tempfile
 AMPLITUDES = {"A1": 0.002, "A2": 0.005, "A3": 0.05}
 
 
+def run_case(shaker, L, amplitude, equilibrate, t, threads, seed):
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [shaker, "bulk", "--L", str(L), "--amplitude", str(amplitude),
+               "--equilibrate", str(equilibrate), "--time", str(t), "--quiet", "--json",
+               "--threads", str(threads), "--seed", str(seed), "--out", f"{d}/bench.h5",
+               "--sample-interval", str(t)]
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shaker", default="build/drivers/shaker")
     ap.add_argument("--sizes", type=float, nargs="+", default=[100.0, 400.0])
-    ap.add_argument("--amplitudes", nargs="+", default=list(AMPLITUDES))
+    ap.add_argument("--amplitudes", nargs="+", default=list(AMPLITUDES), choices=list(AMPLITUDES))
     ap.add_argument("--equilibrate", type=float, default=20.0)
-    ap.add_argument("--time", type=float, default=None, help="production time (default: 2e6 events' worth)")
+    ap.add_argument("--events", type=float, default=4e6,
+                    help="counted events (pair + plate) in the production window (default 4e6)")
+    ap.add_argument("--probe", type=float, default=0.5, help="production time of the probe run (tau0)")
+    ap.add_argument("--time", type=float, default=None, help="fixed production time instead of --events")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    if args.events <= 0 or args.probe <= 0:
+        ap.error("--events and --probe must be > 0")
     rows = []
     for L in args.sizes:
         for name in args.amplitudes:
-            t = args.time if args.time else (20.0 if L <= 100 else 2.0)
-            with tempfile.TemporaryDirectory() as d:
-                cmd = [args.shaker, "bulk", "--L", str(L), "--amplitude", str(AMPLITUDES[name]),
-                       "--equilibrate", str(args.equilibrate), "--time", str(t), "--quiet", "--json",
-                       "--threads", str(args.threads), "--out", f"{d}/bench.h5", "--sample-interval", str(t)]
-                out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-            j = json.loads(out)
+            A = AMPLITUDES[name]
+            t = args.time
+            if t is None:
+                probe = run_case(args.shaker, L, A, args.equilibrate, args.probe, args.threads, args.seed)
+                counted = probe["events"]["pair"] + probe["events"]["plate"]
+                t = args.events * probe["simulated_time"] / max(counted, 1)
+            j = run_case(args.shaker, L, A, args.equilibrate, t, args.threads, args.seed)
             w = j["wall_seconds"]
-            rows.append({"L": L, "amplitude": name, "N": j["N"], "events_per_second": j["events_per_second"],
+            rows.append({"L": L, "amplitude": name, "N": j["N"], "production_time": t,
+                         "events_per_second": j["events_per_second"],
+                         "counted_events": j["events"]["pair"] + j["events"]["plate"],
                          "pair_per_s": j["events"]["pair"] / w, "plate_per_s": j["events"]["plate"] / w,
                          "cell_per_s": j["events"]["cell"] / w,
                          "bytes_per_sphere": j["peak_memory_bytes"] / j["N"], "wall_seconds": w,
@@ -45,6 +69,7 @@ def main():
                 print(f"L={L:5.0f} {name} N={r['N']:6d}  {r['events_per_second']:.3e} events/s "
                       f"(pair {r['pair_per_s']:.2e}, plate {r['plate_per_s']:.2e}; cell crossings "
                       f"{r['cell_per_s']:.2e}/s not counted)  {r['bytes_per_sphere']:.0f} B/sphere peak RSS  "
+                      f"[{r['counted_events']:.2e} events in {r['production_time']:.3g} tau0, {w:.2f} s]  "
                       f"T={r['temperature']:.4g} r_c={r['collision_rate']:.3g}", flush=True)
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
