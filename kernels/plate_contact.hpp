@@ -238,10 +238,12 @@ struct Window {
 };
 
 /// Roots s1 <= s2 of z0 + vz s - g s^2 / 2 = level (g > 0), with dz = z0 - level. False if none.
-inline bool parabola_level(double dz, double vz, double g, double& s1, double& s2) {
+/// `speed` is the sphere's speed |vz - g s| at either root, sqrt(vz^2 + 2 g dz).
+inline bool parabola_level(double dz, double vz, double g, double& s1, double& s2, double& speed) {
   const double disc = vz * vz + 2.0 * g * dz;
   if (disc < 0.0) return false;
   const double sq = std::sqrt(disc);
+  speed = sq;
   if (vz >= 0.0) {
     const double q = vz + sq;
     s2 = q / g;
@@ -309,8 +311,8 @@ inline double static_side(double dz, double vz, double g, double s_from, double 
   // Top: only an upward crossing (the smaller root) that still lies ahead.
   if (f1 >= 0.0) return kInf;  // falling, or leaving: with g >= 0 it never rises again
   if (g > 0.0) {
-    double s1 = 0.0, s2 = 0.0;
-    if (!parabola_level(dz, vz, g, s1, s2)) return kInf;
+    double s1 = 0.0, s2 = 0.0, speed = 0.0;
+    if (!parabola_level(dz, vz, g, s1, s2, speed)) return kInf;
     return s1 >= s_from ? s1 : kInf;
   }
   return std::max(-dz / vz, s_from);
@@ -359,17 +361,25 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
   Window wt{0.0, 0.0};
   bool has_t = false;
   if (g > 0.0) {
-    double r1 = 0.0, r2 = 0.0;
-    if (!parabola_level(z0 - up_b, vz, g, r1, r2)) {
+    // A window that the sphere leaves faster than a plate can move holds no root: there the
+    // gap only grows from its value at s_from (>= 0 up to roundoff), so the search of that
+    // window would end without a contact (or "leaving" one just processed). Such windows are
+    // skipped. The plate speed is at most |A| w; the sphere's speed only decreases (g > 0).
+    // Right after a bounce, the common case at A3, this saves the search's evaluations.
+    const double plate_speed = a * std::abs(w) * (1.0 + 1e-9) + 1e-12;
+    double r1 = 0.0, r2 = 0.0, exit_speed = 0.0;
+    if (!parabola_level(z0 - up_b, vz, g, r1, r2, exit_speed)) {
       wb[nb++] = {s_from, kInf};
     } else {
-      if (s_from < r1) wb[nb++] = {s_from, r1};     // rising out of the band
+      // Rising out of the band: the slowest point is the exit r1, at speed exit_speed.
+      if (s_from < r1 && !(exit_speed > plate_speed)) wb[nb++] = {s_from, r1};
       wb[nb++] = {std::max(s_from, r2), kInf};      // falling into it
     }
-    double q1 = 0.0, q2 = 0.0;
-    if (parabola_level(z0 - low_t, vz, g, q1, q2) && q2 >= s_from) {
+    double q1 = 0.0, q2 = 0.0, entry_speed = 0.0;
+    if (parabola_level(z0 - low_t, vz, g, q1, q2, entry_speed) && q2 >= s_from) {
       wt = {std::max(s_from, q1), q2};
-      has_t = true;
+      // Already in the top band and falling away from it: the fastest rise is at s_from.
+      has_t = !(s_from > q1 && -(vz - g * s_from) > plate_speed);
     }
   } else {  // g == 0: straight flight
     const double z_from = z0 + vz * s_from;

@@ -520,6 +520,69 @@ TEST(PlateContactAfterCollision, ReturnsTheNextContactNotTheOneJustProcessed) {
   EXPECT_EQ(st.failures, 0);
 }
 
+// A sphere that leaves a plate's band of reach faster than the plate can move (|A| w) cannot
+// be caught in that band: the kernel skips the search of that window. Departures straddling
+// that speed, right after a bounce and from within the band later on, against the reference.
+TEST(PlateContactAfterCollision, FastDepartureFromTheBandIsNotCaughtInIt) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const double amplitudes[] = {0.002, 0.005, 0.05, 0.2};
+  Stats st;
+  long skippable = 0;
+  for (int k = 0; k < 4000; ++k) {
+    Case c;
+    c.gap = kGap;
+    const double A = amplitudes[k % 4];
+    c.drive = {A, kOmega, 2.0 * kPi * U(rng)};
+    c.g = 1.0;
+    c.t0 = 10.0 * U(rng);
+    const double plate_speed = A * kOmega;
+    // Outgoing relative speed from 0.1 to 10 times the plate's top speed.
+    const double u = plate_speed * std::pow(10.0, -1.0 + 2.0 * U(rng));
+    const bool bottom = (k / 4) % 2 == 0;
+    const double off = plate_offset(c.drive, c.t0), wp = plate_velocity(c.drive, c.t0);
+    c.z0 = bottom ? c.gap.z_lo + off : c.gap.z_hi + off;
+    c.vz = bottom ? wp + u : wp - u;
+    // Half of the cases search from later on, while the sphere may still be in the band.
+    c.t_from = (k / 8) % 2 == 0 ? c.t0 : c.t0 + 0.3 * A / std::max(u, 1e-3) * U(rng);
+    const PlateSide side = bottom ? PlateSide::bottom : PlateSide::top;
+    // Is this a window the kernel skips? The speed of the sphere where it leaves the band of
+    // reach (bottom), or from t_from on (top), beyond the plate's top speed.
+    const double level = bottom ? c.gap.z_lo + A : c.gap.z_hi - A;
+    const double v_from = v_at(c, c.t_from), z_from = z_at(c, c.t_from);
+    const bool in_band = bottom ? z_from < level : z_from > level;
+    const double disc = v_from * v_from - 2.0 * c.g * (level - z_from);
+    const GapFn Gs = relative_gap(c, side);
+    const GapFn Go = plain_gap(c, bottom ? PlateSide::top : PlateSide::bottom);
+    const double tau_from = c.t_from - c.t0;
+    std::vector<double> pre;
+    for (double x = 1e-15; x < 1e-4; x *= 1.05) pre.push_back(tau_from + x);
+    pre.push_back(tau_from + 1e-4);
+    if (tau_from > 0.0) {
+      // Searching from later on needs a valid state there: the sphere not re-caught by the
+      // plate in between (its gap stayed open, and is open at t_from).
+      double min_gap = Gs.f(tau_from);
+      for (double x = 1e-15; x < tau_from; x *= 1.05) min_gap = std::min(min_gap, Gs.f(x));
+      for (int i = 1; i <= 200; ++i) min_gap = std::min(min_gap, Gs.f(tau_from * i / 200.0));
+      if (!(min_gap > 0.0)) continue;
+    }
+    if (in_band && (bottom ? disc > 0.0 && std::sqrt(disc) > plate_speed : -v_from > plate_speed))
+      ++skippable;
+    const Reference ref = bottom ? reference(c, Gs, Go, tau_from + 1e-4, 1e5, pre, {})
+                                 : reference(c, Go, Gs, tau_from + 1e-4, 1e5, {}, pre);
+    check(c, ref, st, bottom ? &Gs : &Go, bottom ? &Go : &Gs);
+    const PlateContact got = run(c);
+    if (tau_from == 0.0 && got.time <= c.t_from)
+      st.fail("returned the contact just processed: " + describe(c, got, ref));
+  }
+  report("fast departure", st);
+  EXPECT_EQ(st.failures, 0);
+  // The cases straddle the skip: both kinds are well represented.
+  EXPECT_GT(st.cases, 3000);
+  EXPECT_GT(skippable, st.cases / 4);
+  EXPECT_LT(skippable, 3 * st.cases / 4);
+}
+
 TEST(PlateContactAfterCollision, ZeroOrInwardRelativeVelocityOnThePlateIsContactNow) {
   const PlateDrive d{0.05, kOmega, 1.0};
   const double t0 = 3.0;
