@@ -483,17 +483,33 @@ inline PlateContact predict_plate_contact_before(double t0, double z0, double vz
                                                  double t_from, double t_limit,
                                                  const PlateGap& gap, const PlateDrive& drive) {
   if (t_limit < detail::kInf && drive.amplitude != 0.0 && drive.omega != 0.0) {
-    // Quick exclusion, no square root: over the h until the horizon the centre moves at most
-    // max(v, 0) h up and max(-v, 0) h + g h^2 / 2 down (g >= 0). If that keeps it out of both
-    // bands of reach (within |A| of a plate's rest position, with a margin far above roundoff)
-    // no contact can come before the horizon, which is what the full search would conclude.
+    // Quick exclusion, no square root. Over the h until the horizon the centre flies a concave
+    // parabola (g >= 0): its lowest point is an end point, its highest the apex or an end
+    // point. If the flight stays out of a plate's band of reach (within |A| of the plate's rest
+    // position, with a margin far above roundoff) that plate cannot be touched before the
+    // horizon. Nor can it be while the sphere leaves the band faster than the plate can move
+    // (|A| w; within the band the gap only grows, see predict_plate_contact_impl): the common
+    // case right after a bounce. Either way the full search would find no contact either.
     const double s_from = std::max(t_from - t0, 0.0);
     const double h = (t_limit - t0) - s_from;
     const double zf = z0 + s_from * (vz - 0.5 * g * s_from);
     const double vf = vz - g * s_from;
     const double a = std::abs(drive.amplitude) + 1e-9;
-    if (h >= 0.0 && zf - (std::max(-vf, 0.0) * h + 0.5 * g * h * h) > gap.z_lo + a &&
-        zf + std::max(vf, 0.0) * h < gap.z_hi - a)
+    const double up_b = gap.z_lo + a, low_t = gap.z_hi - a;
+    const double plate_speed = std::abs(drive.amplitude * drive.omega) * (1.0 + 1e-9) + 1e-12;
+    const double z_end = zf + h * (vf - 0.5 * g * h);
+    // Bottom: above the band all along, or rising out of it at more than the plate speed at
+    // its exit (speed^2 there = vf^2 - 2 g (up_b - zf)) and above it at the horizon.
+    const bool bottom_clear =
+        std::min(zf, z_end) > up_b ||
+        (vf > 0.0 && z_end > up_b && vf * vf - 2.0 * g * (up_b - zf) > plate_speed * plate_speed);
+    // Top: below the band all along (apex zf + vf^2 / 2g if it comes before the horizon), or
+    // falling away from it faster than the plate speed (the slowest point is the start).
+    const bool apex_inside = vf > 0.0 && vf < g * h;
+    const bool below_top =
+        apex_inside ? vf * vf < 2.0 * g * (low_t - zf) : std::max(zf, z_end) < low_t;
+    const bool top_clear = below_top || -vf > plate_speed;
+    if (h >= 0.0 && bottom_clear && top_clear)
       return {t_limit, PlateSide::none};
   }
   int iterations = 0;

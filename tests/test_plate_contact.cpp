@@ -831,3 +831,46 @@ TEST(PlateContactHorizon, SameContactBeforeTheHorizonAndResumableAfterIt) {
   EXPECT_GT(deferred, 2000);
   EXPECT_GT(quick, 500);
 }
+
+TEST(PlateContactHorizon, DeparturesFromAPlateAgreeWithTheFullSearch) {
+  // Right after a bounce (and from within the band of reach later on) the quick exclusion
+  // settles most searches: the sphere leaves faster than the plate can follow. Against the
+  // full search, for departures from 0.1 to 10 times the plate's top speed, with horizons.
+  using shaker::kernels::predict_plate_contact_before;
+  std::mt19937_64 rng(78);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const double amplitudes[] = {0.002, 0.005, 0.05, 0.2};
+  int before = 0, deferred = 0, in_band_deferred = 0;
+  for (int k = 0; k < 40000; ++k) {
+    Case c;
+    c.gap = kGap;
+    const double A = amplitudes[k % 4];
+    c.drive = {A, kOmega, 2.0 * kPi * U(rng)};
+    c.g = (k % 5 == 0) ? 0.0 : 1.0;
+    c.t0 = 10.0 * U(rng);
+    const double u = A * kOmega * std::pow(10.0, -1.0 + 2.0 * U(rng));
+    const bool bottom = (k / 4) % 2 == 0;
+    const double off = plate_offset(c.drive, c.t0), wp = plate_velocity(c.drive, c.t0);
+    c.z0 = bottom ? c.gap.z_lo + off : c.gap.z_hi + off;
+    c.vz = bottom ? wp + u : wp - u;
+    c.t_from = (k / 8) % 2 == 0 ? c.t0 : c.t0 + 0.3 * A / u * U(rng);
+    const PlateContact full = predict_plate_contact(c.t0, c.z0, c.vz, c.g, c.t_from, c.gap, c.drive);
+    const double limit = c.t_from + 0.3 * U(rng) * U(rng);
+    const PlateContact h =
+        predict_plate_contact_before(c.t0, c.z0, c.vz, c.g, c.t_from, limit, c.gap, c.drive);
+    if (full.time < limit) {
+      ++before;
+      ASSERT_EQ(h.time, full.time) << "case " << k;
+      ASSERT_EQ(h.side, full.side) << "case " << k;
+      continue;
+    }
+    ++deferred;
+    ASSERT_EQ(h.time, limit) << "case " << k;
+    ASSERT_EQ(h.side, PlateSide::none) << "case " << k;
+    const double z_from = z_at(c, c.t_from);
+    if (bottom ? z_from < c.gap.z_lo + A : z_from > c.gap.z_hi - A) ++in_band_deferred;
+  }
+  EXPECT_GT(before, 2000);
+  EXPECT_GT(deferred, 2000);
+  EXPECT_GT(in_band_deferred, 2000);
+}
