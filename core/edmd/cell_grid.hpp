@@ -106,6 +106,8 @@ class CellGrid {
 
   std::uint32_t count(std::uint32_t cell) const { return rows_[cell].count; }
   const Row& row(std::uint32_t cell) const { return rows_[cell]; }
+  /// All rows, cell index order (a block row of cells is contiguous).
+  const Row* rows() const { return rows_.data(); }
   /// Members of a cell beyond the three of its row (call only when count > inline_slots).
   const std::vector<std::uint32_t>& overflow(std::uint32_t cell) const {
     return overflow_.at(cell);

@@ -168,13 +168,95 @@ inline constexpr UnionWalk union_walks[9] = {
     union_walk(-1, -1), union_walk(0, -1), union_walk(1, -1), union_walk(-1, 0), union_walk(0, 0),
     union_walk(1, 0),   union_walk(-1, 1), union_walk(0, 1),  union_walk(1, 1)};
 
+/// The members of a W x H block of cells inside the grid, its first (lowest) cell `first`,
+/// appended to out in cell order and, within a cell, in member order; a block that holds the
+/// sphere's own cell (at block position Own, row-major; -1: none) leaves `self` out the way
+/// CandidateBatch::add_cell does (the cell's last member takes its place). The candidates and
+/// their order are those of add_cell over the same cells, so both paths predict bit-identical
+/// plans. Returns false if a cell holds more members than its row (the caller then takes the
+/// general path; out is left with garbage, written in bounds).
+///
+/// Why: this is the common case of every scan (no wrap, no wall, no crowded cell, at most 27
+/// candidates), and without the general path's per-cell checks (batch full, crowded cell, own
+/// cell, image index) a cell costs a 16-byte copy and an add (docs/benchmarks.md).
+template <int W, int H, int Own>
+[[gnu::always_inline]] inline bool gather_block(const CellGrid& grid, std::uint32_t first,
+                                                std::uint32_t self, std::uint32_t* out, int& n) {
+  static_assert(W * H <= 9 && Own < W * H);
+  const CellGrid::Row* rows = grid.rows();
+  bool crowded = false;
+  int m = n;
+#pragma GCC unroll 9
+  for (int k = 0; k < W * H; ++k) {
+    CellGrid::Row r;
+    std::memcpy(&r, rows + first + static_cast<std::uint32_t>((k / W) * grid.nx() + k % W),
+                sizeof r);
+    std::memcpy(out + m, &r, sizeof r);  // the members, then the count in a slot past them
+    crowded |= r.count > CellGrid::inline_slots;
+    const int count = static_cast<int>(std::min<std::uint32_t>(r.count, CellGrid::inline_slots));
+    if (k == Own) {  // count >= 1 (self is a member); position clamped only for a crowded cell
+      const int pos = static_cast<int>(std::min<std::uint32_t>(grid.position(self), 2));
+      out[m + pos] = out[m + count - 1];
+      m += count - 1;
+    } else {
+      m += count;
+    }
+  }
+  n = m;
+  return !crowded;
+}
+
+/// Merges into p the collisions of flight a (sphere i at t) with the candidates, no image shift.
+inline void predict_block(const Sphere* spheres, const PairScanGeometry& geo, const FlightAt& a,
+                          Plan& p, double t, const std::uint32_t* cand, int n) {
+  for (int k = 0; k < n; ++k) __builtin_prefetch(spheres + cand[k]);
+  for (int k = 0; k < n; ++k) {
+    const Sphere& sj = spheres[cand[k]];
+    merge_pair(p, pair_time(a, sj, t, 0.0, 0.0, geo), cand[k], sj.count);
+  }
+}
+
+/// The general scan of scan_pairs (any block, wraps, walls, crowded cells).
+inline void scan_pairs_general(const Sphere* spheres, const CellGrid& grid,
+                               const PairScanGeometry& geo, std::uint32_t i, Plan& p, double t,
+                               int dx_first, int dx_last, int dy_first, int dy_last);
+
 /// Merges into p (earliest pair prediction and runner-up, with the partners' collision counts)
 /// the collisions of sphere i with every sphere of the cells (cx + dx, cy + dy), dx in
 /// [dx_first, dx_last], dy in [dy_first, dy_last], around i's cell, predicted at time t.
 /// Candidates are gathered first (their records prefetched), then predicted in that order.
+/// The engines' three blocks (3 x 3 around the cell, and the 1 x 3 and 3 x 1 rows a cell
+/// crossing makes adjacent) inside the grid take gather_block; the rest the general path.
 inline void scan_pairs(const Sphere* spheres, const CellGrid& grid, const PairScanGeometry& geo,
                        std::uint32_t i, Plan& p, double t, int dx_first, int dx_last, int dy_first,
                        int dy_last) {
+  const std::uint32_t own = spheres[i].cell;
+  const int cx = grid.cx(own), cy = grid.cy(own);
+  const int w = dx_last - dx_first + 1, h = dy_last - dy_first + 1;
+  if (cx + dx_first >= 0 && cx + dx_last < grid.nx() && cy + dy_first >= 0 &&
+      cy + dy_last < grid.ny()) {
+    const auto first =
+        static_cast<std::uint32_t>(static_cast<int>(own) + dy_first * grid.nx() + dx_first);
+    std::uint32_t cand[9 * CellGrid::inline_slots + 4];
+    int n = 0;
+    bool fits = false;
+    if (w == 3 && h == 3 && dx_first == -1 && dy_first == -1)
+      fits = gather_block<3, 3, 4>(grid, first, i, cand, n);
+    else if (w == 1 && h == 3 && dx_first != 0)
+      fits = gather_block<1, 3, -1>(grid, first, i, cand, n);
+    else if (w == 3 && h == 1 && dy_first != 0)
+      fits = gather_block<3, 1, -1>(grid, first, i, cand, n);
+    if (fits) {
+      predict_block(spheres, geo, flight_at(spheres[i], t, geo.g), p, t, cand, n);
+      return;
+    }
+  }
+  scan_pairs_general(spheres, grid, geo, i, p, t, dx_first, dx_last, dy_first, dy_last);
+}
+
+inline void scan_pairs_general(const Sphere* spheres, const CellGrid& grid,
+                               const PairScanGeometry& geo, std::uint32_t i, Plan& p, double t,
+                               int dx_first, int dx_last, int dy_first, int dy_last) {
   CandidateBatch batch;
   double shift_x[9], shift_y[9];
   int ncell = 0;
@@ -225,6 +307,23 @@ inline bool scan_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
   if (grid.nx() < 4 || grid.ny() < 4) return false;
   const std::uint32_t cell_i = spheres[i].cell, cell_j = spheres[j].cell;
   const int cx = grid.cx(cell_i), cy = grid.cy(cell_i);
+  {
+    // Both 3 x 3 blocks inside the grid (the common case): two plain block scans.
+    const int cxj = grid.cx(cell_j), cyj = grid.cy(cell_j);
+    const int nx = grid.nx(), ny = grid.ny();
+    if (std::min(cx, cxj) >= 1 && std::max(cx, cxj) < nx - 1 && std::min(cy, cyj) >= 1 &&
+        std::max(cy, cyj) < ny - 1) {
+      std::uint32_t cand_i[9 * CellGrid::inline_slots + 4], cand_j[9 * CellGrid::inline_slots + 4];
+      int ni = 0, nj = 0;
+      const auto below_left = static_cast<std::uint32_t>(nx + 1);
+      if (gather_block<3, 3, 4>(grid, cell_i - below_left, i, cand_i, ni) &&
+          gather_block<3, 3, 4>(grid, cell_j - below_left, j, cand_j, nj)) {
+        predict_block(spheres, geo, flight_at(spheres[i], t, geo.g), pi, t, cand_i, ni);
+        predict_block(spheres, geo, flight_at(spheres[j], t, geo.g), pj, t, cand_j, nj);
+        return true;
+      }
+    }
+  }
   // j's cell as an offset from i's, in -1..1 (neighbours; across the periodic seam too).
   int djx = grid.cx(cell_j) - cx, djy = grid.cy(cell_j) - cy;
   if (djx > 1) djx -= grid.nx();
