@@ -166,3 +166,40 @@ TEST(PairScan, JointScanDeclinesGridsTooSmallForItsWalk) {
   EXPECT_FALSE(scan_pairs_of_two(b.spheres.data(), b.grid, geo, 0, a, 1, c, 1.0));
   EXPECT_EQ(a.t_pair, inf);
 }
+
+TEST(PairScan, BlockGatherEqualsTheGeneralScanBitForBit) {
+  // scan_pairs takes gather_block for blocks inside the grid without crowded cells; the
+  // general path (wraps, walls, overflowing rows) must give the same plans bit for bit, since
+  // the serial and parallel engines may take different paths for the same sphere.
+  const int blocks[5][4] = {{-1, 1, -1, 1}, {-1, -1, -1, 1}, {1, 1, -1, 1}, {-1, 1, -1, -1},
+                            {-1, 1, 1, 1}};
+  int gathered = 0, general = 0;
+  for (const double density : {0.5, 2.0})
+    for (bool slit : {false, true}) {
+      const Box b = random_box(12.0, 10.0, slit, slit ? 21 : 22, density);
+      const PairScanGeometry geo{b.Lx, b.Ly, b.slit, 1.0, 1.0};
+      for (std::uint32_t i = 0; i < b.spheres.size(); ++i)
+        for (const auto& blk : blocks) {
+          Plan fast = fresh(), ref = fresh();
+          scan_pairs(b.spheres.data(), b.grid, geo, i, fast, 1.0, blk[0], blk[1], blk[2], blk[3]);
+          scan_pairs_general(b.spheres.data(), b.grid, geo, i, ref, 1.0, blk[0], blk[1], blk[2],
+                             blk[3]);
+          ASSERT_TRUE(same_bits(fast.t_pair, ref.t_pair)) << i;
+          ASSERT_TRUE(same_bits(fast.t_pair2, ref.t_pair2)) << i;
+          ASSERT_EQ(fast.partner, ref.partner) << i;
+          ASSERT_EQ(fast.partner_count, ref.partner_count) << i;
+          ASSERT_EQ(fast.partner2, ref.partner2) << i;
+          ASSERT_EQ(fast.partner2_count, ref.partner2_count) << i;
+          // Which path scan_pairs took: inside the grid and no row overflowing.
+          const int cx = b.grid.cx(b.spheres[i].cell), cy = b.grid.cy(b.spheres[i].cell);
+          bool inside = cx + blk[0] >= 0 && cx + blk[1] < b.grid.nx() && cy + blk[2] >= 0 &&
+                        cy + blk[3] < b.grid.ny();
+          for (int oy = blk[2]; inside && oy <= blk[3]; ++oy)
+            for (int ox = blk[0]; ox <= blk[1]; ++ox)
+              inside = inside && b.grid.count(b.grid.index(cx + ox, cy + oy)) <= 3;
+          (inside ? gathered : general) += 1;
+        }
+    }
+  EXPECT_GT(gathered, 1000);
+  EXPECT_GT(general, 1000);
+}
