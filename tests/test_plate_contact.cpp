@@ -520,31 +520,39 @@ TEST(PlateContactAfterCollision, ReturnsTheNextContactNotTheOneJustProcessed) {
   EXPECT_EQ(st.failures, 0);
 }
 
+/// Case k of a sphere leaving a plate (the bottom one for even k / 4) just touched at t0, at a
+/// relative speed from 0.1 to 10 times the plate's top speed (A in {0.002, 0.005, 0.05, 0.2} by
+/// k % 4), searched from t0 or (odd k / 8) from a moment later, possibly still in the band.
+/// Without gravity for k % 5 == 0 if zero_gravity.
+Case departure_case(std::mt19937_64& rng, int k, bool zero_gravity) {
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const double amplitudes[] = {0.002, 0.005, 0.05, 0.2};
+  Case c;
+  c.gap = kGap;
+  const double A = amplitudes[k % 4];
+  c.drive = {A, kOmega, 2.0 * kPi * U(rng)};
+  c.g = zero_gravity && k % 5 == 0 ? 0.0 : 1.0;
+  c.t0 = 10.0 * U(rng);
+  const double u = A * kOmega * std::pow(10.0, -1.0 + 2.0 * U(rng));
+  const bool bottom = (k / 4) % 2 == 0;
+  const double off = plate_offset(c.drive, c.t0), wp = plate_velocity(c.drive, c.t0);
+  c.z0 = bottom ? c.gap.z_lo + off : c.gap.z_hi + off;
+  c.vz = bottom ? wp + u : wp - u;
+  c.t_from = (k / 8) % 2 == 0 ? c.t0 : c.t0 + 0.3 * A / u * U(rng);
+  return c;
+}
+
 // A sphere that leaves a plate's band of reach faster than the plate can move (|A| w) cannot
 // be caught in that band: the kernel skips the search of that window. Departures straddling
 // that speed, right after a bounce and from within the band later on, against the reference.
 TEST(PlateContactAfterCollision, FastDepartureFromTheBandIsNotCaughtInIt) {
   std::mt19937_64 rng(11);
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  const double amplitudes[] = {0.002, 0.005, 0.05, 0.2};
   Stats st;
   long skippable = 0;
   for (int k = 0; k < 4000; ++k) {
-    Case c;
-    c.gap = kGap;
-    const double A = amplitudes[k % 4];
-    c.drive = {A, kOmega, 2.0 * kPi * U(rng)};
-    c.g = 1.0;
-    c.t0 = 10.0 * U(rng);
-    const double plate_speed = A * kOmega;
-    // Outgoing relative speed from 0.1 to 10 times the plate's top speed.
-    const double u = plate_speed * std::pow(10.0, -1.0 + 2.0 * U(rng));
+    const Case c = departure_case(rng, k, false);
+    const double A = c.drive.amplitude, plate_speed = A * kOmega;
     const bool bottom = (k / 4) % 2 == 0;
-    const double off = plate_offset(c.drive, c.t0), wp = plate_velocity(c.drive, c.t0);
-    c.z0 = bottom ? c.gap.z_lo + off : c.gap.z_hi + off;
-    c.vz = bottom ? wp + u : wp - u;
-    // Half of the cases search from later on, while the sphere may still be in the band.
-    c.t_from = (k / 8) % 2 == 0 ? c.t0 : c.t0 + 0.3 * A / std::max(u, 1e-3) * U(rng);
     const PlateSide side = bottom ? PlateSide::bottom : PlateSide::top;
     // Is this a window the kernel skips? The speed of the sphere where it leaves the band of
     // reach (bottom), or from t_from on (top), beyond the plate's top speed.
@@ -839,21 +847,11 @@ TEST(PlateContactHorizon, DeparturesFromAPlateAgreeWithTheFullSearch) {
   using shaker::kernels::predict_plate_contact_before;
   std::mt19937_64 rng(78);
   std::uniform_real_distribution<double> U(0.0, 1.0);
-  const double amplitudes[] = {0.002, 0.005, 0.05, 0.2};
   int before = 0, deferred = 0, in_band_deferred = 0;
   for (int k = 0; k < 40000; ++k) {
-    Case c;
-    c.gap = kGap;
-    const double A = amplitudes[k % 4];
-    c.drive = {A, kOmega, 2.0 * kPi * U(rng)};
-    c.g = (k % 5 == 0) ? 0.0 : 1.0;
-    c.t0 = 10.0 * U(rng);
-    const double u = A * kOmega * std::pow(10.0, -1.0 + 2.0 * U(rng));
+    const Case c = departure_case(rng, k, true);
+    const double A = c.drive.amplitude;
     const bool bottom = (k / 4) % 2 == 0;
-    const double off = plate_offset(c.drive, c.t0), wp = plate_velocity(c.drive, c.t0);
-    c.z0 = bottom ? c.gap.z_lo + off : c.gap.z_hi + off;
-    c.vz = bottom ? wp + u : wp - u;
-    c.t_from = (k / 8) % 2 == 0 ? c.t0 : c.t0 + 0.3 * A / u * U(rng);
     const PlateContact full = predict_plate_contact(c.t0, c.z0, c.vz, c.g, c.t_from, c.gap, c.drive);
     const double limit = c.t_from + 0.3 * U(rng) * U(rng);
     const PlateContact h =
