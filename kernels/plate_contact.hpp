@@ -255,6 +255,10 @@ inline bool parabola_level(double dz, double vz, double g, double& s1, double& s
   }
   return true;
 }
+inline bool parabola_level(double dz, double vz, double g, double& s1, double& s2) {
+  double speed;
+  return parabola_level(dz, vz, g, s1, s2, speed);
+}
 
 /// Searches one window for the first root of F by safe steps. at_start: the window begins at
 /// s_from, where the sphere may just have been reflected by this plate. Returns the contact s,
@@ -311,8 +315,8 @@ inline double static_side(double dz, double vz, double g, double s_from, double 
   // Top: only an upward crossing (the smaller root) that still lies ahead.
   if (f1 >= 0.0) return kInf;  // falling, or leaving: with g >= 0 it never rises again
   if (g > 0.0) {
-    double s1 = 0.0, s2 = 0.0, speed = 0.0;
-    if (!parabola_level(dz, vz, g, s1, s2, speed)) return kInf;
+    double s1 = 0.0, s2 = 0.0;
+    if (!parabola_level(dz, vz, g, s1, s2)) return kInf;
     return s1 >= s_from ? s1 : kInf;
   }
   return std::max(-dz / vz, s_from);
@@ -375,10 +379,11 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
       if (s_from < r1 && !(exit_speed > plate_speed)) wb[nb++] = {s_from, r1};
       wb[nb++] = {std::max(s_from, r2), kInf};      // falling into it
     }
-    double q1 = 0.0, q2 = 0.0, entry_speed = 0.0;
-    if (parabola_level(z0 - low_t, vz, g, q1, q2, entry_speed) && q2 >= s_from) {
+    double q1 = 0.0, q2 = 0.0;
+    if (parabola_level(z0 - low_t, vz, g, q1, q2) && q2 >= s_from) {
       wt = {std::max(s_from, q1), q2};
-      // Already in the top band and falling away from it: the fastest rise is at s_from.
+      // Already in the top band and falling away from it: the sphere's upward velocity is
+      // largest at s_from, so falling faster than the plate there, it does so all along.
       has_t = !(s_from > q1 && -(vz - g * s_from) > plate_speed);
     }
   } else {  // g == 0: straight flight
