@@ -7,7 +7,8 @@ window, from `shaker --json`.
 The window is sized by events, not by time: the event rate per tau0 differs by more than ten
 between A1 and A3 (about 34 events per sphere per tau0 at A3, 2-3 at A1), so a fixed time
 would measure A1 over a tenth of a second. A short probe run (same equilibration, production
---probe tau0) gives the case's rate; the measured run then lasts events / rate.
+--probe tau0) gives the case's rate; the measured run then lasts events / rate. Each case is
+equilibrated into its steady state first (EQUILIBRATION below).
 
     benchmarks/edmd_throughput.py [--shaker build/drivers/shaker] [--sizes 100 400]
 """
@@ -18,6 +19,12 @@ import sys
 import tempfile
 
 AMPLITUDES = {"A1": 0.002, "A2": 0.005, "A3": 0.05}
+# Equilibration (tau0) that reaches each steady state at L = 100: the temperature of a 100 tau0
+# window no longer drifts beyond its standard error when the equilibration is doubled
+# (A1: T = 0.078-0.079 from 100 tau0 on, 0.2 after 10; A2: 0.52 from 100 on, 0.55 after 10;
+# A3: 58 +- 0.5 from 10 on). The slow cases are the cheap ones: A1 has ~3 events per sphere
+# per tau0, A3 ~35.
+EQUILIBRATION = {"A1": 100.0, "A2": 100.0, "A3": 20.0}
 
 
 def run_case(shaker, L, amplitude, equilibrate, t, threads, seed):
@@ -35,7 +42,8 @@ def main():
     ap.add_argument("--shaker", default="build/drivers/shaker")
     ap.add_argument("--sizes", type=float, nargs="+", default=[100.0, 400.0])
     ap.add_argument("--amplitudes", nargs="+", default=list(AMPLITUDES), choices=list(AMPLITUDES))
-    ap.add_argument("--equilibrate", type=float, default=20.0)
+    ap.add_argument("--equilibrate", type=float, default=None,
+                    help="equilibration time (tau0; default per amplitude: %s)" % EQUILIBRATION)
     ap.add_argument("--events", type=float, default=4e6,
                     help="counted events (pair + plate) in the production window (default 4e6)")
     ap.add_argument("--probe", type=float, default=0.5, help="production time of the probe run (tau0)")
@@ -50,12 +58,13 @@ def main():
     for L in args.sizes:
         for name in args.amplitudes:
             A = AMPLITUDES[name]
+            eq = args.equilibrate if args.equilibrate is not None else EQUILIBRATION[name]
             t = args.time
             if t is None:
-                probe = run_case(args.shaker, L, A, args.equilibrate, args.probe, args.threads, args.seed)
+                probe = run_case(args.shaker, L, A, eq, args.probe, args.threads, args.seed)
                 counted = probe["events"]["pair"] + probe["events"]["plate"]
                 t = args.events * probe["simulated_time"] / max(counted, 1)
-            j = run_case(args.shaker, L, A, args.equilibrate, t, args.threads, args.seed)
+            j = run_case(args.shaker, L, A, eq, t, args.threads, args.seed)
             w = j["wall_seconds"]
             rows.append({"L": L, "amplitude": name, "N": j["N"], "production_time": t,
                          "events_per_second": j["events_per_second"],
