@@ -52,6 +52,12 @@ inline constexpr double kBandSlack = 1e-12;
 /// the steps stay on the safe side of the exact bounds.
 inline constexpr double kBoundInflation = 1.0 + 1e-12;
 
+/// The plates' top speed |A w|, inflated far above roundoff: a sphere that leaves a plate's band
+/// of reach faster than this cannot be caught in it (the gap only grows there).
+inline double max_plate_speed(const PlateDrive& d) {
+  return std::abs(d.amplitude * d.omega) * (1.0 + 1e-9) + 1e-12;
+}
+
 /// Iteration budget per call. Reaching it takes a degenerate grazing configuration (e.g. a
 /// tangency at an inflection point of the gap function); the current iterate is then returned,
 /// which is still safe: no contact happens before it.
@@ -370,7 +376,7 @@ inline PlateContact predict_plate_contact_impl(double t0, double z0, double vz, 
     // window would end without a contact (or "leaving" one just processed). Such windows are
     // skipped. The plate speed is at most |A| w; the sphere's speed only decreases (g > 0).
     // Right after a bounce, the common case at A3, this saves the search's evaluations.
-    const double plate_speed = a * std::abs(w) * (1.0 + 1e-9) + 1e-12;
+    const double plate_speed = max_plate_speed(drive);
     double r1 = 0.0, r2 = 0.0, exit_speed = 0.0;
     if (!parabola_level(z0 - up_b, vz, g, r1, r2, exit_speed)) {
       wb[nb++] = {s_from, kInf};
@@ -501,7 +507,7 @@ inline PlateContact predict_plate_contact_before(double t0, double z0, double vz
     const double vf = vz - g * s_from;
     const double a = std::abs(drive.amplitude) + 1e-9;
     const double up_b = gap.z_lo + a, low_t = gap.z_hi - a;
-    const double plate_speed = std::abs(drive.amplitude * drive.omega) * (1.0 + 1e-9) + 1e-12;
+    const double plate_speed = detail::max_plate_speed(drive);
     const double z_end = zf + h * (vf - 0.5 * g * h);
     // Bottom: above the band all along, or rising out of it at more than the plate speed at
     // its exit (speed^2 there = vf^2 - 2 g (up_b - zf)) and above it at the horizon.

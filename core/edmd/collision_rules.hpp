@@ -7,6 +7,7 @@
 /// bookkeeping (calendars, ownership, the parallel window's undo records).
 /// PHYSICS.md "The model"; docs/physics.md for the collapse rule.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 
@@ -44,11 +45,11 @@ inline void advance_flight(Sphere& s, double t, double g) {
   s.t = t;
 }
 
-/// TC model: a sphere still "in contact" (previous collision less than tc ago) collides
-/// elastically, which stops the geometric cascade of inelastic collapse.
-inline double restitution_with_tc(double e, const Plan& p, double t, const CollisionRules& r,
-                                  Tally& tally) {
-  if (t - p.last_collision < r.tc) {
+/// TC model: a sphere still "in contact" (previous collision, at last_collision, less than tc
+/// ago) collides elastically, which stops the geometric cascade of inelastic collapse.
+inline double restitution_with_tc(double e, double last_collision, double t,
+                                  const CollisionRules& r, Tally& tally) {
+  if (t - last_collision < r.tc) {
     ++tally.collapse;
     return 1.0;
   }
@@ -67,11 +68,9 @@ inline bool collide_pair_at_contact(Sphere& a, Sphere& b, Plan& pa, Plan& pb, do
   const double dz = a.z - b.z;
   const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
   if (dx * ux + dy * uy + dz * uz >= 0.0) return false;
-  double e = r.e_pair;
-  if (t - pa.last_collision < r.tc || t - pb.last_collision < r.tc) {
-    ++tally.collapse;
-    e = 1.0;
-  }
+  // Elastic if either sphere is still "in contact": the later of their previous collisions.
+  const double e =
+      restitution_with_tc(r.e_pair, std::max(pa.last_collision, pb.last_collision), t, r, tally);
   const kernels::PairImpulse dv = kernels::pair_collision_impulse(dx, dy, dz, ux, uy, uz, e);
   a.vx += dv.dvx;
   a.vy += dv.dvy;
@@ -97,7 +96,7 @@ inline void collide_plate_at_contact(Sphere& s, Plan& p, double t, const kernels
   const double u = s.vz - vp;  // velocity relative to the plate
   const bool bottom = p.plate_side == static_cast<std::uint8_t>(kernels::PlateSide::bottom);
   if ((bottom && u < 0.0) || (!bottom && u > 0.0)) {
-    const double e = restitution_with_tc(r.e_plate, p, t, r, tally);
+    const double e = restitution_with_tc(r.e_plate, p.last_collision, t, r, tally);
     s.vz = vp - e * u;
     ++s.count;
     p.last_collision = t;
@@ -111,7 +110,7 @@ inline void collide_wall_at_contact(Sphere& s, Plan& p, double t, const Collisio
                                     Tally& tally) {
   const bool low = p.wall_side == 0;
   if ((low && s.vx < 0.0) || (!low && s.vx > 0.0)) {
-    const double e = restitution_with_tc(r.e_wall, p, t, r, tally);
+    const double e = restitution_with_tc(r.e_wall, p.last_collision, t, r, tally);
     tally.wall_impulse += r.mass * (1.0 + e) * std::abs(s.vx);
     s.vx = kernels::wall_reflect(s.vx, e);
     ++s.count;
