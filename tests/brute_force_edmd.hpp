@@ -1,0 +1,108 @@
+#pragma once
+// The obviously-correct event-driven reference the engine is tested against: no cells, no
+// calendar, no cached predictions. Before every event it advances every sphere to the common
+// time, predicts every pair (all periodic images), every plate contact (full search, no
+// horizon) and every side-wall contact afresh, and executes the earliest. O(N^2) per event,
+// so only for a few dozen spheres. It shares the engines' kernels and collision rules (tested
+// on their own against analytic cases and brute-force scans); what it checks is the engines'
+// bookkeeping: cells and crossings, the calendar, the runner-up and stale-prediction rules,
+// the deferred plate searches, the joint scans after a pair collision.
+#include <cstdint>
+#include <vector>
+
+#include "core/edmd/collision_rules.hpp"
+#include "core/edmd/event_constants.hpp"
+#include "core/edmd/sphere.hpp"
+#include "core/engine/engine.hpp"
+#include "kernels/pair_collision.hpp"
+#include "kernels/plate_contact.hpp"
+#include "kernels/wall_contact.hpp"
+
+namespace shaker::testing {
+
+class BruteForceEdmd {
+ public:
+  BruteForceEdmd(const Scene& scene, const ParticleSnapshot& initial, double phase)
+      : k_(edmd::EventConstants::of(scene, phase, 0.0)), t_(initial.time) {
+    for (std::size_t i = 0; i < initial.size(); ++i) {
+      spheres_.push_back({initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i],
+                          initial.vz[i], t_, 0, 0});
+      edmd::Plan p{};
+      p.last_collision = -kernels::never;
+      plans_.push_back(p);
+    }
+  }
+
+  /// Executes the earliest event of the whole system and returns it (kind none: nothing left).
+  edmd::EventRecord step() {
+    const std::uint32_t n = static_cast<std::uint32_t>(spheres_.size());
+    double best = kernels::never;
+    edmd::EventRecord ev{best, 0, 0, edmd::EventKind::none};
+    std::uint8_t side = 0;
+    const int images_x = k_.slit ? 0 : 1;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const edmd::Sphere& a = spheres_[i];
+      for (std::uint32_t j = i + 1; j < n; ++j) {
+        const edmd::Sphere& b = spheres_[j];
+        for (int ix = -images_x; ix <= images_x; ++ix)
+          for (int iy = -1; iy <= 1; ++iy) {
+            const double s = kernels::predict_pair_collision(
+                a.x - b.x - ix * k_.rules.Lx, a.y - b.y - iy * k_.rules.Ly, a.z - b.z,
+                a.vx - b.vx, a.vy - b.vy, a.vz - b.vz, k_.sigma2);
+            if (t_ + s < best) {
+              best = t_ + s;
+              ev = {best, i, j, edmd::EventKind::pair};
+            }
+          }
+      }
+      const kernels::PlateContact pc =
+          kernels::predict_plate_contact(t_, a.z, a.vz, k_.g, t_, k_.gap, k_.drive);
+      if (pc.time < best) {
+        best = pc.time;
+        ev = {best, i, i, edmd::EventKind::plate};
+        side = static_cast<std::uint8_t>(pc.side);
+      }
+      if (k_.slit) {
+        std::uint8_t w = 0;
+        const double s = kernels::predict_interval_exit(a.x, a.vx, k_.wall_lo, k_.wall_hi, w);
+        if (t_ + s < best) {
+          best = t_ + s;
+          ev = {best, i, i, edmd::EventKind::wall};
+          side = w;
+        }
+      }
+    }
+    if (ev.kind == edmd::EventKind::none) return ev;
+    t_ = best;
+    for (edmd::Sphere& s : spheres_) edmd::advance_flight(s, t_, k_.g);
+    edmd::Sphere& a = spheres_[ev.i];
+    edmd::Plan& p = plans_[ev.i];
+    switch (ev.kind) {
+      case edmd::EventKind::pair:
+        edmd::collide_pair_at_contact(a, spheres_[ev.j], p, plans_[ev.j], t_, k_.rules, tally_);
+        break;
+      case edmd::EventKind::plate:
+        p.plate_side = side;
+        edmd::collide_plate_at_contact(a, p, t_, k_.drive, k_.rules, tally_);
+        break;
+      default:
+        p.wall_side = side;
+        edmd::collide_wall_at_contact(a, p, t_, k_.rules, tally_);
+        break;
+    }
+    return ev;
+  }
+
+  /// The time of sphere i's previous collision, for the TC model of a reference started from
+  /// a snapshot in the middle of a run (the snapshot does not carry it).
+  void set_last_collision(std::uint32_t i, double t) { plans_[i].last_collision = t; }
+
+ private:
+  edmd::EventConstants k_;
+  double t_;
+  std::vector<edmd::Sphere> spheres_;
+  std::vector<edmd::Plan> plans_;
+  Tally tally_;
+};
+
+}  // namespace shaker::testing
