@@ -152,19 +152,10 @@ void EventDrivenEngine<Queue>::process_next() {
     case EventKind::pair:
       j = p.partner;
       if (spheres_[j].count != p.partner_count) {
-        // The partner collided since this prediction. If the runner-up of the last full scan
-        // is still valid it is the next pair event: every other pair of i is later, or its
-        // partner changed and re-predicted that pair itself. Otherwise re-predict all pairs.
+        // The partner collided since this prediction: the runner-up of the last full scan,
+        // or no pair at all, if that is known (plan_rules.hpp); else re-predict all pairs.
         ++stale_;
-        if (p.second_known && p.t_pair2 < inf && spheres_[p.partner2].count == p.partner2_count) {
-          p.t_pair = p.t_pair2;
-          p.partner = p.partner2;
-          p.partner_count = p.partner2_count;
-          p.t_pair2 = inf;
-          p.second_known = false;  // what lies beyond is unknown until the next full scan
-        } else {
-          predictor().predict_pairs(i, t);
-        }
+        if (!resolve_stale_pair(p, spheres_.data())) predictor().predict_pairs(i, t);
         schedule(i);
         return;
       }

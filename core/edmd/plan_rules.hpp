@@ -68,6 +68,32 @@ inline void predict_plate(Plan& p, const Sphere& s, double t_from, double g,
   p.plate_side = static_cast<std::uint8_t>(pc.side);
 }
 
+/// The pair prediction of plan p went stale: its partner has collided since. Every other pair
+/// of the sphere is either one whose partner is unchanged since the last full scan (then it
+/// was merged into p, and the runner-up t_pair2 is the earliest of them if second_known) or
+/// one whose partner changed since and re-predicted that pair itself. So, without a new scan:
+///  - a still-valid runner-up is the next pair event (what lies beyond it is unknown until
+///    the next full scan: second_known = false);
+///  - no runner-up at all (t_pair2 = inf with second_known) means no pair event is left;
+///    the rescan would only find pairs that their partners already predicted.
+/// Returns false if neither applies (the runner-up is unknown or stale): re-predict the pairs.
+/// Callers that may not see the runner-up's partner (a domain's halo) check that first.
+inline bool resolve_stale_pair(Plan& p, const Sphere* spheres) {
+  constexpr double inf = kernels::detail::kInf;
+  if (!p.second_known) return false;
+  if (!(p.t_pair2 < inf)) {
+    p.t_pair = inf;  // nothing left to promote, and nothing was left out
+    return true;
+  }
+  if (spheres[p.partner2].count != p.partner2_count) return false;
+  p.t_pair = p.t_pair2;
+  p.partner = p.partner2;
+  p.partner_count = p.partner2_count;
+  p.t_pair2 = inf;
+  p.second_known = false;
+  return true;
+}
+
 /// Chooses the sphere's next event (sets p.next) and returns its time. A deferred plate search
 /// that has become the earliest candidate is resumed first. Ties go to pair, plate, wall, cell
 /// in that order; a plate bound without a contact is never the event.

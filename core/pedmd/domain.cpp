@@ -185,22 +185,14 @@ void Domain::process_next() {
         return;
       }
       if (spheres_[j].count != p.partner_count) {
-        // The serial engine's rule: the runner-up of the last full scan if still valid.
+        // The serial engine's rule (resolve_stale_pair, plan_rules.hpp).
         ++stale_;
         touch(i);
         if (p.second_known && p.t_pair2 < inf && !known_[p.partner2]) {
           drop_in_window(i);
           return;
         }
-        if (p.second_known && p.t_pair2 < inf && spheres_[p.partner2].count == p.partner2_count) {
-          p.t_pair = p.t_pair2;
-          p.partner = p.partner2;
-          p.partner_count = p.partner2_count;
-          p.t_pair2 = inf;
-          p.second_known = false;
-        } else {
-          predictor().predict_pairs(i, t);
-        }
+        if (!resolve_stale_pair(p, spheres_.data())) predictor().predict_pairs(i, t);
         schedule(i);
         return;
       }
