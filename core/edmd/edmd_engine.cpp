@@ -174,6 +174,16 @@ void EventDrivenEngine<Queue>::process_next() {
       __builtin_prefetch(&spheres_[partner]);
       __builtin_prefetch(&plans_[partner]);
     }
+    // So has its record: start loading the cell rows of its 3 x 3 block, which its pair
+    // scan gathers first (each block row is 48 bytes: its first and last cell cover it).
+    const auto nrows = static_cast<std::int64_t>(grid_.nx()) * grid_.ny();
+    const auto c = static_cast<std::int64_t>(spheres_[static_cast<std::uint32_t>(hint)].cell);
+    const CellGrid::Row* rows = grid_.rows();
+    for (int dy = -1; dy <= 1; ++dy) {
+      const std::int64_t mid = c + dy * grid_.nx();
+      __builtin_prefetch(rows + std::clamp<std::int64_t>(mid - 1, 0, nrows - 1));
+      __builtin_prefetch(rows + std::clamp<std::int64_t>(mid + 1, 0, nrows - 1));
+    }
   }
   if (options_.event_log) options_.event_log->push_back({origin_ + t, id_[i], id_[j], kind});
   if (++events_since_renumber_ >= renumber_every_) renumber();
