@@ -56,12 +56,14 @@ void expect_same_events(BruteForceEdmd& ref, const std::vector<edmd::EventRecord
 /// The scenes: a bulk box and a slit, at A3 (hot, a collision every 0.04 tau0 per sphere)
 /// and A1 (a cold layer near the bottom plate, slow flights, long-lived predictions).
 std::vector<std::pair<std::string, Scene>> scenes() {
+  const std::pair<const char*, const char*> geometries[] = {
+      {"bulk", "[geometry]\nL = 8\n"}, {"slit", "[geometry]\nkind = \"slit\"\nLx = 6\nLy = 8\n"}};
   std::vector<std::pair<std::string, Scene>> out;
-  for (const char* g : {"[geometry]\nL = 8\n", "[geometry]\nkind = \"slit\"\nLx = 6\nLy = 8\n"})
+  for (const auto& [name, toml] : geometries)
     for (const char* a : {"0.05", "0.002"})
-      out.emplace_back(std::string(g[11] == 'k' ? "slit" : "bulk") + " A = " + a,
-                       parse_scene(g, "t", {"particles.density=0.5",
-                                            std::string("driving.amplitude=") + a}));
+      out.emplace_back(std::string(name) + " A = " + a,
+                       parse_scene(toml, "t", {"particles.density=0.5",
+                                               std::string("driving.amplitude=") + a}));
   return out;
 }
 
