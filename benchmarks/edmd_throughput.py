@@ -10,7 +10,10 @@ would measure A1 over a tenth of a second. A short probe run (same equilibration
 --probe tau0) gives the case's rate; the measured run then lasts events / rate. Each case is
 equilibrated into its steady state first (EQUILIBRATION below).
 
-    benchmarks/edmd_throughput.py [--shaker build/drivers/shaker] [--sizes 100 400]
+    benchmarks/edmd_throughput.py [--shaker build/drivers/shaker] [--sizes 100 400] [--repeat 3]
+
+With --repeat R each case is measured R times, in rounds over all cases, and the median run
+is reported with the range: on a shared machine one run can be off by more than a factor 1.5.
 """
 import argparse
 import json
@@ -50,36 +53,57 @@ def main():
     ap.add_argument("--time", type=float, default=None, help="fixed production time instead of --events")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="measured runs per case, taken in rounds over the cases; the median is reported")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     if args.events <= 0 or args.probe <= 0:
         ap.error("--events and --probe must be > 0")
-    rows = []
+    if args.repeat < 1:
+        ap.error("--repeat must be >= 1")
+    cases = []
     for L in args.sizes:
         for name in args.amplitudes:
-            A = AMPLITUDES[name]
             eq = args.equilibrate if args.equilibrate is not None else EQUILIBRATION[name]
             t = args.time
             if t is None:
-                probe = run_case(args.shaker, L, A, eq, args.probe, args.threads, args.seed)
+                probe = run_case(args.shaker, L, AMPLITUDES[name], eq, args.probe, args.threads, args.seed)
                 counted = probe["events"]["pair"] + probe["events"]["plate"]
                 t = args.events * probe["simulated_time"] / max(counted, 1)
-            j = run_case(args.shaker, L, A, eq, t, args.threads, args.seed)
-            w = j["wall_seconds"]
-            rows.append({"L": L, "amplitude": name, "N": j["N"], "production_time": t,
-                         "events_per_second": j["events_per_second"],
-                         "counted_events": j["events"]["pair"] + j["events"]["plate"],
-                         "pair_per_s": j["events"]["pair"] / w, "plate_per_s": j["events"]["plate"] / w,
-                         "cell_per_s": j["events"]["cell"] / w,
-                         "bytes_per_sphere": j["peak_memory_bytes"] / j["N"], "wall_seconds": w,
-                         "collision_rate": j["collision_rate"], "temperature": j["temperature"]["mean"]})
-            r = rows[-1]
-            if not args.json:
-                print(f"L={L:5.0f} {name} N={r['N']:6d}  {r['events_per_second']:.3e} events/s "
-                      f"(pair {r['pair_per_s']:.2e}, plate {r['plate_per_s']:.2e}; cell crossings "
-                      f"{r['cell_per_s']:.2e}/s not counted)  {r['bytes_per_sphere']:.0f} B/sphere peak RSS  "
-                      f"[{r['counted_events']:.2e} events in {r['production_time']:.3g} tau0, {w:.2f} s]  "
-                      f"T={r['temperature']:.4g} r_c={r['collision_rate']:.3g}", flush=True)
+            cases.append((L, name, eq, t))
+    # Repeats go round the cases (every case once, then again): the host's speed drifts over
+    # minutes, and a case measured three times in a row would see one moment of it.
+    runs = {c: [] for c in cases}
+    for _ in range(args.repeat):
+        for c in cases:
+            L, name, eq, t = c
+            runs[c].append(run_case(args.shaker, L, AMPLITUDES[name], eq, t, args.threads, args.seed))
+    rows = []
+    for c in cases:
+        L, name, eq, t = c
+        by_rate = sorted(runs[c], key=lambda j: j["events_per_second"])
+        j = by_rate[len(by_rate) // 2]  # the median run (the upper one of an even count)
+        w = j["wall_seconds"]
+        rows.append({"L": L, "amplitude": name, "N": j["N"], "production_time": t,
+                     "events_per_second": j["events_per_second"],
+                     "events_per_second_runs": [r["events_per_second"] for r in runs[c]],
+                     "counted_events": j["events"]["pair"] + j["events"]["plate"],
+                     "pair_per_s": j["events"]["pair"] / w, "plate_per_s": j["events"]["plate"] / w,
+                     "cell_per_s": j["events"]["cell"] / w,
+                     "bytes_per_sphere": max(r["peak_memory_bytes"] for r in runs[c]) / j["N"],
+                     "wall_seconds": w,
+                     "collision_rate": j["collision_rate"], "temperature": j["temperature"]["mean"]})
+        r = rows[-1]
+        if not args.json:
+            spread = ""
+            if args.repeat > 1:
+                lo, hi = by_rate[0]["events_per_second"], by_rate[-1]["events_per_second"]
+                spread = f" (median of {args.repeat}: {lo:.2e}-{hi:.2e})"
+            print(f"L={L:5.0f} {name} N={r['N']:6d}  {r['events_per_second']:.3e} events/s{spread} "
+                  f"(pair {r['pair_per_s']:.2e}, plate {r['plate_per_s']:.2e}; cell crossings "
+                  f"{r['cell_per_s']:.2e}/s not counted)  {r['bytes_per_sphere']:.0f} B/sphere peak RSS  "
+                  f"[{r['counted_events']:.2e} events in {r['production_time']:.3g} tau0, {w:.2f} s]  "
+                  f"T={r['temperature']:.4g} r_c={r['collision_rate']:.3g}", flush=True)
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
 
