@@ -3,14 +3,14 @@
 /// Helpers shared by the FFT-based estimators (h(r), S(k), MSD): FFT-friendly sizes, the
 /// zeroed, huge-page-backed grid buffers and the one lock of the FFTW planner.
 
-#include <sys/mman.h>
-
 #include <algorithm>
 #include <cstddef>
 #include <cstdlib>
 #include <memory>
 #include <mutex>
 #include <new>
+
+#include "core/memory/huge_pages.hpp"
 
 namespace shaker::analysis::detail {
 
@@ -44,15 +44,10 @@ struct AlignedFree {
 
 /// Zeroed buffer of n doubles for an FFT grid (up to ~128 MB). Fresh memory of that size comes
 /// from mmap and costs one page fault per 4 kB page on first touch, which in a VM was half of
-/// the run time; 2 MB alignment plus MADV_HUGEPAGE (Linux, advisory) cuts the faults 512-fold.
+/// the run time; huge pages (memory::allocate_huge) cut the faults 512-fold.
 inline std::unique_ptr<double, AlignedFree> grid_buffer(std::size_t n) {
-  constexpr std::size_t kHuge = std::size_t(2) << 20;
-  const std::size_t bytes = (n * sizeof(double) + kHuge - 1) / kHuge * kHuge;
-  std::unique_ptr<double, AlignedFree> buf(static_cast<double*>(std::aligned_alloc(kHuge, bytes)));
-  if (!buf) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-  madvise(buf.get(), bytes, MADV_HUGEPAGE);
-#endif
+  std::unique_ptr<double, AlignedFree> buf(
+      static_cast<double*>(memory::allocate_huge(n * sizeof(double))));
   std::fill(buf.get(), buf.get() + n, 0.0);
   return buf;
 }

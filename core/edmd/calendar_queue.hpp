@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "core/edmd/event_queue.hpp"
+#include "core/memory/huge_pages.hpp"
 
 namespace shaker::edmd {
 
@@ -129,8 +130,8 @@ class CalendarQueue {
   /// Files every overflow entry that now falls inside the window into its bucket.
   void pull_overflow();
 
-  std::vector<Node> node_;
-  std::vector<std::int32_t> head_;
+  memory::huge_vector<Node> node_;
+  memory::huge_vector<std::int32_t> head_;
   std::vector<double> scratch_;  ///< pending times, for rebuild()
   std::uint32_t n_ = 0, nb_ = 0, mask_ = 0;
   std::uint32_t top_ = 0;

@@ -19,6 +19,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include "core/memory/huge_pages.hpp"
+
 namespace shaker::edmd {
 
 class CellGrid {
@@ -130,8 +132,8 @@ class CellGrid {
   double wx_ = 1, wy_ = 1;
   bool periodic_x_ = true;
   std::uint64_t row_magic_ = (std::uint64_t{1} << 63) + 1;  ///< for nx = 1
-  std::vector<Row> rows_;
-  std::vector<std::uint32_t> position_;
+  memory::huge_vector<Row> rows_;
+  memory::huge_vector<std::uint32_t> position_;
   std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> overflow_;
 };
 

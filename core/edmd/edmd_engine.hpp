@@ -26,6 +26,7 @@
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
+#include "core/memory/huge_pages.hpp"
 #include "core/scene/scene.hpp"
 #include "kernels/plate_contact.hpp"
 
@@ -103,8 +104,8 @@ class EventDrivenEngine final : public Engine {
   EventConstants k_;  ///< the scene's constants of the event rules
   double origin_;
   double now_;
-  std::vector<Sphere> spheres_;
-  std::vector<Plan> plans_;
+  memory::huge_vector<Sphere> spheres_;  ///< huge pages at large N (core/memory/huge_pages.hpp)
+  memory::huge_vector<Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
   std::vector<std::uint32_t> id_;  ///< caller's index of each internal sphere
   std::uint64_t events_since_renumber_ = 0, renumber_every_ = 0;

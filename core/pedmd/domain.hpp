@@ -25,6 +25,7 @@
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
+#include "core/memory/huge_pages.hpp"
 #include "core/pedmd/strip_partition.hpp"
 #include "core/pedmd/undo_log.hpp"
 #include "core/pedmd/zone_log.hpp"
@@ -154,8 +155,8 @@ class Domain {
   Scene scene_;
   int index_;
   edmd::EventConstants k_;  ///< the scene's constants of the event rules
-  std::vector<edmd::Sphere> spheres_;
-  std::vector<edmd::Plan> plans_;
+  memory::huge_vector<edmd::Sphere> spheres_;
+  memory::huge_vector<edmd::Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
   std::vector<std::uint8_t> known_;
   std::vector<std::uint8_t> column_role_;
