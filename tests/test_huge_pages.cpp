@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <limits>
+#include <new>
 #include <numeric>
 
 #include "core/edmd/sphere.hpp"
@@ -33,4 +35,12 @@ TEST(HugePages, VectorsKeepTheirValuesAcrossGrowthAndCopies) {
   w.resize(10);
   w.shrink_to_fit();  // back below the threshold: released through the matching path
   EXPECT_EQ(w[9], 9u);
+}
+
+TEST(HugePages, RequestsBeyondTheLargestObjectAreRefused) {
+  // Rounding such a request up to whole huge pages would wrap around to a small block.
+  memory::HugePageAllocator<double> doubles;
+  EXPECT_THROW(static_cast<void>(doubles.allocate(std::numeric_limits<std::size_t>::max() / 4)),
+               std::bad_array_new_length);
+  EXPECT_THROW(memory::allocate_huge(std::numeric_limits<std::size_t>::max() - 1), std::bad_alloc);
 }
