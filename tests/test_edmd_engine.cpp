@@ -249,6 +249,23 @@ TEST(EdmdEngine, EnergyConservedAcrossClockRebases) {
   EXPECT_LE(engine.max_overlap(), 1e-9);
 }
 
+TEST(EdmdEngine, OneLongStopIsReachedInRebasedSlices) {
+  // A caller with no stops in between (no sampling) still gets a small local clock: the
+  // engine rebases every rebase_interval within one advance_to.
+  Scene s = parse_scene("[geometry]\nL = 12\n", "t",
+                        {"driving.amplitude=0", "restitution.pair=1", "restitution.plate=1"});
+  CalendarEngine engine(s, start(s, 0.0, 1e5, 17), 0.0);
+  ParticleSnapshot q;
+  engine.snapshot(q);
+  const double e0 = total_energy(s, q);
+  engine.advance_to(1e5 + 450);
+  EXPECT_GE(engine.origin(), 1e5 + 450 - 2 * CalendarEngine::rebase_interval);
+  engine.snapshot(q);
+  EXPECT_DOUBLE_EQ(q.time, 1e5 + 450);
+  EXPECT_NEAR(total_energy(s, q) / e0, 1.0, 1e-10);
+  EXPECT_LE(engine.max_overlap(), 1e-9);
+}
+
 TEST(EdmdEngine, RenumberingByCellChangesNothingButMemoryOrder) {
   Scene s = parse_scene("[geometry]\nL = 20\n", "t", {"driving.amplitude=0.05"});
   std::vector<edmd::EventRecord> a, b;

@@ -240,6 +240,21 @@ TEST(ParallelEdmd, RollbacksStripMovesAndMoreStripsKeepTheSerialEvents) {
   EXPECT_GT(par->stats().work.rerun_events, 0u);
 }
 
+TEST(ParallelEdmd, OneLongStopTakesTheSerialEnginesSlicesAndRebases) {
+  // One advance_to across two rebases of the local clock: the parallel engine cuts it into
+  // the serial engine's slices, so both rebase at the same moments and end bit for bit equal.
+  const Case& c = kCases[0];
+  const Scene s = scene_of(c);
+  CalendarEngine serial(s, start(s, 0.4, 0.0, 5), 0.4);
+  ParallelEventDrivenEngine par(s, start(s, 0.4, 0.0, 5), 0.4, options(2, false));
+  const double t_end = 2.5 * CalendarEngine::rebase_interval;
+  serial.advance_to(t_end);
+  par.advance_to(t_end);
+  EXPECT_GE(serial.origin(), 2 * CalendarEngine::rebase_interval);
+  expect_same_snapshot(serial, par);
+  EXPECT_LE(par.max_overlap(), 1e-9);
+}
+
 TEST(ParallelEdmd, RunsWithTwoThreadsAreReproducible) {
   const Case& c = kCases[4];
   const Scene s = scene_of(c);

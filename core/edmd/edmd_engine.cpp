@@ -249,6 +249,15 @@ void EventDrivenEngine<Queue>::rebase() {
 
 template <class Queue>
 void EventDrivenEngine<Queue>::advance_to(double t_abs) {
+  // rebase() runs only where a slice starts: a stop further ahead than rebase_interval is
+  // reached in slices, so local times stay below 2 rebase_interval whatever the caller's stops
+  // (a run with no sampling stops only at its end).
+  while (t_abs - time() > rebase_interval) advance_within(time() + rebase_interval);
+  advance_within(t_abs);
+}
+
+template <class Queue>
+void EventDrivenEngine<Queue>::advance_within(double t_abs) {
   if (now_ > rebase_interval) rebase();
   const double t_stop = t_abs - origin_;
   if (t_stop < now_) throw std::invalid_argument("advance_to: time runs forward only");

@@ -49,8 +49,9 @@ class EventDrivenEngine final : public Engine {
                     EdmdOptions options = {});
 
   /// Internally times run from an origin (absolute time = origin + local time), and the clock
-  /// is moved forward every `rebase_interval` (rebase()): local times stay small, so their
-  /// resolution and the plate phase omega t stay as accurate at t = 1e6 as at t = 0.
+  /// is moved forward every `rebase_interval` (rebase(), at the start of a slice of advance_to,
+  /// whose slices are at most that long): local times stay small, so their resolution and the
+  /// plate phase omega t stay as accurate at t = 1e6 as at t = 0.
   static constexpr double rebase_interval = 100.0;
 
   std::string name() const override { return "event-driven"; }
@@ -80,6 +81,8 @@ class EventDrivenEngine final : public Engine {
   const Plan& plan(std::uint32_t i) const { return plans_[i]; }
 
  private:
+  /// advance_to for a stop at most rebase_interval ahead (or one the clock has passed: an error).
+  void advance_within(double t_abs);
   void process_next();
   double next_entry_time();  ///< earliest entry of all calendars (they settle lazily)
   void advance_sphere(Sphere& s, double t) const;

@@ -93,6 +93,12 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
 ParallelEventDrivenEngine::~ParallelEventDrivenEngine() = default;
 
 void ParallelEventDrivenEngine::advance_to(double t_abs) {
+  // In slices as in the serial engine (the same slices, so the same rebases and roundoff).
+  while (t_abs - time() > rebase_interval) advance_within(time() + rebase_interval);
+  advance_within(t_abs);
+}
+
+void ParallelEventDrivenEngine::advance_within(double t_abs) {
   if (now_ > rebase_interval) {
     const double delta = now_;
     const int D = static_cast<int>(domains_.size());

@@ -85,6 +85,8 @@ class ParallelEventDrivenEngine final : public Engine {
 
  private:
   struct ThreadClock;
+  /// advance_to for a stop at most rebase_interval ahead (the serial engine's slices).
+  void advance_within(double t_abs);
   template <class Guard>
   void window_loop(int tid, int nthreads, double t_stop, Guard& guarded, std::atomic<bool>& error_flag);
   void gather_halo(int d);
