@@ -511,16 +511,19 @@ inline PlateContact predict_plate_contact_before(double t0, double z0, double vz
     const double z_end = zf + h * (vf - 0.5 * g * h);
     // Bottom: above the band all along, or rising out of it at more than the plate speed at
     // its exit (speed^2 there = vf^2 - 2 g (up_b - zf)) and above it at the horizon.
+    // (The tests are combined with & and |, not && and ||: each is a coin flip, and all their
+    // operands are at hand, so one branch at the end costs less than a branch per test.)
     const bool bottom_clear =
-        std::min(zf, z_end) > up_b ||
-        (vf > 0.0 && z_end > up_b && vf * vf - 2.0 * g * (up_b - zf) > plate_speed * plate_speed);
+        (std::min(zf, z_end) > up_b) |
+        ((vf > 0.0) & (z_end > up_b) &
+         (vf * vf - 2.0 * g * (up_b - zf) > plate_speed * plate_speed));
     // Top: below the band all along (apex zf + vf^2 / 2g if it comes before the horizon), or
     // falling away from it faster than the plate speed (the slowest point is the start).
-    const bool apex_inside = vf > 0.0 && vf < g * h;
-    const bool below_top =
-        apex_inside ? vf * vf < 2.0 * g * (low_t - zf) : std::max(zf, z_end) < low_t;
-    const bool top_clear = below_top || -vf > plate_speed;
-    if (h >= 0.0 && bottom_clear && top_clear)
+    const bool apex_inside = (vf > 0.0) & (vf < g * h);
+    const bool below_top = (apex_inside & (vf * vf < 2.0 * g * (low_t - zf))) |
+                           (!apex_inside & (std::max(zf, z_end) < low_t));
+    const bool top_clear = below_top | (-vf > plate_speed);
+    if ((h >= 0.0) & bottom_clear & top_clear)
       return {t_limit, PlateSide::none};
   }
   int iterations = 0;

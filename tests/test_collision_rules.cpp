@@ -144,4 +144,30 @@ TEST(CollisionRules, FlightAndTheStepIntoTheNextCell) {
   EXPECT_EQ(step.cell, grid.index(5, 0));
   EXPECT_EQ(step.image_x_step, 0);
   EXPECT_EQ(step.image_y_step, 0);
+  c.cell = grid.index(9, 5);
+  c.x = 10.0;
+  step = step_into_next_cell(c, grid, 10.0, 8.0, 1);  // out through x = Lx
+  EXPECT_EQ(step.cell, grid.index(0, 5));
+  EXPECT_EQ(step.image_x_step, 1);
+  EXPECT_EQ(step.image_y_step, 0);
+  EXPECT_DOUBLE_EQ(c.x, 0.0);
+  c.cell = grid.index(6, 0);
+  c.y = 0.0;
+  step = step_into_next_cell(c, grid, 10.0, 8.0, 2);  // out through y = 0
+  EXPECT_EQ(step.cell, grid.index(6, 7));
+  EXPECT_EQ(step.image_x_step, 0);
+  EXPECT_EQ(step.image_y_step, -1);
+  EXPECT_DOUBLE_EQ(c.y, 8.0);
+  // Every inner face, in every direction: one cell over, no image change, position kept.
+  const int dcx[4] = {-1, 1, 0, 0}, dcy[4] = {0, 0, -1, 1};
+  for (std::uint8_t dir = 0; dir < 4; ++dir) {
+    Sphere d = sphere(4.5, 3.5, 0.0, 0.0, 0.0, 0.0);
+    d.cell = grid.index(4, 3);
+    step = step_into_next_cell(d, grid, 10.0, 8.0, dir);
+    EXPECT_EQ(step.cell, grid.index(4 + dcx[dir], 3 + dcy[dir])) << int(dir);
+    EXPECT_EQ(step.image_x_step, 0);
+    EXPECT_EQ(step.image_y_step, 0);
+    EXPECT_EQ(d.x, 4.5);
+    EXPECT_EQ(d.y, 3.5);
+  }
 }

@@ -1,7 +1,9 @@
 // Two-sphere collisions against the analytic result (PHYSICS.md "The model").
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <random>
 
 #include "kernels/pair_collision.hpp"
@@ -100,6 +102,37 @@ TEST(IntervalExit, TimeAndSideOfLinearExitsFromAnInterval) {
   // On (or by roundoff past) the face it is heading for: exit now, never a negative time.
   EXPECT_EQ(predict_interval_exit(1.0 + 1e-15, 1.0, 0.0, 1.0, side), 0.0);
   EXPECT_EQ(predict_interval_exit(-1e-15, -1.0, 0.0, 1.0, side), 0.0);
+  // ... and past the face behind it: the face ahead, as from inside.
+  EXPECT_DOUBLE_EQ(predict_interval_exit(-1e-15, 2.0, 0.0, 1.0, side), (1.0 + 1e-15) / 2.0);
+  EXPECT_EQ(side, 1);
+  EXPECT_DOUBLE_EQ(predict_interval_exit(1.0 + 1e-15, -2.0, 0.0, 1.0, side), (1.0 + 1e-15) / 2.0);
+  EXPECT_EQ(side, 0);
   // A slit's outermost cell has no face towards the wall (an infinite bound): never through it.
   EXPECT_EQ(predict_interval_exit(0.5, -1.0, -shaker::kernels::never, 1.0, side), shaker::kernels::never);
+  EXPECT_EQ(predict_interval_exit(0.5, 1.0, 0.0, shaker::kernels::never, side), shaker::kernels::never);
+  EXPECT_EQ(side, 1);
+  EXPECT_DOUBLE_EQ(predict_interval_exit(0.5, 2.0, -shaker::kernels::never, 1.0, side), 0.25);
+  EXPECT_DOUBLE_EQ(predict_interval_exit(0.5, -2.0, 0.0, shaker::kernels::never, side), 0.25);
+}
+
+TEST(IntervalExit, IsTheFaceAheadsTimeBitForBit) {
+  // The kernel takes the larger of the two faces' times instead of selecting the face by the
+  // sign of v (no branch on it): it must be (face ahead - x) / v to the bit, for x anywhere in
+  // the interval and up to roundoff beyond it.
+  using shaker::kernels::predict_interval_exit;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int k = 0; k < 100000; ++k) {
+    const double lo = 10.0 * u(rng) - 5.0, hi = lo + 0.5 + 2.0 * u(rng);
+    double x = lo + (hi - lo) * u(rng);
+    if (k % 10 == 0) x = k % 20 == 0 ? lo - 1e-14 * u(rng) : hi + 1e-14 * u(rng);
+    const double v = (u(rng) - 0.5) * std::pow(10.0, 6.0 * u(rng) - 3.0);
+    std::uint8_t side = 9;
+    const double s = predict_interval_exit(x, v, lo, hi, side);
+    const double ahead = ((v > 0.0 ? hi : lo) - x) / v;
+    const double expected = ahead > 0.0 ? ahead : 0.0;
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(s), std::bit_cast<std::uint64_t>(expected))
+        << x << " " << v << " in [" << lo << ", " << hi << "]";
+    ASSERT_EQ(side, v > 0.0 ? 1 : 0);
+  }
 }

@@ -168,15 +168,15 @@ TEST(PairScan, JointScanDeclinesGridsTooSmallForItsWalk) {
 }
 
 TEST(PairScan, BlockGatherEqualsTheGeneralScanBitForBit) {
-  // scan_pairs takes gather_block for blocks inside the grid without crowded cells; the
+  // scan_pairs takes gather_block for a 3 x 3 block inside the grid without crowded cells; the
   // general path (wraps, walls, overflowing rows) must give the same plans bit for bit, since
-  // the serial and parallel engines may take different paths for the same sphere.
-  const int blocks[5][4] = {{-1, 1, -1, 1}, {-1, -1, -1, 1}, {1, 1, -1, 1}, {-1, 1, -1, -1},
-                            {-1, 1, 1, 1}};
+  // the serial and parallel engines may take different paths for the same sphere. (The lines
+  // a crossing makes adjacent: CrossingScanEqualsTheGeneralLineScanBitForBit.)
+  const int blocks[1][4] = {{-1, 1, -1, 1}};
   int gathered = 0, general = 0;
-  for (const double density : {0.5, 2.0})
+  for (const double density : {0.5, 1.0, 2.0})
     for (bool slit : {false, true}) {
-      const Box b = random_box(12.0, 10.0, slit, slit ? 21 : 22, density);
+      const Box b = random_box(16.0, 14.0, slit, slit ? 21 : 22, density);
       const PairScanGeometry geo{b.Lx, b.Ly, b.slit, 1.0, 1.0};
       for (std::uint32_t i = 0; i < b.spheres.size(); ++i)
         for (const auto& blk : blocks) {
@@ -200,6 +200,35 @@ TEST(PairScan, BlockGatherEqualsTheGeneralScanBitForBit) {
           (inside ? gathered : general) += 1;
         }
     }
-  EXPECT_GT(gathered, 1000);
-  EXPECT_GT(general, 1000);
+  EXPECT_GT(gathered, 300);
+  EXPECT_GT(general, 500);
+}
+
+TEST(PairScan, CrossingScanEqualsTheGeneralLineScanBitForBit) {
+  // After a crossing in direction dir the engines scan the row or column of cells that became
+  // adjacent with scan_pairs_after_crossing (tables, a strided gather inside the grid); it
+  // must give the plans of the general scan over that line bit for bit, inside the grid, at
+  // its edges (wraps, slit walls) and with crowded rows.
+  const int lines[4][4] = {{-1, -1, -1, 1}, {1, 1, -1, 1}, {-1, 1, -1, -1}, {-1, 1, 1, 1}};
+  int merged = 0;
+  for (const double density : {0.5, 2.0})
+    for (bool slit : {false, true}) {
+      const Box b = random_box(12.0, 10.0, slit, slit ? 31 : 32, density);
+      const PairScanGeometry geo{b.Lx, b.Ly, b.slit, 1.0, 1.0};
+      for (std::uint32_t i = 0; i < b.spheres.size(); ++i)
+        for (std::uint8_t dir = 0; dir < 4; ++dir) {
+          Plan fast = fresh(), ref = fresh();
+          scan_pairs_after_crossing(b.spheres.data(), b.grid, geo, i, fast, 1.0, dir);
+          const int* l = lines[dir];
+          scan_pairs_general(b.spheres.data(), b.grid, geo, i, ref, 1.0, l[0], l[1], l[2], l[3]);
+          ASSERT_TRUE(same_bits(fast.t_pair, ref.t_pair)) << i << " " << int(dir);
+          ASSERT_TRUE(same_bits(fast.t_pair2, ref.t_pair2)) << i << " " << int(dir);
+          ASSERT_EQ(fast.partner, ref.partner) << i;
+          ASSERT_EQ(fast.partner_count, ref.partner_count) << i;
+          ASSERT_EQ(fast.partner2, ref.partner2) << i;
+          ASSERT_EQ(fast.partner2_count, ref.partner2_count) << i;
+          merged += fast.t_pair < inf;
+        }
+    }
+  EXPECT_GT(merged, 1000);  // the lines held partners: the comparison was not of empty plans
 }

@@ -128,37 +128,21 @@ struct CellStep {
 };
 inline CellStep step_into_next_cell(Sphere& s, const CellGrid& grid, double Lx, double Ly,
                                     std::uint8_t dir) {
-  int cx = grid.cx(s.cell), cy = grid.cy(s.cell);
+  // The step from a table, not a switch: the direction is a four-way coin flip at every
+  // crossing. Only a step across the periodic seam (rare) takes a branch.
+  static constexpr int step_x[4] = {-1, 1, 0, 0}, step_y[4] = {0, 0, -1, 1};
+  int cx = grid.cx(s.cell) + step_x[dir], cy = grid.cy(s.cell) + step_y[dir];
   CellStep step{0, 0, 0};
-  switch (dir) {
-    case 0:
-      if (--cx < 0) {  // periodic wrap: the sphere re-enters at x + Lx
-        cx = grid.nx() - 1;
-        s.x += Lx;
-        step.image_x_step = -1;
-      }
-      break;
-    case 1:
-      if (++cx == grid.nx()) {
-        cx = 0;
-        s.x -= Lx;
-        step.image_x_step = 1;
-      }
-      break;
-    case 2:
-      if (--cy < 0) {
-        cy = grid.ny() - 1;
-        s.y += Ly;
-        step.image_y_step = -1;
-      }
-      break;
-    default:
-      if (++cy == grid.ny()) {
-        cy = 0;
-        s.y -= Ly;
-        step.image_y_step = 1;
-      }
-      break;
+  if (static_cast<unsigned>(cx) >= static_cast<unsigned>(grid.nx())) [[unlikely]] {
+    // periodic wrap: the sphere re-enters at x -+ Lx
+    step.image_x_step = cx < 0 ? -1 : 1;
+    cx = cx < 0 ? grid.nx() - 1 : 0;
+    if (step.image_x_step < 0) s.x += Lx; else s.x -= Lx;
+  }
+  if (static_cast<unsigned>(cy) >= static_cast<unsigned>(grid.ny())) [[unlikely]] {
+    step.image_y_step = cy < 0 ? -1 : 1;
+    cy = cy < 0 ? grid.ny() - 1 : 0;
+    if (step.image_y_step < 0) s.y += Ly; else s.y -= Ly;
   }
   step.cell = grid.index(cx, cy);
   return step;

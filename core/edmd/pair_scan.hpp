@@ -206,6 +206,28 @@ template <int W, int H, int Own>
   return !crowded;
 }
 
+/// The members of the three cells first, first + stride, first + 2 stride (a row: stride 1; a
+/// column: stride nx), inside the grid and without the sphere's own cell, appended to out in
+/// that order: the candidates and order of gather_block<3, 1, -1> or <1, 3, -1>, with the
+/// stride as a value (no branch on the line's direction). Returns false for a crowded cell, as
+/// gather_block does.
+[[gnu::always_inline]] inline bool gather_line(const CellGrid& grid, std::uint32_t first,
+                                               std::uint32_t stride, std::uint32_t* out, int& n) {
+  const CellGrid::Row* rows = grid.rows();
+  bool crowded = false;
+  int m = n;
+#pragma GCC unroll 3
+  for (std::uint32_t k = 0; k < 3; ++k) {
+    CellGrid::Row r;
+    std::memcpy(&r, rows + first + k * stride, sizeof r);
+    std::memcpy(out + m, &r, sizeof r);
+    crowded |= r.count > CellGrid::inline_slots;
+    m += static_cast<int>(std::min<std::uint32_t>(r.count, CellGrid::inline_slots));
+  }
+  n = m;
+  return !crowded;
+}
+
 /// Merges into p the collisions of flight a (sphere i at t) with the candidates, no image shift.
 inline void predict_block(const Sphere* spheres, const PairScanGeometry& geo, const FlightAt& a,
                           Plan& p, double t, const std::uint32_t* cand, int n) {
@@ -225,8 +247,8 @@ inline void scan_pairs_general(const Sphere* spheres, const CellGrid& grid,
 /// the collisions of sphere i with every sphere of the cells (cx + dx, cy + dy), dx in
 /// [dx_first, dx_last], dy in [dy_first, dy_last], around i's cell, predicted at time t.
 /// Candidates are gathered first (their records prefetched), then predicted in that order.
-/// The engines' three blocks (3 x 3 around the cell, and the 1 x 3 and 3 x 1 rows a cell
-/// crossing makes adjacent) inside the grid take gather_block; the rest the general path.
+/// The 3 x 3 block around the cell inside the grid takes gather_block, the rest the general
+/// path (the line a crossing makes adjacent has its own scan, scan_pairs_after_crossing).
 inline void scan_pairs(const Sphere* spheres, const CellGrid& grid, const PairScanGeometry& geo,
                        std::uint32_t i, Plan& p, double t, int dx_first, int dx_last, int dy_first,
                        int dy_last) {
@@ -239,14 +261,8 @@ inline void scan_pairs(const Sphere* spheres, const CellGrid& grid, const PairSc
         static_cast<std::uint32_t>(static_cast<int>(own) + dy_first * grid.nx() + dx_first);
     std::uint32_t cand[9 * CellGrid::inline_slots + 4];
     int n = 0;
-    bool fits = false;
-    if (w == 3 && h == 3 && dx_first == -1 && dy_first == -1)
-      fits = gather_block<3, 3, 4>(grid, first, i, cand, n);
-    else if (w == 1 && h == 3 && dx_first != 0)
-      fits = gather_block<1, 3, -1>(grid, first, i, cand, n);
-    else if (w == 3 && h == 1 && dy_first != 0)
-      fits = gather_block<3, 1, -1>(grid, first, i, cand, n);
-    if (fits) {
+    if (w == 3 && h == 3 && dx_first == -1 && dy_first == -1 &&
+        gather_block<3, 3, 4>(grid, first, i, cand, n)) {
       predict_block(spheres, geo, flight_at(spheres[i], t, geo.g), p, t, cand, n);
       return;
     }
@@ -384,6 +400,36 @@ inline bool scan_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
   }
   predict_candidates();
   return true;
+}
+
+/// After sphere i crossed into a new cell in direction dir (0: -x, 1: +x, 2: -y, 3: +y): its
+/// pairs in the row or column of cells that just became adjacent (the only cells that can hold
+/// new partners), merged into p. The same candidates in the same order as scan_pairs over that
+/// line; the line inside the grid is found from tables, with no branch on the direction (a
+/// four-way coin flip at every crossing).
+inline void scan_pairs_after_crossing(const Sphere* spheres, const CellGrid& grid,
+                                      const PairScanGeometry& geo, std::uint32_t i, Plan& p,
+                                      double t, std::uint8_t dir) {
+  // The line's first cell (offsets from i's cell) and its last, per direction.
+  static constexpr int first_x[4] = {-1, 1, -1, -1}, first_y[4] = {-1, -1, -1, 1};
+  static constexpr int last_x[4] = {-1, 1, 1, 1}, last_y[4] = {1, 1, -1, 1};
+  const std::uint32_t own = spheres[i].cell;
+  const int cx = grid.cx(own), cy = grid.cy(own);
+  const int x0 = cx + first_x[dir], y0 = cy + first_y[dir];
+  const int x1 = cx + last_x[dir], y1 = cy + last_y[dir];
+  if ((x0 >= 0) & (x1 < grid.nx()) & (y0 >= 0) & (y1 < grid.ny())) {
+    const auto nx = static_cast<std::uint32_t>(grid.nx());
+    const std::uint32_t stride = dir < 2 ? nx : 1u;
+    std::uint32_t cand[3 * CellGrid::inline_slots + 4];
+    int n = 0;
+    if (gather_line(grid, static_cast<std::uint32_t>(y0) * nx + static_cast<std::uint32_t>(x0),
+                    stride, cand, n)) {
+      predict_block(spheres, geo, flight_at(spheres[i], t, geo.g), p, t, cand, n);
+      return;
+    }
+  }
+  scan_pairs_general(spheres, grid, geo, i, p, t, first_x[dir], last_x[dir], first_y[dir],
+                     last_y[dir]);
 }
 
 /// Sphere i's full pair prediction (3 x 3 block): earliest and runner-up, from scratch.

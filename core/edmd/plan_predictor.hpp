@@ -55,20 +55,7 @@ struct PlanPredictor {
   /// only cells that can hold new partners).
   void predict_after_cell_crossing(std::uint32_t i, double t, std::uint8_t dir) const {
     predict_cell_exit(plans[i], spheres[i], grid, pairs.slit);
-    switch (dir) {
-      case 0:
-        scan_pairs(spheres, grid, pairs, i, plans[i], t, -1, -1, -1, 1);
-        break;
-      case 1:
-        scan_pairs(spheres, grid, pairs, i, plans[i], t, 1, 1, -1, 1);
-        break;
-      case 2:
-        scan_pairs(spheres, grid, pairs, i, plans[i], t, -1, 1, -1, -1);
-        break;
-      default:
-        scan_pairs(spheres, grid, pairs, i, plans[i], t, -1, 1, 1, 1);
-        break;
-    }
+    scan_pairs_after_crossing(spheres, grid, pairs, i, plans[i], t, dir);
   }
 };
 

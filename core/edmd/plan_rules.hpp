@@ -35,13 +35,12 @@ inline void predict_cell_exit(Plan& p, const Sphere& s, const CellGrid& grid, bo
   std::uint8_t side_x = 0, side_y = 0;
   const double tx = kernels::predict_interval_exit(s.x, s.vx, xlo, xhi, side_x);
   const double ty = kernels::predict_interval_exit(s.y, s.vy, ylo, yhi, side_y);
-  if (tx <= ty) {
-    p.t_cell = s.t + tx;
-    p.cell_dir = side_x;
-  } else {
-    p.t_cell = s.t + ty;
-    p.cell_dir = static_cast<std::uint8_t>(2 + side_y);
-  }
+  // No branch on which face comes first (a coin flip): the time by min, the direction by a
+  // mask (x wins a tie). GCC compiles a plain select of either to a branch here.
+  const auto x_first = static_cast<std::uint8_t>(-static_cast<int>(tx <= ty));
+  const auto dir_y = static_cast<std::uint8_t>(2 + side_y);
+  p.t_cell = s.t + std::min(tx, ty);
+  p.cell_dir = static_cast<std::uint8_t>(dir_y ^ ((side_x ^ dir_y) & x_first));
 }
 
 /// The linear exits of the sphere's own flight: its side-wall contact (slit only; the walls
