@@ -90,6 +90,42 @@ TEST(PairCollision, WithGravityRelativeMotionIsStraight) {
   EXPECT_GT(hits, 50);
 }
 
+TEST(PairCollision, TwoStepPredictionIsTheOneStepOneToTheBit) {
+  // The pair scans test every candidate with pair_approach / pair_can_touch and take the root
+  // of those that can touch: that must be predict_pair_collision exactly, `never` where it
+  // says none and the same bits elsewhere, for receding, passing, grazing, touching and
+  // roundoff-overlapping pairs.
+  using namespace shaker::kernels;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int touching = 0, overlapping = 0, missing = 0;
+  for (int k = 0; k < 200000; ++k) {
+    double dx = 3.0 * u(rng), dy = 3.0 * u(rng), dz = u(rng);
+    if (k % 7 == 0) {  // on contact, or overlapping by roundoff
+      const double r = std::sqrt(dx * dx + dy * dy + dz * dz) / (1.0 + 1e-15 * u(rng));
+      dx /= r, dy /= r, dz /= r;
+    }
+    double ux = 5.0 * u(rng), uy = 5.0 * u(rng), uz = 5.0 * u(rng);
+    if (k % 11 == 0) {  // grazing: velocity nearly perpendicular to the separation
+      const double b = (dx * ux + dy * uy + dz * uz) / (dx * dx + dy * dy + dz * dz);
+      ux -= b * dx * (1.0 + 1e-13 * u(rng)), uy -= b * dy, uz -= b * dz;
+    }
+    const double one = predict_pair_collision(dx, dy, dz, ux, uy, uz, 1.0);
+    const PairApproach q = pair_approach(dx, dy, dz, ux, uy, uz, 1.0);
+    ASSERT_EQ(pair_can_touch(q), one != never) << k;
+    if (one == never) {
+      ++missing;
+      continue;
+    }
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(pair_touch_time(q)), std::bit_cast<std::uint64_t>(one))
+        << k;
+    (one == 0.0 ? overlapping : touching) += 1;
+  }
+  EXPECT_GT(touching, 10000);
+  EXPECT_GT(overlapping, 1000);
+  EXPECT_GT(missing, 10000);
+}
+
 TEST(IntervalExit, TimeAndSideOfLinearExitsFromAnInterval) {
   using shaker::kernels::predict_interval_exit;
   std::uint8_t side = 9;

@@ -229,13 +229,31 @@ template <int W, int H, int Own>
 }
 
 /// Merges into p the collisions of flight a (sphere i at t) with the candidates, no image shift.
+/// Two passes: every candidate's quadratic, keeping without a branch those that can touch
+/// (about half of the neighbours recede, and half of the rest pass by: coin flips that a
+/// branch per candidate mispredicts), then the roots of those alone, merged in candidate order
+/// (the pairs left out would have merged `never`, which changes nothing): the plan of
+/// merge_pair over pair_time to the bit.
 inline void predict_block(const Sphere* spheres, const PairScanGeometry& geo, const FlightAt& a,
                           Plan& p, double t, const std::uint32_t* cand, int n) {
   for (int k = 0; k < n; ++k) __builtin_prefetch(spheres + cand[k]);
+  constexpr int cap = 9 * CellGrid::inline_slots + 4;
+  kernels::PairApproach touch[cap];
+  std::uint32_t who[cap];
+  int m = 0;
   for (int k = 0; k < n; ++k) {
     const Sphere& sj = spheres[cand[k]];
-    merge_pair(p, pair_time(a, sj, t, 0.0, 0.0, geo), cand[k], sj.count);
+    const double dtj = t - sj.t;
+    const double dx = a.x - (sj.x + sj.vx * dtj + 0.0);
+    const double dy = a.y - (sj.y + sj.vy * dtj + 0.0);
+    const double dz = a.z - (sj.z + (sj.vz - 0.5 * geo.g * dtj) * dtj);
+    const double uz = a.vz - (sj.vz - geo.g * dtj);
+    touch[m] = kernels::pair_approach(dx, dy, dz, a.vx - sj.vx, a.vy - sj.vy, uz, geo.sigma2);
+    who[m] = cand[k];
+    m += kernels::pair_can_touch(touch[m]);
   }
+  for (int q = 0; q < m; ++q)
+    merge_pair(p, t + kernels::pair_touch_time(touch[q]), who[q], spheres[who[q]].count);
 }
 
 /// The general scan of scan_pairs (any block, wraps, walls, crowded cells).
