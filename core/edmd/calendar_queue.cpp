@@ -12,7 +12,7 @@ constexpr double inf = std::numeric_limits<double>::infinity();
 
 void CalendarQueue::reset(std::size_t n) {
   n_ = static_cast<std::uint32_t>(n);
-  node_.assign(n, Node{inf, empty, empty, 0, 0});
+  node_.assign(n + 1, Node{inf, empty, empty, 0, 0});  // + the spare link target
   nb_ = 0;
   mask_ = 0;
   head_.assign(2, empty);
@@ -34,8 +34,8 @@ void CalendarQueue::set_base(std::int64_t base) {
 void CalendarQueue::rebuild(double width) {
   std::vector<double>& times = scratch_;  // kept: a rebuild follows every reset
   times.clear();
-  for (const Node& nd : node_)
-    if (nd.time < inf) times.push_back(nd.time);
+  for (std::uint32_t i = 0; i < n_; ++i)
+    if (node_[i].time < inf) times.push_back(node_[i].time);
   ++rebuilds_;
   const std::size_t nf = times.size();
   double t_min = 0.0;

@@ -103,23 +103,25 @@ class CalendarQueue {
     if (q >= window_end_) return overflow_slot();
     return static_cast<std::uint32_t>(floor_to_int(q)) & mask_;
   }
+  // link and unlink take no branch on whether a list neighbour exists (a coin flip, with about
+  // 1.5 entries per bucket; 0.977x the time at L = 100, A3): the write a missing neighbour
+  // would get goes to the spare node n_, which is never in a list.
   void link(std::uint32_t i, std::uint32_t slot) {
     Node& nd = node_[i];
     const std::int32_t h = head_[slot];
     nd.slot = slot;
     nd.prev = empty;
     nd.next = h;
-    if (h != empty) node_[h].prev = static_cast<std::int32_t>(i);
+    node_[h != empty ? static_cast<std::uint32_t>(h) : n_].prev = static_cast<std::int32_t>(i);
     head_[slot] = static_cast<std::int32_t>(i);
     in_buckets_ += slot < nb_;
   }
   void unlink(std::uint32_t i) {
     const Node& nd = node_[i];
-    if (nd.prev != empty)
-      node_[nd.prev].next = nd.next;
-    else
-      head_[nd.slot] = nd.next;
-    if (nd.next != empty) node_[nd.next].prev = nd.prev;
+    const std::int32_t p = nd.prev, x = nd.next;
+    std::int32_t* from = p != empty ? &node_[static_cast<std::uint32_t>(p)].next : &head_[nd.slot];
+    *from = x;
+    node_[x != empty ? static_cast<std::uint32_t>(x) : n_].prev = p;
     in_buckets_ -= nd.slot < nb_;
   }
 
@@ -130,7 +132,7 @@ class CalendarQueue {
   /// Files every overflow entry that now falls inside the window into its bucket.
   void pull_overflow();
 
-  memory::huge_vector<Node> node_;
+  memory::huge_vector<Node> node_;  ///< one per sphere, and the spare node n_ (link, unlink)
   memory::huge_vector<std::int32_t> head_;
   std::vector<double> scratch_;  ///< pending times, for rebuild()
   std::uint32_t n_ = 0, nb_ = 0, mask_ = 0;
