@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <limits>
 
+#include "kernels/rounding.hpp"
+
 namespace shaker::kernels {
 
 /// Common vertical offset of both plates: offset(t) = amplitude * sin(omega * t + phase).
@@ -62,12 +64,6 @@ inline double max_plate_speed(const PlateDrive& d) {
 /// tangency at an inflection point of the gap function); the current iterate is then returned,
 /// which is still safe: no contact happens before it.
 inline constexpr int kMaxIterations = 10000;
-
-/// Round to nearest integer without a libm call (exact for |x| < 2^51).
-inline double round_nearest(double x) {
-  constexpr double kShifter = 6755399441055744.0;  // 1.5 * 2^52
-  return (x + kShifter) - kShifter;
-}
 
 /// x reduced to [-pi, pi] (Cody-Waite, two-term 2 pi).
 inline double reduce_angle(double x) {

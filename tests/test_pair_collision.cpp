@@ -7,6 +7,7 @@
 #include <random>
 
 #include "kernels/pair_collision.hpp"
+#include "kernels/rounding.hpp"
 #include "kernels/wall_contact.hpp"
 
 using namespace shaker::kernels;
@@ -170,5 +171,30 @@ TEST(IntervalExit, IsTheFaceAheadsTimeBitForBit) {
     ASSERT_EQ(std::bit_cast<std::uint64_t>(s), std::bit_cast<std::uint64_t>(expected))
         << x << " " << v << " in [" << lo << ", " << hi << "]";
     ASSERT_EQ(side, v > 0.0 ? 1 : 0);
+  }
+}
+
+TEST(Rounding, RoundNearestIsNearbyintAndTheMinimumImageIsTheNearest) {
+  // The engines round without libm (kernels/rounding.hpp): it must be std::nearbyint's value
+  // (ties to even) bit for bit over the range they use, and the minimum image must be the
+  // image of d nearest to 0 (|image| <= L / 2).
+  using shaker::kernels::minimum_image;
+  using shaker::kernels::round_nearest;
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (const double x : {0.5, 1.5, 2.5, -0.5, -1.5, -2.5, 0.49999999999999994, -0.49999999999999994,
+                         1e15 + 0.5, -1e15 - 0.5, 2251799813685247.5, 0.0, -0.0})
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(round_nearest(x) + 0.0),
+              std::bit_cast<std::uint64_t>(std::nearbyint(x) + 0.0))
+        << x;
+  for (int k = 0; k < 200000; ++k) {
+    const double x = u(rng) * std::pow(10.0, 15.0 * std::abs(u(rng)));
+    ASSERT_EQ(round_nearest(x), std::nearbyint(x)) << x;
+    const double L = 1.0 + 400.0 * std::abs(u(rng));
+    const double d = 1.5 * L * u(rng);
+    const double image = minimum_image(d, L);
+    ASSERT_LE(std::abs(image), 0.5 * L * (1.0 + 1e-15)) << d << " " << L;
+    ASSERT_NEAR(std::nearbyint((d - image) / L) * L, d - image, 1e-12 * L) << d << " " << L;
+    ASSERT_EQ(image, d - L * std::nearbyint(d / L)) << d << " " << L;
   }
 }

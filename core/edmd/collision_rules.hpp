@@ -17,6 +17,7 @@
 #include "core/scene/scene.hpp"
 #include "kernels/pair_collision.hpp"
 #include "kernels/plate_contact.hpp"
+#include "kernels/rounding.hpp"
 #include "kernels/wall_contact.hpp"
 
 namespace shaker::edmd {
@@ -63,8 +64,8 @@ inline double restitution_with_tc(double e, double last_collision, double t,
 inline bool collide_pair_at_contact(Sphere& a, Sphere& b, Plan& pa, Plan& pb, double t,
                                     const CollisionRules& r, Tally& tally) {
   double dx = a.x - b.x, dy = a.y - b.y;
-  if (!r.slit) dx -= r.Lx * std::nearbyint(dx / r.Lx);  // minimum image
-  dy -= r.Ly * std::nearbyint(dy / r.Ly);
+  if (!r.slit) dx = kernels::minimum_image(dx, r.Lx);
+  dy = kernels::minimum_image(dy, r.Ly);
   const double dz = a.z - b.z;
   const double ux = a.vx - b.vx, uy = a.vy - b.vy, uz = a.vz - b.vz;
   if (dx * ux + dy * uy + dz * uz >= 0.0) return false;
