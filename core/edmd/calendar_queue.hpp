@@ -64,10 +64,11 @@ class CalendarQueue {
     dirty_ = true;
   }
 
-  /// Target pops per bucket width (measured best between 1 and 3 at L = 100; see
-  /// benchmarks/bench_edmd_serial.cpp), and pops between checks of the width against the
-  /// observed pop rate.
-  static constexpr double events_per_bucket = 1.5;
+  /// Target pops per bucket width, and pops between checks of the width against the observed
+  /// pop rate. Since link and unlink lost their branches, 1.0 measures best (0.98x the time of
+  /// 1.5 at L = 100, A3 and A1, 0.99x at L = 400; 0.75 and 2.5 are slower): shorter bucket
+  /// walks at each pop, for more empty buckets stepped over.
+  static constexpr double events_per_bucket = 1.0;
   static constexpr std::uint64_t check_every = 1u << 16;
 
   /// Diagnostics (tests): current bucket width and how often the calendar was rebuilt.
