@@ -38,16 +38,27 @@ inline FlightAt flight_at(const Sphere& s, double t, double g) {
           s.vz - g * dt};
 }
 
+/// Position and velocity of a sphere (flight a at t) relative to sphere sj, whose image sits
+/// at (sx, sy), both at t.
+struct RelativeFlight {
+  double dx, dy, dz, ux, uy, uz;
+};
+inline RelativeFlight relative_flight(const FlightAt& a, const Sphere& sj, double t, double sx,
+                                      double sy, double g) {
+  const double dtj = t - sj.t;
+  return {a.x - (sj.x + sj.vx * dtj + sx),
+          a.y - (sj.y + sj.vy * dtj + sy),
+          a.z - (sj.z + (sj.vz - 0.5 * g * dtj) * dtj),
+          a.vx - sj.vx,
+          a.vy - sj.vy,
+          a.vz - (sj.vz - g * dtj)};
+}
+
 /// Collision time of a sphere (flight a at t) with sphere sj whose image sits at (sx, sy).
 inline double pair_time(const FlightAt& a, const Sphere& sj, double t, double sx, double sy,
                         const PairScanGeometry& geo) {
-  const double dtj = t - sj.t;
-  const double dx = a.x - (sj.x + sj.vx * dtj + sx);
-  const double dy = a.y - (sj.y + sj.vy * dtj + sy);
-  const double dz = a.z - (sj.z + (sj.vz - 0.5 * geo.g * dtj) * dtj);
-  const double uz = a.vz - (sj.vz - geo.g * dtj);
-  return t +
-         kernels::predict_pair_collision(dx, dy, dz, a.vx - sj.vx, a.vy - sj.vy, uz, geo.sigma2);
+  const RelativeFlight r = relative_flight(a, sj, t, sx, sy, geo.g);
+  return t + kernels::predict_pair_collision(r.dx, r.dy, r.dz, r.ux, r.uy, r.uz, geo.sigma2);
 }
 
 /// Keeps the earliest and the runner-up pair predictions (strict <: the first found wins ties).
@@ -242,13 +253,8 @@ inline void predict_block(const Sphere* spheres, const PairScanGeometry& geo, co
   std::uint32_t who[cap];
   int m = 0;
   for (int k = 0; k < n; ++k) {
-    const Sphere& sj = spheres[cand[k]];
-    const double dtj = t - sj.t;
-    const double dx = a.x - (sj.x + sj.vx * dtj + 0.0);
-    const double dy = a.y - (sj.y + sj.vy * dtj + 0.0);
-    const double dz = a.z - (sj.z + (sj.vz - 0.5 * geo.g * dtj) * dtj);
-    const double uz = a.vz - (sj.vz - geo.g * dtj);
-    touch[m] = kernels::pair_approach(dx, dy, dz, a.vx - sj.vx, a.vy - sj.vy, uz, geo.sigma2);
+    const RelativeFlight r = relative_flight(a, spheres[cand[k]], t, 0.0, 0.0, geo.g);
+    touch[m] = kernels::pair_approach(r.dx, r.dy, r.dz, r.ux, r.uy, r.uz, geo.sigma2);
     who[m] = cand[k];
     m += kernels::pair_can_touch(touch[m]);
   }
@@ -437,7 +443,7 @@ inline void scan_pairs_after_crossing(const Sphere* spheres, const CellGrid& gri
   const int x1 = cx + last_x[dir], y1 = cy + last_y[dir];
   if ((x0 >= 0) & (x1 < grid.nx()) & (y0 >= 0) & (y1 < grid.ny())) {
     const auto nx = static_cast<std::uint32_t>(grid.nx());
-    const std::uint32_t stride = dir < 2 ? nx : 1u;
+    const std::uint32_t stride = 1u + (nx - 1u) * (dir < 2);  // a column (an x step) or a row
     std::uint32_t cand[3 * CellGrid::inline_slots + 4];
     int n = 0;
     if (gather_line(grid, static_cast<std::uint32_t>(y0) * nx + static_cast<std::uint32_t>(x0),
