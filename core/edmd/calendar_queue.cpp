@@ -16,6 +16,7 @@ void CalendarQueue::reset(std::size_t n) {
   nb_ = 0;
   mask_ = 0;
   head_.assign(2, empty);
+  occupied_.assign(1, 0);
   // Everything starts in the "never" list (slot nb_ + 1 = 1), in index order.
   for (std::uint32_t i = n_; i-- > 0;) link(i, never_slot());
   in_buckets_ = 0;
@@ -55,9 +56,10 @@ void CalendarQueue::rebuild(double width) {
   if (!(width > 0.0) || !std::isfinite(width)) width = 1.0;
   width_ = width;
   inv_width_ = 1.0 / width;
-  nb_ = std::bit_ceil(static_cast<std::uint32_t>(std::max<std::size_t>(16, 2 * nf)));
+  nb_ = std::bit_ceil(static_cast<std::uint32_t>(std::max<std::size_t>(64, 2 * nf)));
   mask_ = nb_ - 1;
   head_.assign(nb_ + 2, empty);
+  occupied_.assign(nb_ / 64, 0);
   in_buckets_ = 0;
   tuned_ = true;
   set_base(floor_to_int(t_min * inv_width_));
@@ -82,6 +84,20 @@ void CalendarQueue::pull_overflow() {
     }
     i = next;
   }
+}
+
+std::int64_t CalendarQueue::next_occupied(std::uint32_t slot) const {
+  // The bits of the words from slot's on, circularly (nb_ is a power of two, >= 64 once tuned).
+  const std::uint32_t words = nb_ / 64;
+  std::uint32_t w = slot >> 6;
+  std::uint64_t bits = occupied_[w] >> (slot & 63);
+  if (bits != 0) return std::countr_zero(bits);
+  std::int64_t ahead = 64 - (slot & 63);
+  for (std::uint32_t k = 0; k < words; ++k, ahead += 64) {
+    w = (w + 1) & (words - 1);
+    if (occupied_[w] != 0) return ahead + std::countr_zero(occupied_[w]);
+  }
+  return 1;  // no bit set (cannot be while in_buckets_ > 0): one bucket on, as without bits
 }
 
 void CalendarQueue::settle() {
@@ -110,7 +126,9 @@ void CalendarQueue::settle() {
     }
     std::int32_t i = head_[current_slot()];
     if (i == empty) {
-      set_base(base_ + 1);
+      // Step to the next occupied bucket by its bit (one exists: in_buckets_ > 0), but not
+      // past the next scan of the overflow.
+      set_base(std::min(base_ + next_occupied(current_slot()), next_pull_));
       if (base_ >= next_pull_) pull_overflow();
       continue;
     }

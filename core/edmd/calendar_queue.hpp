@@ -10,7 +10,8 @@
 ///
 /// Why it beats the 4-ary heap: an event re-schedules one or two spheres, and a heap update
 /// touches ~log4 N cache lines plus the position array; here it touches the sphere's node, its
-/// two list neighbours and one bucket head.
+/// two list neighbours, one bucket head and the bucket's occupancy bit. A pop that finds its
+/// bucket empty jumps to the next occupied one by those bits (a count of trailing zeros).
 ///
 /// The bucket width tunes itself: it is chosen from the pending times (about two events per
 /// bucket near "now") when the calendar is first read after reset(), and chosen again when the
@@ -65,10 +66,11 @@ class CalendarQueue {
   }
 
   /// Target pops per bucket width, and pops between checks of the width against the observed
-  /// pop rate. Since link and unlink lost their branches, 1.0 measures best (0.98x the time of
-  /// 1.5 at L = 100, A3 and A1, 0.99x at L = 400; 0.75 and 2.5 are slower): shorter bucket
-  /// walks at each pop, for more empty buckets stepped over.
-  static constexpr double events_per_bucket = 1.0;
+  /// pop rate. Fine buckets keep the walk at each pop short (mostly one entry); the empty
+  /// buckets between them are stepped over by the occupancy bits, not one by one. 0.5 measures
+  /// best (with the bits: 0.96x the time of 1.0 at L = 100, A3, 0.97x at A1, 1.00x at
+  /// L = 400; 0.3, 0.2 and 0.7 are slower, and so is 0.35 with twice the buckets).
+  static constexpr double events_per_bucket = 0.5;
   static constexpr std::uint64_t check_every = 1u << 16;
 
   /// Diagnostics (tests): current bucket width and how often the calendar was rebuilt.
@@ -116,6 +118,7 @@ class CalendarQueue {
     node_[h != empty ? static_cast<std::uint32_t>(h) : n_].prev = static_cast<std::int32_t>(i);
     head_[slot] = static_cast<std::int32_t>(i);
     in_buckets_ += slot < nb_;
+    if (slot < nb_) occupied_[slot >> 6] |= std::uint64_t{1} << (slot & 63);
   }
   void unlink(std::uint32_t i) {
     const Node& nd = node_[i];
@@ -124,6 +127,10 @@ class CalendarQueue {
     *from = x;
     node_[x != empty ? static_cast<std::uint32_t>(x) : n_].prev = p;
     in_buckets_ -= nd.slot < nb_;
+    // The bucket is empty now if i was its only entry (no bit for the overflow and never lists).
+    const std::uint32_t b = nd.slot & mask_;
+    const auto emptied = static_cast<std::uint64_t>((p == empty) & (x == empty) & (nd.slot < nb_));
+    occupied_[b >> 6] &= ~(emptied << (b & 63));
   }
 
   void settle();
@@ -135,6 +142,9 @@ class CalendarQueue {
 
   memory::huge_vector<Node> node_;  ///< one per sphere, and the spare node n_ (link, unlink)
   memory::huge_vector<std::int32_t> head_;
+  std::vector<std::uint64_t> occupied_;  ///< one bit per window bucket: it holds an entry
+  /// Buckets from `slot` to the next occupied one (0 if slot is), circularly.
+  std::int64_t next_occupied(std::uint32_t slot) const;
   std::vector<double> scratch_;  ///< pending times, for rebuild()
   std::uint32_t n_ = 0, nb_ = 0, mask_ = 0;
   std::uint32_t top_ = 0;
