@@ -146,7 +146,13 @@ void CalendarQueue::settle() {
       }
     }
     // Likely the event after this one: another entry of this bucket, else the next bucket's.
-    hint_ = second != empty ? second : head_[(current_slot() + 1) & mask_];
+    // (The next occupied bucket's, found by the occupancy bits: most buckets are empty.)
+    if (second != empty) {
+      hint_ = second;
+    } else {
+      const std::uint32_t after = (current_slot() + 1) & mask_;
+      hint_ = head_[(after + static_cast<std::uint32_t>(next_occupied(after))) & mask_];
+    }
     top_ = best;
     dirty_ = false;
     if (++settles_ >= check_every) {
