@@ -13,7 +13,7 @@
 /// two list neighbours, one bucket head and the bucket's occupancy bit. A pop that finds its
 /// bucket empty jumps to the next occupied one by those bits (a count of trailing zeros).
 ///
-/// The bucket width tunes itself: it is chosen from the pending times (about two events per
+/// The bucket width tunes itself: it is chosen from the pending times (about half an event per
 /// bucket near "now") when the calendar is first read after reset(), and chosen again when the
 /// average pop has to look at too many entries or step over too many empty buckets (the event
 /// rate changes by orders of magnitude in a quench). Same interface as MinHeapQueue; `top` and
