@@ -127,43 +127,38 @@ TEST(CollisionRules, FlightAndTheStepIntoTheNextCell) {
   EXPECT_EQ(s.t, 0.5);
 
   const CellGrid grid(10.0, 8.0, 1.0, true, 1);
-  Sphere c = sphere(0.0, 3.5, 0.0, -1.0, 0.0, 0.0);
-  c.cell = grid.index(0, 3);
-  CellStep step = step_into_next_cell(c, grid, 10.0, 8.0, 0);  // out through x = 0
-  EXPECT_EQ(step.cell, grid.index(9, 3));
-  EXPECT_EQ(step.image_x_step, -1);
-  EXPECT_DOUBLE_EQ(c.x, 10.0);
-  c.cell = grid.index(4, 7);
-  c.y = 8.0;
-  step = step_into_next_cell(c, grid, 10.0, 8.0, 3);  // out through y = Ly
-  EXPECT_EQ(step.cell, grid.index(4, 0));
-  EXPECT_EQ(step.image_y_step, 1);
-  EXPECT_DOUBLE_EQ(c.y, 0.0);
-  c.cell = grid.index(4, 0);
-  step = step_into_next_cell(c, grid, 10.0, 8.0, 1);  // an inner face: no wrap
-  EXPECT_EQ(step.cell, grid.index(5, 0));
-  EXPECT_EQ(step.image_x_step, 0);
-  EXPECT_EQ(step.image_y_step, 0);
-  c.cell = grid.index(9, 5);
-  c.x = 10.0;
-  step = step_into_next_cell(c, grid, 10.0, 8.0, 1);  // out through x = Lx
-  EXPECT_EQ(step.cell, grid.index(0, 5));
-  EXPECT_EQ(step.image_x_step, 1);
-  EXPECT_EQ(step.image_y_step, 0);
-  EXPECT_DOUBLE_EQ(c.x, 0.0);
-  c.cell = grid.index(6, 0);
-  c.y = 0.0;
-  step = step_into_next_cell(c, grid, 10.0, 8.0, 2);  // out through y = 0
-  EXPECT_EQ(step.cell, grid.index(6, 7));
-  EXPECT_EQ(step.image_x_step, 0);
-  EXPECT_EQ(step.image_y_step, -1);
-  EXPECT_DOUBLE_EQ(c.y, 8.0);
+  // Out through each side of the periodic box, and through one inner face: the cell entered,
+  // the image steps and the wrapped position.
+  struct Crossing {
+    int cx, cy;
+    double x, y;
+    std::uint8_t dir;
+    int to_cx, to_cy, image_x, image_y;
+    double to_x, to_y;
+  };
+  const Crossing crossings[] = {
+      {0, 3, 0.0, 3.5, 0, 9, 3, -1, 0, 10.0, 3.5},  // out through x = 0
+      {4, 7, 4.5, 8.0, 3, 4, 0, 0, 1, 4.5, 0.0},    // out through y = Ly
+      {4, 0, 5.0, 0.5, 1, 5, 0, 0, 0, 5.0, 0.5},    // an inner face: no wrap
+      {9, 5, 10.0, 5.5, 1, 0, 5, 1, 0, 0.0, 5.5},   // out through x = Lx
+      {6, 0, 6.5, 0.0, 2, 6, 7, 0, -1, 6.5, 8.0},   // out through y = 0
+  };
+  for (const Crossing& k : crossings) {
+    Sphere c = sphere(k.x, k.y, 0.0, 0.0, 0.0, 0.0);
+    c.cell = grid.index(k.cx, k.cy);
+    const CellStep step = step_into_next_cell(c, grid, 10.0, 8.0, k.dir);
+    EXPECT_EQ(step.cell, grid.index(k.to_cx, k.to_cy)) << k.cx << " " << k.cy << " " << int(k.dir);
+    EXPECT_EQ(step.image_x_step, k.image_x);
+    EXPECT_EQ(step.image_y_step, k.image_y);
+    EXPECT_DOUBLE_EQ(c.x, k.to_x);
+    EXPECT_DOUBLE_EQ(c.y, k.to_y);
+  }
   // Every inner face, in every direction: one cell over, no image change, position kept.
   const int dcx[4] = {-1, 1, 0, 0}, dcy[4] = {0, 0, -1, 1};
   for (std::uint8_t dir = 0; dir < 4; ++dir) {
     Sphere d = sphere(4.5, 3.5, 0.0, 0.0, 0.0, 0.0);
     d.cell = grid.index(4, 3);
-    step = step_into_next_cell(d, grid, 10.0, 8.0, dir);
+    const CellStep step = step_into_next_cell(d, grid, 10.0, 8.0, dir);
     EXPECT_EQ(step.cell, grid.index(4 + dcx[dir], 3 + dcy[dir])) << int(dir);
     EXPECT_EQ(step.image_x_step, 0);
     EXPECT_EQ(step.image_y_step, 0);

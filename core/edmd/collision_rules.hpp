@@ -134,17 +134,15 @@ inline CellStep step_into_next_cell(Sphere& s, const CellGrid& grid, double Lx, 
   static constexpr int step_x[4] = {-1, 1, 0, 0}, step_y[4] = {0, 0, -1, 1};
   int cx = grid.cx(s.cell) + step_x[dir], cy = grid.cy(s.cell) + step_y[dir];
   CellStep step{0, 0, 0};
-  if (static_cast<unsigned>(cx) >= static_cast<unsigned>(grid.nx())) [[unlikely]] {
-    // periodic wrap: the sphere re-enters at x -+ Lx
-    step.image_x_step = cx < 0 ? -1 : 1;
-    cx = cx < 0 ? grid.nx() - 1 : 0;
-    if (step.image_x_step < 0) s.x += Lx; else s.x -= Lx;
-  }
-  if (static_cast<unsigned>(cy) >= static_cast<unsigned>(grid.ny())) [[unlikely]] {
-    step.image_y_step = cy < 0 ? -1 : 1;
-    cy = cy < 0 ? grid.ny() - 1 : 0;
-    if (step.image_y_step < 0) s.y += Ly; else s.y -= Ly;
-  }
+  // Across the periodic seam: the sphere re-enters on the other side, at coordinate -+ L.
+  auto wrap = [](int& c, int n, double& coord, double L, int& image_step) {
+    if (static_cast<unsigned>(c) < static_cast<unsigned>(n)) [[likely]] return;
+    image_step = c < 0 ? -1 : 1;
+    c = c < 0 ? n - 1 : 0;
+    coord -= image_step * L;
+  };
+  wrap(cx, grid.nx(), s.x, Lx, step.image_x_step);
+  wrap(cy, grid.ny(), s.y, Ly, step.image_y_step);
   step.cell = grid.index(cx, cy);
   return step;
 }
