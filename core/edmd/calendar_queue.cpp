@@ -56,7 +56,10 @@ void CalendarQueue::rebuild(double width) {
   if (!(width > 0.0) || !std::isfinite(width)) width = 1.0;
   width_ = width;
   inv_width_ = 1.0 / width;
-  nb_ = std::bit_ceil(static_cast<std::uint32_t>(std::max<std::size_t>(64, 2 * nf)));
+  // Four buckets per pending entry: the window spans about 2 nf pops, so fewer entries wait in
+  // the overflow list, whose every-half-window scan walks it link by link (0.975x the time of
+  // two buckets per entry at L = 100, A3; 0.983x at L = 400; eight per entry measured the same).
+  nb_ = std::bit_ceil(static_cast<std::uint32_t>(std::max<std::size_t>(64, 4 * nf)));
   mask_ = nb_ - 1;
   head_.assign(nb_ + 2, empty);
   occupied_.assign(nb_ / 64, 0);
