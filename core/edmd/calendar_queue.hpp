@@ -50,7 +50,7 @@ class CalendarQueue {
   /// Sets sphere i's event time (earlier or later).
   void update(std::uint32_t i, double t) {
     unlink(i);
-    if (i == top_) dirty_ = true;  // the minimum itself moved: find the next one lazily
+    dirty_ |= i == top_;  // the minimum itself moved: find the next one lazily
     node_[i].time = t;
     const std::uint32_t slot = slot_for(t);
     link(i, slot);
@@ -106,16 +106,31 @@ class CalendarQueue {
     if (q >= window_end_) return overflow_slot();
     return static_cast<std::uint32_t>(floor_to_int(q)) & mask_;
   }
-  // link and unlink take no branch on whether a list neighbour exists (a coin flip, with about
-  // 1.5 entries per bucket; 0.977x the time at L = 100, A3): the write a missing neighbour
-  // would get goes to the spare node n_, which is never in a list.
+  /// All ones if a is `empty`, else zero; opaque to the optimiser, which otherwise turns the
+  /// selects below back into branches.
+  static std::uintptr_t mask_if_empty(std::int32_t a) {
+    auto m = std::uintptr_t{0} - static_cast<std::uintptr_t>(a == empty);
+    __asm__("" : "+r"(m));
+    return m;
+  }
+  /// a, or the spare node n_ if a is `empty`, without a branch.
+  std::uint32_t node_or_spare(std::int32_t a) const {
+    const auto m = static_cast<std::uint32_t>(mask_if_empty(a));
+    return (static_cast<std::uint32_t>(a) & ~m) | (n_ & m);
+  }
+  // link and unlink take no branch on whether a list neighbour exists (a coin flip with a
+  // short list per bucket; 0.977x the time at L = 100, A3): the write a missing neighbour
+  // would get goes to the spare node n_, which is never in a list. The choice of node (and
+  // of the previous link or the bucket head) is made by masks: GCC compiled the plain selects
+  // to branches, which cachegrind's branch simulation showed mispredicted on a quarter to a
+  // third of the updates (masks: 0.984x the time at L = 100, A3; 1.00x at L = 400).
   void link(std::uint32_t i, std::uint32_t slot) {
     Node& nd = node_[i];
     const std::int32_t h = head_[slot];
     nd.slot = slot;
     nd.prev = empty;
     nd.next = h;
-    node_[h != empty ? static_cast<std::uint32_t>(h) : n_].prev = static_cast<std::int32_t>(i);
+    node_[node_or_spare(h)].prev = static_cast<std::int32_t>(i);
     head_[slot] = static_cast<std::int32_t>(i);
     in_buckets_ += slot < nb_;
     if (slot < nb_) occupied_[slot >> 6] |= std::uint64_t{1} << (slot & 63);
@@ -123,9 +138,12 @@ class CalendarQueue {
   void unlink(std::uint32_t i) {
     const Node& nd = node_[i];
     const std::int32_t p = nd.prev, x = nd.next;
-    std::int32_t* from = p != empty ? &node_[static_cast<std::uint32_t>(p)].next : &head_[nd.slot];
-    *from = x;
-    node_[x != empty ? static_cast<std::uint32_t>(x) : n_].prev = p;
+    // The previous node's link, or the bucket head if i is first: both addresses, then a mask.
+    const std::uintptr_t m = mask_if_empty(p);
+    const auto via_prev = reinterpret_cast<std::uintptr_t>(&node_[node_or_spare(p)].next);
+    const auto via_head = reinterpret_cast<std::uintptr_t>(&head_[nd.slot]);
+    *reinterpret_cast<std::int32_t*>((via_prev & ~m) | (via_head & m)) = x;
+    node_[node_or_spare(x)].prev = p;
     in_buckets_ -= nd.slot < nb_;
     // The bucket is empty now if i was its only entry (no bit for the overflow and never lists).
     const std::uint32_t b = nd.slot & mask_;
