@@ -8,6 +8,7 @@
 //
 // Units: sigma = m = g = 1 (see shared/PHYSICS.md, "The model").
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -105,11 +106,17 @@ inline SinCos sincos_fast(double x) {
   const double w = 1.0 - hz;
   const double cy = w + (((1.0 - w) - hz) + z2 * cp);
   // Quadrant q = k mod 4: (sin, cos)(x) = (sy, cy), (cy, -sy), (-sy, -cy), (-cy, sy).
-  // (Plain selects measured faster here than branch-free bit or table tricks.)
-  const auto q = static_cast<long long>(k) & 3;
-  const double s1 = (q & 1) ? cy : sy;
-  const double c1 = (q & 1) ? sy : cy;
-  return {(q & 2) ? -s1 : s1, ((q + 1) & 2) ? -c1 : c1};
+  // The quadrant is a coin flip: GCC compiles selects on it to three branches, and turned an
+  // earlier mask version back into them. So the swap and the signs are applied by bit masks
+  // kept opaque to the optimiser: 0.974x the time at L = 100, A1 (plate contacts dominate
+  // there), 0.99-1.00x at A3.
+  const auto q = static_cast<std::uint64_t>(static_cast<long long>(k));
+  std::uint64_t swap = std::uint64_t{0} - (q & 1);
+  __asm__("" : "+r"(swap));
+  const std::uint64_t sb = std::bit_cast<std::uint64_t>(sy), cb = std::bit_cast<std::uint64_t>(cy);
+  const std::uint64_t s1 = sb ^ ((sb ^ cb) & swap), c1 = cb ^ ((sb ^ cb) & swap);
+  const std::uint64_t sign_s = (q & 2) << 62, sign_c = ((q + 1) & 2) << 62;
+  return {std::bit_cast<double>(s1 ^ sign_s), std::bit_cast<double>(c1 ^ sign_c)};
 }
 
 }  // namespace detail
