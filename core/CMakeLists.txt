@@ -10,3 +10,14 @@ find_path(VORO_INCLUDE voro++.hh PATH_SUFFIXES voro++ REQUIRED)
 target_include_directories(shaker_core SYSTEM PUBLIC ${VORO_INCLUDE})
 target_link_libraries(shaker_core PUBLIC ${VORO_LIB})
 target_compile_definitions(shaker_core PRIVATE SHAKER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The event-driven engines are built without straight-line (SLP) vectorisation. GCC 12 packs
+# pairs of a record's fields (x and y, vx and vy, the plan's times) into 16-byte vector loads
+# and stores; on the chain of dependent steps of each event that costs more than it saves,
+# plausibly through store-to-load forwarding between 8- and 16-byte accesses. Without it:
+# 0.972x and 0.981x the time at L = 100, A3 (alternating whole-process runs), 0.977x at A1;
+# the output is bit-identical (docs/benchmarks.md).
+file(GLOB SHAKER_EVENT_DRIVEN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/edmd/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/pedmd/*.cpp)
+set_source_files_properties(${SHAKER_EVENT_DRIVEN_SOURCES} PROPERTIES COMPILE_OPTIONS
+                            -fno-tree-slp-vectorize)
