@@ -106,10 +106,10 @@ inline SinCos sincos_fast(double x) {
   const double w = 1.0 - hz;
   const double cy = w + (((1.0 - w) - hz) + z2 * cp);
   // Quadrant q = k mod 4: (sin, cos)(x) = (sy, cy), (cy, -sy), (-sy, -cy), (-cy, sy).
-  // The quadrant is a coin flip: GCC compiles selects on it to three branches, and turned an
-  // earlier mask version back into them. So the swap and the signs are applied by bit masks
-  // kept opaque to the optimiser: 0.974x the time at L = 100, A1 (plate contacts dominate
-  // there), 0.99-1.00x at A3.
+  // The quadrant is a coin flip, and GCC compiles selects on it to three branches (an earlier
+  // mask version measured no faster). So the swap and the signs are applied by bit masks kept
+  // opaque to the optimiser, and the compiled kernel has no branch on the quadrant: 0.974x the
+  // time at L = 100, A1 (plate contacts dominate there), 0.99-1.00x at A3.
   const auto q = static_cast<std::uint64_t>(static_cast<long long>(k));
   std::uint64_t swap = std::uint64_t{0} - (q & 1);
   __asm__("" : "+r"(swap));
