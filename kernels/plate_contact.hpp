@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <limits>
 
+#include "kernels/opaque.hpp"
 #include "kernels/rounding.hpp"
 
 namespace shaker::kernels {
@@ -111,8 +112,7 @@ inline SinCos sincos_fast(double x) {
   // opaque to the optimiser, and the compiled kernel has no branch on the quadrant: 0.974x the
   // time at L = 100, A1 (plate contacts dominate there), 0.99-1.00x at A3.
   const auto q = static_cast<std::uint64_t>(static_cast<long long>(k));
-  std::uint64_t swap = std::uint64_t{0} - (q & 1);
-  __asm__("" : "+r"(swap));
+  const std::uint64_t swap = opaque(std::uint64_t{0} - (q & 1));
   const std::uint64_t sb = std::bit_cast<std::uint64_t>(sy), cb = std::bit_cast<std::uint64_t>(cy);
   const std::uint64_t s1 = sb ^ ((sb ^ cb) & swap), c1 = cb ^ ((sb ^ cb) & swap);
   const std::uint64_t sign_s = (q & 2) << 62, sign_c = ((q + 1) & 2) << 62;

@@ -29,6 +29,7 @@
 
 #include "core/edmd/event_queue.hpp"
 #include "core/memory/huge_pages.hpp"
+#include "kernels/opaque.hpp"
 
 namespace shaker::edmd {
 
@@ -109,9 +110,7 @@ class CalendarQueue {
   /// All ones if a is `empty`, else zero; opaque to the optimiser, which otherwise turns the
   /// selects below back into branches.
   static std::uintptr_t mask_if_empty(std::int32_t a) {
-    auto m = std::uintptr_t{0} - static_cast<std::uintptr_t>(a == empty);
-    __asm__("" : "+r"(m));
-    return m;
+    return kernels::opaque(std::uintptr_t{0} - static_cast<std::uintptr_t>(a == empty));
   }
   /// a, or the spare node n_ if a is `empty`, without a branch.
   std::uint32_t node_or_spare(std::int32_t a) const {

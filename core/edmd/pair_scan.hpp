@@ -180,9 +180,11 @@ inline constexpr UnionWalk union_walks[9] = {
     union_walk(1, 0),   union_walk(-1, 1), union_walk(0, 1),  union_walk(1, 1)};
 
 /// The members of a W x H block of cells inside the grid, its first (lowest) cell `first`,
-/// appended to out in cell order and, within a cell, in member order; a block that holds the
-/// sphere's own cell (at block position Own, row-major; -1: none) leaves `self` out the way
-/// CandidateBatch::add_cell does (the cell's last member takes its place). The candidates and
+/// appended to out in cell order and, within a cell, in member order. The block's rows are
+/// grid rows; along a row, cells lie `step` apart (1: a W x H block; nx: W cells of a column,
+/// so that a line of three cells in either direction is one call, with no branch on which).
+/// A block that holds the sphere's own cell (at block position Own, row-major; -1: none)
+/// leaves `self` out the way CandidateBatch::add_cell does (the cell's last member takes its place). The candidates and
 /// their order are those of add_cell over the same cells, so both paths predict bit-identical
 /// plans. Returns false if a cell holds more members than its row (the caller then takes the
 /// general path; out is left with garbage, written in bounds).
@@ -192,7 +194,8 @@ inline constexpr UnionWalk union_walks[9] = {
 /// cell, image index) a cell costs a 16-byte copy and an add (docs/benchmarks.md).
 template <int W, int H, int Own>
 [[gnu::always_inline]] inline bool gather_block(const CellGrid& grid, std::uint32_t first,
-                                                std::uint32_t self, std::uint32_t* out, int& n) {
+                                                std::uint32_t step, std::uint32_t self,
+                                                std::uint32_t* out, int& n) {
   static_assert(W * H <= 9 && Own < W * H);
   const CellGrid::Row* rows = grid.rows();
   bool crowded = false;
@@ -200,7 +203,9 @@ template <int W, int H, int Own>
 #pragma GCC unroll 9
   for (int k = 0; k < W * H; ++k) {
     CellGrid::Row r;
-    std::memcpy(&r, rows + first + static_cast<std::uint32_t>((k / W) * grid.nx() + k % W),
+    std::memcpy(&r,
+                rows + first + static_cast<std::uint32_t>((k / W) * grid.nx()) +
+                    static_cast<std::uint32_t>(k % W) * step,
                 sizeof r);
     std::memcpy(out + m, &r, sizeof r);  // the members, then the count in a slot past them
     crowded |= r.count > CellGrid::inline_slots;
@@ -212,28 +217,6 @@ template <int W, int H, int Own>
     } else {
       m += count;
     }
-  }
-  n = m;
-  return !crowded;
-}
-
-/// The members of the three cells first, first + stride, first + 2 stride (a row: stride 1; a
-/// column: stride nx), inside the grid and without the sphere's own cell, appended to out in
-/// that order: the candidates and order of gather_block<3, 1, -1> or <1, 3, -1>, with the
-/// stride as a value (no branch on the line's direction). Returns false for a crowded cell, as
-/// gather_block does.
-[[gnu::always_inline]] inline bool gather_line(const CellGrid& grid, std::uint32_t first,
-                                               std::uint32_t stride, std::uint32_t* out, int& n) {
-  const CellGrid::Row* rows = grid.rows();
-  bool crowded = false;
-  int m = n;
-#pragma GCC unroll 3
-  for (std::uint32_t k = 0; k < 3; ++k) {
-    CellGrid::Row r;
-    std::memcpy(&r, rows + first + k * stride, sizeof r);
-    std::memcpy(out + m, &r, sizeof r);
-    crowded |= r.count > CellGrid::inline_slots;
-    m += static_cast<int>(std::min<std::uint32_t>(r.count, CellGrid::inline_slots));
   }
   n = m;
   return !crowded;
@@ -286,7 +269,7 @@ inline void scan_pairs(const Sphere* spheres, const CellGrid& grid, const PairSc
     std::uint32_t cand[9 * CellGrid::inline_slots + 4];
     int n = 0;
     if (w == 3 && h == 3 && dx_first == -1 && dy_first == -1 &&
-        gather_block<3, 3, 4>(grid, first, i, cand, n)) {
+        gather_block<3, 3, 4>(grid, first, 1, i, cand, n)) {
       predict_block(spheres, geo, flight_at(spheres[i], t, geo.g), p, t, cand, n);
       return;
     }
@@ -356,8 +339,8 @@ inline bool scan_pairs_of_two(const Sphere* spheres, const CellGrid& grid,
       std::uint32_t cand_i[9 * CellGrid::inline_slots + 4], cand_j[9 * CellGrid::inline_slots + 4];
       int ni = 0, nj = 0;
       const auto below_left = static_cast<std::uint32_t>(nx + 1);
-      if (gather_block<3, 3, 4>(grid, cell_i - below_left, i, cand_i, ni) &&
-          gather_block<3, 3, 4>(grid, cell_j - below_left, j, cand_j, nj)) {
+      if (gather_block<3, 3, 4>(grid, cell_i - below_left, 1, i, cand_i, ni) &&
+          gather_block<3, 3, 4>(grid, cell_j - below_left, 1, j, cand_j, nj)) {
         predict_block(spheres, geo, flight_at(spheres[i], t, geo.g), pi, t, cand_i, ni);
         predict_block(spheres, geo, flight_at(spheres[j], t, geo.g), pj, t, cand_j, nj);
         return true;
@@ -446,8 +429,9 @@ inline void scan_pairs_after_crossing(const Sphere* spheres, const CellGrid& gri
     const std::uint32_t stride = 1u + (nx - 1u) * (dir < 2);  // a column (an x step) or a row
     std::uint32_t cand[3 * CellGrid::inline_slots + 4];
     int n = 0;
-    if (gather_line(grid, static_cast<std::uint32_t>(y0) * nx + static_cast<std::uint32_t>(x0),
-                    stride, cand, n)) {
+    if (gather_block<3, 1, -1>(grid,
+                               static_cast<std::uint32_t>(y0) * nx + static_cast<std::uint32_t>(x0),
+                               stride, i, cand, n)) {
       predict_block(spheres, geo, flight_at(spheres[i], t, geo.g), p, t, cand, n);
       return;
     }
