@@ -17,7 +17,7 @@ target_compile_definitions(shaker_core PRIVATE SHAKER_SOURCE_DIR="${PROJECT_SOUR
 # plausibly through store-to-load forwarding between 8- and 16-byte accesses. Without it:
 # 0.972x and 0.981x the time at L = 100, A3 (alternating whole-process runs), 0.977x at A1;
 # the output is bit-identical (docs/benchmarks.md).
-file(GLOB SHAKER_EVENT_DRIVEN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/edmd/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/pedmd/*.cpp)
+set(SHAKER_EVENT_DRIVEN_SOURCES ${SHAKER_CORE_SOURCES})
+list(FILTER SHAKER_EVENT_DRIVEN_SOURCES INCLUDE REGEX "/core/p?edmd/[^/]*\\.cpp$")
 set_source_files_properties(${SHAKER_EVENT_DRIVEN_SOURCES} PROPERTIES COMPILE_OPTIONS
                             -fno-tree-slp-vectorize)
