@@ -59,7 +59,7 @@ TEST(Analyze, LinearPropagationGivesVe) {
   const auto c = travelling_dip(
       t, [](double x) { return 6.0 + 2.5 * x; }, [](double) { return 0.01; }, 3.0, 2e-4, 1);
   const ExtremumTrack e =
-      track_extremum(c, {.r_min = 5, .half_width = 2, .n_sigma = 4, .subtract_offset = true});
+      track_extremum(c, {.r_min = 5, .n_sigma = 4, .half_width = 2, .subtract_offset = true});
   ASSERT_EQ(e.size(), t.size());
   for (std::size_t i = 0; i < e.size(); ++i) {
     EXPECT_NEAR(e.r[i], 6.0 + 2.5 * t[i], 4 * e.r_error[i] + 0.02);

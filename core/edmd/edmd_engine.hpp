@@ -61,6 +61,7 @@ class EventDrivenEngine final : public Engine {
   void snapshot(ParticleSnapshot& out) const override;
   Tally take_tally() override;
   void set_amplitude(double amplitude) override;
+  double plate_phase() const override { return k_.drive.omega * now_ + k_.drive.phase; }
   double max_overlap() const override;
   int domains() const override { return static_cast<int>(queues_.size()); }
   std::vector<std::pair<std::string, double>> extra_stats() const override;

@@ -56,6 +56,10 @@ class Engine {
   virtual Tally take_tally() = 0;
   /// Amplitude jump at the current time (the quench, PHYSICS.md "Protocols").
   virtual void set_amplitude(double amplitude) = 0;
+  /// Plate phase at time(): the argument psi of the plate offset A sin(psi) exactly as the
+  /// engine evaluates it now. An engine started from snapshot() at time 0 with phase psi
+  /// continues the same plate motion (realizations branched from one long run).
+  virtual double plate_phase() const = 0;
   /// Largest pair overlap or plate/wall penetration (sigma) at time(); 0 when none.
   virtual double max_overlap() const = 0;
   /// Engine-specific figures for the run summary (name, value) (e.g. steps, max overlap seen).

@@ -20,7 +20,7 @@ std::vector<std::unique_ptr<Observer>> make_observers(const Scene& scene) {
   if (o.density_profile_bins > 0 && bins)
     out.push_back(std::make_unique<DensityProfileObserver>(scene));
   if (o.collisions) out.push_back(std::make_unique<CollisionObserver>(scene));
-  if (!o.correlation_times.empty()) out.push_back(std::make_unique<PairCorrelationObserver>(scene));
+  if (scene.measures_correlation()) out.push_back(std::make_unique<PairCorrelationObserver>(scene));
   if (o.structure_factor) out.push_back(std::make_unique<StructureFactorObserver>(scene));
   if (o.dynamic_structure_factor)
     out.push_back(std::make_unique<DynamicStructureFactorObserver>(scene));
@@ -104,6 +104,18 @@ nlohmann::json write_ensemble_results(const Scene& scene, const ensemble::Ensemb
   j["max_overlap"] = max_overlap;
   if (K == 1) j["phase"] = data.at("realizations/phase").data.at(0);
   w.set_attribute("/", "realizations", static_cast<double>(K));
+  if (data.has("realizations/branch"))
+    w.set_attribute("/ensemble/realizations/branch", "columns",
+                    "chain (-1: equilibrated on its own), branch index, branch time (tau0)");
+  const Protocol& pr = scene.protocol;
+  w.set_attribute("/", "initial_states",
+                  pr.branch_interval > 0
+                      ? "branched: " + std::to_string(std::min(K, pr.branch_chains)) +
+                            " chains, each equilibrated for protocol.equilibrate from its own "
+                            "random start, hand on a state every protocol.branch_interval "
+                            "(+ a uniform fraction of a plate period)"
+                      : "independent: every realization equilibrated for protocol.equilibrate "
+                        "from its own random start");
   w.set_attribute("/ensemble/realizations/tally", "columns",
                   "pair, plate, wall, cell, collapse, virial, wall_impulse, contact_distance");
   return j;

@@ -7,9 +7,34 @@
 
 namespace shaker::observe {
 
+namespace {
+
+/// h = n / E - 1 of one histogram's bins (0 where E = 0: no pair can be there).
+std::vector<double> ratio_minus_one(const std::vector<double>& n, const std::vector<double>& e) {
+  std::vector<double> h(n.size());
+  for (std::size_t b = 0; b < n.size(); ++b) h[b] = e[b] > 0 ? n[b] / e[b] - 1.0 : 0.0;
+  return h;
+}
+
+/// Standard error of the mean of K samples from their sum and sum of squares.
+double scatter_error(double sum, double sum2, int K) {
+  if (K < 2) return 0.0;
+  const double m = sum / K;
+  return std::sqrt(std::max(0.0, (sum2 / K - m * m) / (K - 1)));
+}
+
+std::vector<double> slice(const std::vector<double>& v, std::size_t i, std::size_t n) {
+  return {v.begin() + static_cast<std::ptrdiff_t>(i * n),
+          v.begin() + static_cast<std::ptrdiff_t>((i + 1) * n)};
+}
+
+}  // namespace
+
 analysis::PairCorrelationOptions PairCorrelationObserver::options(const Scene& scene) {
   analysis::PairCorrelationOptions o;
-  o.lx = scene.Lx;
+  // In the slit, centres live in [sigma/2, Lx - sigma/2]: the uniform reference of the
+  // normalisation is that band of width Lx - sigma (x is shifted into [0, Lx - sigma]).
+  o.lx = scene.periodic_x() ? scene.Lx : scene.Lx - scene.diameter;
   o.ly = scene.Ly;
   o.periodic_x = scene.periodic_x();
   o.dr = scene.observers.correlation_dr;
@@ -25,26 +50,23 @@ analysis::PairCorrelationOptions PairCorrelationObserver::options(const Scene& s
   return o;
 }
 
-std::vector<double> PairCorrelationObserver::window(const Scene& scene, std::size_t i) {
-  const double t = scene.observers.correlation_times.at(i);
-  const double width = scene.observers.correlation_window, end = scene.protocol.time;
-  const int n = scene.observers.correlation_samples;
-  if (n <= 1 || width <= 0) return {t};
-  double lo = t - 0.5 * width;
-  lo = std::clamp(lo, 0.0, std::max(0.0, end - width));
-  std::vector<double> out;
-  for (int j = 0; j < n; ++j) out.push_back(std::min(end, lo + width * (j + 0.5) / n));
-  return out;
+analysis::WideBins PairCorrelationObserver::wide_bins(const Scene& scene) {
+  const analysis::PairHistogram h = analysis::make_pair_histogram(options(scene));
+  return analysis::make_wide_bins(scene.observers.correlation_dr, h.pairs.size(),
+                                  scene.observers.correlation_wide_from,
+                                  scene.observers.correlation_relative_width);
 }
 
 PairCorrelationObserver::PairCorrelationObserver(const Scene& scene)
-    : scene_(scene), options_(options(scene)) {
-  const std::size_t nt = scene.observers.correlation_times.size();
+    : scene_(scene), options_(options(scene)), plan_(plan_correlation(scene)),
+      wide_(wide_bins(scene)) {
+  const std::size_t nt = plan_.times.size();
   for (std::size_t i = 0; i < nt; ++i)
-    for (double t : window(scene, i)) samples_.emplace_back(t, i);
+    for (double t : plan_.samples[i]) samples_.emplace_back(t, i);
+  for (double t : plan_.baseline) samples_.emplace_back(t, nt);
   std::stable_sort(samples_.begin(), samples_.end(),
                    [](const auto& a, const auto& b) { return a.first < b.first; });
-  hist_.assign(nt, analysis::make_pair_histogram(options_));
+  hist_.assign(nt + (plan_.baseline.empty() ? 0 : 1), analysis::make_pair_histogram(options_));
 }
 
 std::vector<double> PairCorrelationObserver::snapshot_times() const {
@@ -59,72 +81,124 @@ void PairCorrelationObserver::on_snapshot(const ParticleSnapshot& snap) {
   // One counter for all snapshots of the realization: its tables, cell list, grid and FFTW
   // plans are made at the first snapshot (not when the observer is made for write()).
   if (!counter_) counter_ = std::make_unique<analysis::PairCounter>(options_);
+  std::span<const double> x = snap.x;
+  if (!scene_.periodic_x()) {
+    shifted_x_.resize(snap.x.size());
+    const double lo = 0.5 * scene_.diameter;
+    for (std::size_t i = 0; i < snap.x.size(); ++i)
+      shifted_x_[i] = std::clamp(snap.x[i] - lo, 0.0, options_.lx);
+    x = shifted_x_;
+  }
   if (scene_.N <= exact_limit) {
-    counter_->accumulate_cells(snap.x, snap.y, h);
+    counter_->accumulate_cells(x, snap.y, h);
   } else {
-    counter_->accumulate(snap.x, snap.y, h);
+    counter_->accumulate(x, snap.y, h);
   }
 }
 
 void PairCorrelationObserver::save(ensemble::EnsembleData& out) const {
-  const std::size_t nt = hist_.size(), nb = hist_.empty() ? 0 : hist_[0].pairs.size();
-  std::vector<double> pairs, ideal, var, h, h2, snaps;
-  for (const auto& hi : hist_) {
-    pairs.insert(pairs.end(), hi.pairs.begin(), hi.pairs.end());
-    ideal.insert(ideal.end(), hi.ideal.begin(), hi.ideal.end());
-    var.insert(var.end(), hi.variance.begin(), hi.variance.end());
-    snaps.push_back(static_cast<double>(hi.snapshots));
-    for (std::size_t b = 0; b < nb; ++b) {
-      const double v = hi.ideal[b] > 0 ? hi.pairs[b] / hi.ideal[b] - 1.0 : 0.0;
-      h.push_back(v);
-      h2.push_back(v * v);
+  const std::size_t nt = plan_.times.size(), nb = hist_.empty() ? 0 : hist_[0].pairs.size();
+  const std::size_t nw = wide_.size();
+  const bool baseline = !plan_.baseline.empty();
+  auto fine = [&](const std::string& prefix, std::size_t lo, std::size_t hi) {
+    std::vector<double> pairs, ideal, var, h, h2, snaps;
+    for (std::size_t i = lo; i < hi; ++i) {
+      const analysis::PairHistogram& hi_ = hist_[i];
+      pairs.insert(pairs.end(), hi_.pairs.begin(), hi_.pairs.end());
+      ideal.insert(ideal.end(), hi_.ideal.begin(), hi_.ideal.end());
+      var.insert(var.end(), hi_.variance.begin(), hi_.variance.end());
+      snaps.push_back(static_cast<double>(hi_.snapshots));
+      for (double v : ratio_minus_one(hi_.pairs, hi_.ideal)) {
+        h.push_back(v);
+        h2.push_back(v * v);
+      }
     }
+    const std::size_t rows = hi - lo;
+    out.add_sum(prefix + "pairs", pairs, {rows, nb}, "1");
+    out.add_sum(prefix + "ideal", ideal, {rows, nb}, "1");
+    out.add_sum(prefix + "variance", var, {rows, nb}, "1");
+    out.add_sum(prefix + "snapshots", snaps, {rows}, "1");
+    out.add_sum(prefix + "h_sum", h, {rows, nb}, "1");
+    out.add_sum(prefix + "h_sum_squares", h2, {rows, nb}, "1");
+  };
+  fine("pair_correlation/", 0, nt);
+  if (baseline) fine("pair_correlation/baseline/", nt, nt + 1);
+  if (nw == 0) return;
+
+  // This realization's h_k on the wide bins, its baseline and Delta_k with its outer product.
+  auto wide_h = [&](const analysis::PairHistogram& h) {
+    return ratio_minus_one(analysis::sum_into(wide_, h.pairs), analysis::sum_into(wide_, h.ideal));
+  };
+  std::vector<double> base(nw, 0.0);
+  if (baseline) base = wide_h(hist_[nt]);
+  std::vector<double> hs, hs2, ds, douter;
+  for (std::size_t i = 0; i < nt; ++i) {
+    const std::vector<double> h = wide_h(hist_[i]);
+    for (double v : h) {
+      hs.push_back(v);
+      hs2.push_back(v * v);
+    }
+    if (!baseline) continue;
+    std::vector<double> d(nw);
+    for (std::size_t j = 0; j < nw; ++j) d[j] = h[j] - base[j];
+    ds.insert(ds.end(), d.begin(), d.end());
+    for (std::size_t a = 0; a < nw; ++a)
+      for (std::size_t b = 0; b < nw; ++b) douter.push_back(d[a] * d[b]);
   }
-  out.add_sum("pair_correlation/pairs", pairs, {nt, nb}, "1");
-  out.add_sum("pair_correlation/ideal", ideal, {nt, nb}, "1");
-  out.add_sum("pair_correlation/variance", var, {nt, nb}, "1");
-  out.add_sum("pair_correlation/snapshots", snaps, {nt}, "1");
-  out.add_sum("pair_correlation/h_sum", h, {nt, nb}, "1");
-  out.add_sum("pair_correlation/h_sum_squares", h2, {nt, nb}, "1");
+  out.add_sum("pair_correlation/wide/h_sum", hs, {nt, nw}, "1");
+  out.add_sum("pair_correlation/wide/h_sum_squares", hs2, {nt, nw}, "1");
+  if (!baseline) return;
+  std::vector<double> b2(nw);
+  for (std::size_t j = 0; j < nw; ++j) b2[j] = base[j] * base[j];
+  out.add_sum("pair_correlation/wide/baseline_sum", base, {nw}, "1");
+  out.add_sum("pair_correlation/wide/baseline_sum_squares", b2, {nw}, "1");
+  out.add_sum("pair_correlation/wide/delta_sum", ds, {nt, nw}, "1");
+  out.add_sum("pair_correlation/wide/delta_outer", douter, {nt, nw, nw}, "1");
 }
 
 void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,
-                                    nlohmann::json&) const {
+                                    nlohmann::json& summary) const {
   const auto& pairs = data.at("pair_correlation/pairs");
   const std::size_t nt = pairs.shape.at(0), nb = pairs.shape.at(1);
-  const auto& ideal = data.at("pair_correlation/ideal").data;
-  const auto& var = data.at("pair_correlation/variance").data;
-  const auto& snaps = data.at("pair_correlation/snapshots").data;
-  const auto& hs = data.at("pair_correlation/h_sum").data;
-  const auto& hs2 = data.at("pair_correlation/h_sum_squares").data;
   const bool scatter = K >= 4;
+  const bool baseline = data.has("pair_correlation/baseline/pairs");
+  // The normalised h(r) of fine histogram row i of `prefix`, with its errors.
+  struct Row {
+    analysis::PairCorrelation g;
+    std::vector<double> error;
+    analysis::PairHistogram hist;
+  };
+  auto row = [&](const std::string& prefix, std::size_t i) {
+    Row r;
+    r.hist = analysis::make_pair_histogram(options_);
+    r.hist.pairs = slice(data.at(prefix + "pairs").data, i, nb);
+    r.hist.ideal = slice(data.at(prefix + "ideal").data, i, nb);
+    r.hist.variance = slice(data.at(prefix + "variance").data, i, nb);
+    r.hist.snapshots = static_cast<std::size_t>(data.at(prefix + "snapshots").data.at(i));
+    r.g = analysis::normalise_pairs(r.hist, options_);
+    const auto& hs = data.at(prefix + "h_sum").data;
+    const auto& hs2 = data.at(prefix + "h_sum_squares").data;
+    for (std::size_t b = 0; b < nb; ++b)
+      r.error.push_back(scatter ? scatter_error(hs[i * nb + b], hs2[i * nb + b], K)
+                                : r.g.h_error[b]);
+    return r;
+  };
+
   std::vector<double> r, time, value, error, error_binomial, offset, offset_error;
+  std::vector<Row> rows;
   for (std::size_t i = 0; i < nt; ++i) {
-    analysis::PairHistogram h = analysis::make_pair_histogram(options_);
-    h.pairs.assign(pairs.data.begin() + i * nb, pairs.data.begin() + (i + 1) * nb);
-    h.ideal.assign(ideal.begin() + i * nb, ideal.begin() + (i + 1) * nb);
-    h.variance.assign(var.begin() + i * nb, var.begin() + (i + 1) * nb);
-    h.snapshots = static_cast<std::size_t>(snaps[i]);
-    const analysis::PairCorrelation g = analysis::normalise_pairs(h, options_);
-    if (i == 0) r = g.r;
-    const std::vector<double> win = window(scene_, i);
+    Row x = row("pair_correlation/", i);
+    if (i == 0) r = x.g.r;
+    const std::vector<double>& win = plan_.samples.at(i);
     double tm = 0;
     for (double t : win) tm += t / win.size();
     time.push_back(tm);
-    for (std::size_t b = 0; b < nb; ++b) {
-      value.push_back(g.h[b]);
-      error_binomial.push_back(g.h_error[b]);
-      if (scatter) {
-        const double m = hs[i * nb + b] / K;
-        // Standard error of the mean of K samples: sqrt((<h^2> - <h>^2) / (K - 1)).
-        const double v = std::max(0.0, (hs2[i * nb + b] / K - m * m) / (K - 1));
-        error.push_back(std::sqrt(v));
-      } else {
-        error.push_back(g.h_error[b]);
-      }
-    }
-    offset.push_back(g.offset);
-    offset_error.push_back(g.offset_error);
+    value.insert(value.end(), x.g.h.begin(), x.g.h.end());
+    error_binomial.insert(error_binomial.end(), x.g.h_error.begin(), x.g.h_error.end());
+    error.insert(error.end(), x.error.begin(), x.error.end());
+    offset.push_back(x.g.offset);
+    offset_error.push_back(x.g.offset_error);
+    rows.push_back(std::move(x));
   }
   const std::string g = "/observables/pair_correlation/";
   w.write_array(g + "r", r, {nb}, "sigma");
@@ -134,7 +208,7 @@ void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, i
   w.write_array(g + "error_binomial", error_binomial, {nt, nb}, "1");
   w.write_array(g + "offset", offset, {nt}, "1");
   w.write_array(g + "offset_error", offset_error, {nt}, "1");
-  w.write_array(g + "snapshots", snaps, {nt}, "1");
+  w.write_array(g + "snapshots", data.at("pair_correlation/snapshots").data, {nt}, "1");
   w.set_attribute(
       g + "value", "definition",
       "h(r) = g(r) - 1 of the projected positions, pooled over snapshots and realizations");
@@ -146,6 +220,122 @@ void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, i
                       ? "exact cell-list pair counts"
                       : "exact pairs below r_cut = 10 sigma, FFT grid counts (cells of side "
                         "<= 0.25 sigma) above");
+  if (plan_.t_exit > 0) {
+    w.set_attribute(g + "time", "grid", "fronts");
+    w.set_attribute(g + "time", "front_speed", plan_.front_speed);
+    w.set_attribute(g + "time", "t_exit", plan_.t_exit);
+  } else {
+    w.set_attribute(g + "time", "grid", "explicit");
+  }
+  Row base;
+  if (baseline) {
+    base = row("pair_correlation/baseline/", 0);
+    w.write_array(g + "baseline/value", base.g.h, {nb}, "1");
+    w.write_array(g + "baseline/error", base.error, {nb}, "1");
+    w.write_array(g + "baseline/time",
+                  std::vector<double>{plan_.baseline.front(), plan_.baseline.back()}, {2}, "tau0");
+    w.set_attribute(g + "baseline/value", "definition",
+                    "h_I(r) of the steady state at A_I, sampled before the quench in the same "
+                    "realizations");
+  }
+  summary["pair_correlation"] = {{"times", nt},
+                                 {"grid", plan_.t_exit > 0 ? "fronts" : "explicit"},
+                                 {"baseline", baseline}};
+
+  const std::size_t nw = wide_.size();
+  if (nw == 0 || !data.has("pair_correlation/wide/h_sum")) return;
+  // Wide bins: pair-weighted mean distance, pooled value, errors, baseline and Delta h.
+  std::vector<double> wr(nw), lo(nw), hi(nw);
+  const std::vector<double> e0 = analysis::sum_into(wide_, rows.front().hist.ideal);
+  for (std::size_t j = 0; j < nw; ++j) {
+    double sw = 0, swr = 0;
+    for (std::size_t b = wide_.first[j]; b < wide_.first[j + 1]; ++b) {
+      sw += rows.front().hist.ideal[b];
+      swr += rows.front().hist.ideal[b] * r[b];
+    }
+    wr[j] = sw > 0 ? swr / sw : 0.5 * (wide_.lower(j) + wide_.upper(j));
+    lo[j] = wide_.lower(j);
+    hi[j] = wide_.upper(j);
+  }
+  auto wide_value = [&](const Row& x, std::vector<double>& v, std::vector<double>& binomial) {
+    const std::vector<double> n = analysis::sum_into(wide_, x.hist.pairs),
+                              e = analysis::sum_into(wide_, x.hist.ideal),
+                              var = analysis::sum_into(wide_, x.hist.variance);
+    v = ratio_minus_one(n, e);
+    binomial.resize(nw);
+    for (std::size_t j = 0; j < nw; ++j) binomial[j] = e[j] > 0 ? std::sqrt(var[j]) / e[j] : 0.0;
+  };
+  const auto& whs = data.at("pair_correlation/wide/h_sum").data;
+  const auto& whs2 = data.at("pair_correlation/wide/h_sum_squares").data;
+  std::vector<double> wvalue, werror;
+  std::vector<std::vector<double>> wbinomial(nt);
+  for (std::size_t i = 0; i < nt; ++i) {
+    std::vector<double> v;
+    wide_value(rows[i], v, wbinomial[i]);
+    wvalue.insert(wvalue.end(), v.begin(), v.end());
+    for (std::size_t j = 0; j < nw; ++j)
+      werror.push_back(scatter ? scatter_error(whs[i * nw + j], whs2[i * nw + j], K)
+                               : wbinomial[i][j]);
+  }
+  const std::string gw = g + "wide/";
+  w.write_array(gw + "r", wr, {nw}, "sigma");
+  w.write_array(gw + "r_lower", lo, {nw}, "sigma");
+  w.write_array(gw + "r_upper", hi, {nw}, "sigma");
+  w.write_array(gw + "value", wvalue, {nt, nw}, "1");
+  w.write_array(gw + "error", werror, {nt, nw}, "1");
+  w.set_attribute(gw + "r", "definition", "pair-weighted mean distance of each wide bin");
+  if (!baseline) return;
+
+  std::vector<double> bvalue, bbinomial, berror(nw);
+  wide_value(base, bvalue, bbinomial);
+  const auto& bs = data.at("pair_correlation/wide/baseline_sum").data;
+  const auto& bs2 = data.at("pair_correlation/wide/baseline_sum_squares").data;
+  for (std::size_t j = 0; j < nw; ++j)
+    berror[j] = scatter ? scatter_error(bs[j], bs2[j], K) : bbinomial[j];
+  w.write_array(gw + "baseline", bvalue, {nw}, "1");
+  w.write_array(gw + "baseline_error", berror, {nw}, "1");
+
+  // Delta h: mean over realizations of the paired differences; covariance of that mean from
+  // their scatter (K >= 4), else the binomial errors of both terms on the diagonal.
+  const auto& ds = data.at("pair_correlation/wide/delta_sum").data;
+  const auto& dout = data.at("pair_correlation/wide/delta_outer").data;
+  std::vector<double> delta(nt * nw), derror(nt * nw), cov(nt * nw * nw, 0.0), doffset(nt);
+  const double r_max = correlation_r_max(scene_);
+  const double outer = r_max - std::max(options_.dr, 0.05 * r_max);
+  for (std::size_t i = 0; i < nt; ++i) {
+    for (std::size_t a = 0; a < nw; ++a) delta[i * nw + a] = ds[i * nw + a] / K;
+    for (std::size_t a = 0; a < nw; ++a)
+      for (std::size_t b = 0; b < nw; ++b) {
+        double c = 0;
+        if (scatter) {
+          const double ma = delta[i * nw + a], mb = delta[i * nw + b];
+          c = (dout[(i * nw + a) * nw + b] / K - ma * mb) / (K - 1);
+        } else if (a == b) {
+          c = wbinomial[i][a] * wbinomial[i][a] + bbinomial[a] * bbinomial[a];
+        }
+        cov[(i * nw + a) * nw + b] = c;
+      }
+    double sw = 0, swd = 0;
+    for (std::size_t a = 0; a < nw; ++a) {
+      derror[i * nw + a] = std::sqrt(std::max(0.0, cov[(i * nw + a) * nw + a]));
+      if (lo[a] >= outer) {
+        sw += e0[a];
+        swd += e0[a] * delta[i * nw + a];
+      }
+    }
+    doffset[i] = sw > 0 ? swd / sw : 0.0;
+  }
+  w.write_array(gw + "delta", delta, {nt, nw}, "1");
+  w.write_array(gw + "delta_error", derror, {nt, nw}, "1");
+  w.write_array(gw + "delta_covariance", cov, {nt, nw, nw}, "1");
+  w.write_array(gw + "delta_offset", doffset, {nt}, "1");
+  w.set_attribute(gw + "delta", "definition",
+                  "Delta h(r, t) = h(r, t) - h_I(r), paired per realization, mean over "
+                  "realizations; no offset subtracted");
+  w.set_attribute(gw + "delta_covariance", "method",
+                  scatter ? "covariance of the mean over realizations (scatter of the paired "
+                            "differences)"
+                          : "binomial pair-count errors on the diagonal (fewer than 4 realizations)");
 }
 
 }  // namespace shaker::observe

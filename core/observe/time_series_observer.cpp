@@ -27,6 +27,7 @@ TimeSeriesObserver::TimeSeriesObserver(const Scene& scene)
 std::vector<std::pair<std::string, std::string>> TimeSeriesObserver::series(const Scene& s) {
   const bool slit = s.geometry == Geometry::slit;
   std::vector<std::pair<std::string, std::string>> out = {{"collision_rate", "1 / tau0"},
+                                                          {"contact_distance", "sigma"},
                                                           {"events/cell", "1"},
                                                           {"events/pair", "1"},
                                                           {"events/plate", "1"}};
@@ -86,6 +87,8 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
     if (slit) v["events/wall"].push_back(static_cast<double>(t.wall));
     v["events/cell"].push_back(static_cast<double>(t.cell));
     v["collision_rate"].push_back(2.0 * t.pair / (n * dt_));
+    // s: mean projected distance of the spheres colliding in the bin (0 if none collided).
+    v["contact_distance"].push_back(t.pair > 0 ? t.contact_distance / double(t.pair) : 0.0);
   }
   for (const auto& [name, unit] : series(scene_)) {
     std::vector<double>& x = v[name];

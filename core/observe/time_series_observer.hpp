@@ -6,7 +6,8 @@
 ///   T_z = m <vz^2>;
 /// over each bin the collision sums
 ///   P_int  = sum_PP dp_i . r_ij / (d Lx Ly dt),   P_wall = sum_PW dp . n_w / (2 Ly dt) (slit),
-///   events/{pair, plate, wall, cell} (counts), collision_rate = 2 n_pair / (N dt).
+///   events/{pair, plate, wall, cell} (counts), collision_rate = 2 n_pair / (N dt),
+///   contact_distance s = mean projected distance of the pairs colliding in the bin.
 /// Ensemble: /observables/<name>/{time, value, error} with the mean over realizations and its
 /// standard error (error only for K > 1); /ensemble/<name>/{sum, sum_squares}.
 

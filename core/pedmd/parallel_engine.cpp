@@ -464,6 +464,12 @@ void ParallelEventDrivenEngine::set_amplitude(double amplitude) {
   for (int d = 0; d < D; ++d) domains_[d]->set_amplitude(amplitude, now_);
 }
 
+double ParallelEventDrivenEngine::plate_phase() const {
+  // Every domain carries the same drive on the same local clock.
+  const kernels::PlateDrive& d = domains_.front()->drive();
+  return d.omega * now_ + d.phase;
+}
+
 double ParallelEventDrivenEngine::max_overlap() const {
   // The serial engine's independent check, on the assembled snapshot.
   ParticleSnapshot p;

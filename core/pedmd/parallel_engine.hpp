@@ -69,6 +69,7 @@ class ParallelEventDrivenEngine final : public Engine {
   void snapshot(ParticleSnapshot& out) const override;
   Tally take_tally() override;
   void set_amplitude(double amplitude) override;
+  double plate_phase() const override;
   double max_overlap() const override;
   int threads() const override { return threads_; }
   int domains() const override { return static_cast<int>(domains_.size()); }

@@ -37,52 +37,103 @@ double plate_offset(const Scene& s, double amplitude, double phase, double t) {
   return amplitude * std::sin(s.driving.omega * t + phase);
 }
 
-/// One realization (stream `stream`): equilibrate at A_I, quench at t = 0, then production
-/// with stops at the union of every observer's sample and tally times, the snapshot times and
-/// the end (PHYSICS.md "Protocols"). Snapshots (and their per-particle fields) are written by
-/// the realization that holds `writer`.
-RealizationResult run_realization(const Scene& scene, const RunOptions& options,
-                                  std::uint64_t stream, io::H5mdWriter* writer, Progress& progress) {
-  RealizationResult out;
-  std::mt19937_64 rng(stream_seed(scene.seed, stream));
-  const double phase = scene.driving.phase
-                           ? *scene.driving.phase
-                           : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
-  const double t0 = -scene.protocol.equilibrate;
-  ParticleSnapshot init =
-      initial_state(scene, plate_offset(scene, scene.driving.amplitude, phase, t0),
-                    options.initial_temperature, rng());
-  init.time = t0;
-  std::unique_ptr<Engine> engine = make_engine(scene, init, phase, options);
-  out.threads = engine->threads();
-  out.domains = engine->domains();
+/// The observers of one realization and the times they need. Times before the quench
+/// (t < 0: the baseline of h(r, t)) are snapshots of the steady state at A_I; production
+/// times are snapshots and tally boundaries in [0, T].
+struct RealizationObservers {
+  std::vector<std::unique_ptr<observe::Observer>> list;
+  std::vector<std::vector<double>> wants;
+  std::vector<std::size_t> cursor;
 
-  // Equilibration, in slices so that the progress line moves.
+  explicit RealizationObservers(const Scene& scene) : list(observe::make_observers(scene)) {
+    wants.resize(list.size());
+    cursor.assign(list.size(), 0);
+    for (std::size_t o = 0; o < list.size(); ++o) wants[o] = list[o]->snapshot_times();
+  }
+  /// Snapshot times before the quench, ascending and distinct.
+  std::vector<double> pre_quench() const {
+    std::vector<double> t;
+    for (const auto& w : wants)
+      for (double x : w)
+        if (x < 0) t.push_back(x);
+    std::sort(t.begin(), t.end());
+    t.erase(std::unique(t.begin(), t.end()), t.end());
+    return t;
+  }
+  bool wants_snapshot(double t) const {
+    for (std::size_t o = 0; o < list.size(); ++o)
+      if (cursor[o] < wants[o].size() && wants[o][cursor[o]] == t) return true;
+    return false;
+  }
+  /// Hands `snap` to every observer that asked for time t (protocol time).
+  void feed(double t, const ParticleSnapshot& snap) {
+    for (std::size_t o = 0; o < list.size(); ++o)
+      while (cursor[o] < wants[o].size() && wants[o][cursor[o]] == t) {
+        list[o]->on_snapshot(snap);
+        ++cursor[o];
+      }
+  }
+};
+
+/// Runs `engine` to engine time `t_end`, stopping at every pre-quench time tau (protocol
+/// time, engine time t_quench + tau) on the way for the observers' snapshots.
+void run_before_quench(Engine& engine, double t_quench, double t_end, RealizationObservers& obs,
+                       const std::vector<double>& pre, ParticleSnapshot& snap) {
+  for (double tau : pre) {
+    const double t = t_quench + tau;
+    if (t > t_end) break;
+    if (t < engine.time()) continue;  // validated against: a baseline before the branch's start
+    engine.advance_to(t);
+    engine.snapshot(snap);
+    obs.feed(tau, snap);
+  }
+  engine.advance_to(t_end);
+}
+
+/// Equilibration of a fresh engine from protocol time t0 to 0 in slices of 1 tau0 (so that
+/// the progress line moves), with the pre-quench snapshots of `obs` (may be null).
+void equilibrate(Engine& engine, double t0, RealizationObservers* obs, ParticleSnapshot& snap,
+                 Progress& progress) {
+  const std::vector<double> pre = obs ? obs->pre_quench() : std::vector<double>{};
   std::uint64_t events = 0;
   progress.begin("equilibrate", t0, 0.0);
   for (double t = t0; t < 0.0;) {
-    t = std::min(0.0, t + 1.0);
-    engine->advance_to(t);
-    const Tally d = engine->take_tally();
+    const double next = std::min(0.0, t + 1.0);
+    if (obs) {
+      std::vector<double> here;
+      for (double tau : pre)
+        if (tau >= t && tau < next) here.push_back(tau);
+      run_before_quench(engine, 0.0, next, *obs, here, snap);
+    } else {
+      engine.advance_to(next);
+    }
+    t = next;
+    const Tally d = engine.take_tally();
     events += d.pair + d.plate + d.wall;
     progress.update(t, events);
   }
   progress.finish();
-  if (scene.driving.quench_amplitude) engine->set_amplitude(*scene.driving.quench_amplitude);
+}
 
-  // Observers and the stops they need.
-  std::vector<std::unique_ptr<observe::Observer>> observers = observe::make_observers(scene);
-  const observe::RealizationInfo info{scene.seed, stream, phase};
+/// Production of one realization on `engine`, which stands at protocol time 0 at A_I in a
+/// steady state: the quench at t = 0, then stops at the union of every observer's sample and
+/// tally times, the snapshot times and the end (PHYSICS.md "Protocols"). Snapshots (and their
+/// per-particle fields) are written by the realization that holds `writer`.
+RealizationResult run_production(const Scene& scene, Engine& engine, RealizationObservers& obs,
+                                 const observe::RealizationInfo& info, io::H5mdWriter* writer,
+                                 Progress& progress) {
+  RealizationResult out;
+  out.threads = engine.threads();
+  out.domains = engine.domains();
+  if (scene.driving.quench_amplitude) engine.set_amplitude(*scene.driving.quench_amplitude);
+
   const double T = scene.protocol.time;
-  std::vector<std::vector<double>> wants(observers.size());
-  std::vector<std::size_t> cursor(observers.size(), 0);
   std::vector<double> stops = scene.protocol.snapshots;
   stops.push_back(T);
-  for (std::size_t o = 0; o < observers.size(); ++o) {
-    observers[o]->begin(info);
-    wants[o] = observers[o]->snapshot_times();
-    stops.insert(stops.end(), wants[o].begin(), wants[o].end());
-    const std::vector<double> tt = observers[o]->tally_times();
+  for (std::size_t o = 0; o < obs.list.size(); ++o) {
+    obs.list[o]->begin(info);
+    stops.insert(stops.end(), obs.wants[o].begin(), obs.wants[o].end());
+    const std::vector<double> tt = obs.list[o]->tally_times();
     stops.insert(stops.end(), tt.begin(), tt.end());
   }
   std::sort(stops.begin(), stops.end());
@@ -94,35 +145,30 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
   std::size_t next_snapshot = 0;
   const auto wall_start = std::chrono::steady_clock::now();
   progress.begin("production", 0.0, T);
-  engine->take_tally();
+  engine.take_tally();
   Tally production;
-  events = 0;
+  std::uint64_t events = 0;
   double t_prev = 0.0;
   std::size_t step = 0;
   for (const double t : stops) {
-    engine->advance_to(t);
-    const Tally d = engine->take_tally();
+    engine.advance_to(t);
+    const Tally d = engine.take_tally();
     if (t > t_prev)
-      for (auto& obs : observers) obs->on_tally(t_prev, t, d);
+      for (auto& o : obs.list) o->on_tally(t_prev, t, d);
     production += d;
     events += d.pair + d.plate + d.wall;
-    bool need = next_snapshot < scene.protocol.snapshots.size() &&
-                scene.protocol.snapshots[next_snapshot] == t;
-    for (std::size_t o = 0; o < observers.size() && !need; ++o)
-      need = cursor[o] < wants[o].size() && wants[o][cursor[o]] == t;
+    const bool need = (next_snapshot < scene.protocol.snapshots.size() &&
+                       scene.protocol.snapshots[next_snapshot] == t) ||
+                      obs.wants_snapshot(t);
     if (need) {
-      engine->snapshot(snap);
-      for (std::size_t o = 0; o < observers.size(); ++o)
-        while (cursor[o] < wants[o].size() && wants[o][cursor[o]] == t) {
-          observers[o]->on_snapshot(snap);
-          ++cursor[o];
-        }
+      engine.snapshot(snap);
+      obs.feed(t, snap);
       while (next_snapshot < scene.protocol.snapshots.size() &&
              scene.protocol.snapshots[next_snapshot] == t) {
         if (writer) {
           std::vector<std::pair<std::string, std::pair<std::string, std::vector<double>>>> fields;
-          for (auto& obs : observers)
-            for (auto& f : obs->particle_fields(snap)) fields.push_back(std::move(f));
+          for (auto& o : obs.list)
+            for (auto& f : o->particle_fields(snap)) fields.push_back(std::move(f));
 #pragma omp critical(shaker_hdf5)
           {
             const auto step_id = static_cast<std::int64_t>(next_snapshot);
@@ -146,28 +192,145 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
   const double wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
 
-  for (const auto& obs : observers) obs->save(out.data);
+  for (const auto& o : obs.list) o->save(out.data);
   ensemble::EnsembleData& d = out.data;
-  d.append_row("realizations/seed", std::vector<double>{static_cast<double>(scene.seed)}, "1");
-  d.append_row("realizations/stream", std::vector<double>{static_cast<double>(stream)}, "1");
-  d.append_row("realizations/phase", std::vector<double>{phase}, "rad");
+  d.append_row("realizations/seed", std::vector<double>{static_cast<double>(info.seed)}, "1");
+  d.append_row("realizations/stream", std::vector<double>{static_cast<double>(info.stream)}, "1");
+  d.append_row("realizations/phase", std::vector<double>{info.phase}, "rad");
   d.append_row("realizations/wall_seconds", std::vector<double>{wall_seconds}, "s");
-  d.append_row("realizations/max_overlap", std::vector<double>{engine->max_overlap()}, "sigma");
+  d.append_row("realizations/max_overlap", std::vector<double>{engine.max_overlap()}, "sigma");
   const Tally& p = production;
   d.append_row("realizations/tally",
                std::vector<double>{double(p.pair), double(p.plate), double(p.wall), double(p.cell),
                                    double(p.collapse), p.virial, p.wall_impulse, p.contact_distance},
                "1");
-  out.extra = engine->extra_stats();
+  out.extra = engine.extra_stats();
   return out;
 }
+
+/// One independent realization (stream `stream`): equilibrate at A_I from a random start
+/// (with the pre-quench snapshots), then production.
+RealizationResult run_realization(const Scene& scene, const RunOptions& options,
+                                  std::uint64_t stream, io::H5mdWriter* writer, Progress& progress) {
+  std::mt19937_64 rng(stream_seed(scene.seed, stream));
+  const double phase = scene.driving.phase
+                           ? *scene.driving.phase
+                           : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
+  const double t0 = -scene.protocol.equilibrate;
+  ParticleSnapshot init =
+      initial_state(scene, plate_offset(scene, scene.driving.amplitude, phase, t0),
+                    options.initial_temperature, rng());
+  init.time = t0;
+  std::unique_ptr<Engine> engine = make_engine(scene, init, phase, options);
+  RealizationObservers obs(scene);
+  ParticleSnapshot snap;
+  equilibrate(*engine, t0, &obs, snap, progress);
+  const observe::RealizationInfo info{scene.seed, stream, phase};
+  RealizationResult r = run_production(scene, *engine, obs, info, writer, progress);
+  r.data.append_row("realizations/branch", std::vector<double>{-1.0, 0.0, 0.0}, "1");
+  return r;
+}
+
+/// The chains of a branched ensemble (protocol.branch_interval > 0): realization s is branch
+/// j = s / C of chain c = s mod C (C = protocol.branch_chains). Chain c equilibrates once from
+/// its own random start (stream 2^40 + c of the seed), then reaches branch point j at
+/// t_j = t_{j-1} + branch_interval + u_j / f_plate (t_{-1} = -branch_interval, u_j uniform in
+/// [0, 1) from the chain's stream, f_plate the plate frequency), so that quenches fall at
+/// uniformly distributed plate phases. At t_j the chain's state starts realization s's own
+/// engine at protocol time 0 with the chain's plate phase; its pre-quench snapshots are the
+/// chain's at t_j + tau. Every realization of a chain thus depends only on (seed, c, j): a
+/// run of streams f .. f + K - 1 replays the branch points before f, and merges stay exact.
+constexpr std::uint64_t chain_stream_base = std::uint64_t{1} << 40;
+
+template <class Done>
+void run_chain(const Scene& scene, const RunOptions& options, int chain, int first, int K,
+               io::H5mdWriter* writer, bool progress_on, Done&& done) {
+  const int C = scene.protocol.branch_chains;
+  std::mt19937_64 rng(stream_seed(scene.seed, chain_stream_base + static_cast<std::uint64_t>(chain)));
+  const double phase = scene.driving.phase
+                           ? *scene.driving.phase
+                           : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
+  const double t0 = -scene.protocol.equilibrate;
+  ParticleSnapshot init =
+      initial_state(scene, plate_offset(scene, scene.driving.amplitude, phase, t0),
+                    options.initial_temperature, rng());
+  init.time = t0;
+  Scene chain_scene = scene;
+  chain_scene.driving.quench_amplitude.reset();  // the chain stays at A_I
+  std::unique_ptr<Engine> parent = make_engine(chain_scene, init, phase, options);
+  ParticleSnapshot snap;
+  {
+    Progress progress(progress_on);
+    equilibrate(*parent, t0, nullptr, snap, progress);
+  }
+  const double period = 2 * std::numbers::pi / scene.driving.omega;
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  double t_branch = -scene.protocol.branch_interval;
+  for (int j = 0;; ++j) {
+    const long long s = static_cast<long long>(j) * C + chain;
+    if (s >= static_cast<long long>(first) + K) break;
+    t_branch += scene.protocol.branch_interval + unit(rng) * period;
+    if (s < first) {
+      parent->advance_to(t_branch);
+      continue;
+    }
+    RealizationObservers obs(scene);
+    run_before_quench(*parent, t_branch, t_branch, obs, obs.pre_quench(), snap);
+    parent->snapshot(snap);
+    snap.time = 0.0;
+    const double psi = parent->plate_phase();
+    std::unique_ptr<Engine> child = make_engine(scene, snap, psi, options);
+    const int k = static_cast<int>(s - first);
+    Progress progress(progress_on && k == 0);
+    const observe::RealizationInfo info{scene.seed, static_cast<std::uint64_t>(s),
+                                        std::remainder(psi, 2 * std::numbers::pi)};
+    RealizationResult r =
+        run_production(scene, *child, obs, info, k == 0 ? writer : nullptr, progress);
+    r.data.append_row("realizations/branch",
+                      std::vector<double>{double(chain), double(j), t_branch}, "1");
+    done(k, std::move(r));
+  }
+}
+
+/// Combines realizations in index order as they finish (thread-count independent sums)
+/// without holding more than the out-of-order ones.
+class OrderedCombiner {
+ public:
+  void submit(int k, RealizationResult&& r) {
+#pragma omp critical(shaker_combine)
+    {
+      if (k == 0) {
+        threads_ = r.threads;
+        domains_ = r.domains;
+        extra_ = r.extra;
+      }
+      pending_.emplace(k, std::move(r.data));
+      while (!pending_.empty() && pending_.begin()->first == next_) {
+        data_.combine(pending_.begin()->second);
+        pending_.erase(pending_.begin());
+        ++next_;
+      }
+    }
+  }
+  ensemble::EnsembleData& data() { return data_; }
+  int threads_ = 1, domains_ = 1;
+  std::vector<std::pair<std::string, double>> extra_;
+
+ private:
+  std::map<int, ensemble::EnsembleData> pending_;
+  ensemble::EnsembleData data_;
+  int next_ = 0;
+};
 
 }  // namespace
 
 Parallelism choose_parallelism(const Scene& scene) {
   Parallelism p;
   const int threads = std::max(1, scene.threads);
-  const int K = scene.protocol.realizations;
+  // Branched realizations run one chain per thread: the chains are the parallel tasks.
+  const int K = scene.protocol.branch_interval > 0
+                    ? std::min(scene.protocol.realizations, scene.protocol.branch_chains)
+                    : scene.protocol.realizations;
   if (threads == 1) {
     p.mode = "serial";
   } else if (K > 1) {
@@ -209,16 +372,29 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   const Parallelism plan = choose_parallelism(scene);
   if (options.verbose)
     std::fprintf(stderr, "shaker: %d realization%s, %s\n", K, K > 1 ? "s" : "", plan.describe().c_str());
-  std::vector<RealizationResult> results(K);
+  OrderedCombiner combined;
   std::exception_ptr failure;
   Scene engine_scene = scene;
   engine_scene.threads = plan.engine_threads;
+  const bool branched = scene.protocol.branch_interval > 0;
+  const int tasks = branched ? std::min(K, scene.protocol.branch_chains) : K;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(plan.realization_threads)
-  for (int k = 0; k < K; ++k) {
+  for (int task = 0; task < tasks; ++task) {
     try {
-      Progress progress(options.progress && k == 0);
-      const auto stream = static_cast<std::uint64_t>(options.first_realization + k);
-      results[k] = run_realization(engine_scene, options, stream, k == 0 ? &writer : nullptr, progress);
+      if (branched) {
+        // The chains holding streams first .. first + K - 1, in order of their first stream.
+        const int C = scene.protocol.branch_chains;
+        const int chain = (options.first_realization + task) % C;
+        run_chain(engine_scene, options, chain, options.first_realization, K,
+                  &writer, options.progress && task == 0,
+                  [&](int k, RealizationResult&& r) { combined.submit(k, std::move(r)); });
+      } else {
+        const int k = task;
+        Progress progress(options.progress && k == 0);
+        const auto stream = static_cast<std::uint64_t>(options.first_realization + k);
+        combined.submit(k, run_realization(engine_scene, options, stream,
+                                           k == 0 ? &writer : nullptr, progress));
+      }
     } catch (...) {
 #pragma omp critical(shaker_failure)
       if (!failure) failure = std::current_exception();
@@ -226,17 +402,17 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   }
   if (failure) std::rethrow_exception(failure);
 
-  // Combine in stream order (thread-count independent), then the ensemble results.
-  ensemble::EnsembleData data;
-  for (auto& r : results) data.combine(r.data);
+  // Combined in stream order (thread-count independent), then the ensemble results.
+  ensemble::EnsembleData& data = combined.data();
   nlohmann::json j = observe::write_ensemble_results(scene, data, writer);
   j["peak_memory_bytes"] = peak_memory_bytes();
-  j["threads"] = plan.realization_threads * results.front().threads;
-  j["domains"] = results.front().domains;
+  j["threads"] = plan.realization_threads * combined.threads_;
+  j["domains"] = combined.domains_;
   j["parallelism"] = plan.mode;
   j["output"] = scene.output;
   j["first_realization"] = options.first_realization;
-  for (const auto& [key, value] : results.front().extra) j[key] = value;
+  for (const auto& [key, value] : combined.extra_) j[key] = value;
+  j["initial_states"] = branched ? "branched" : "independent";
   const double max_overlap = j["max_overlap"].get<double>();
 
   writer.set_attribute("/", "summary_json", j.dump());

@@ -15,6 +15,7 @@ enum class Geometry : std::uint8_t { bulk, slit };
 enum class EngineKind : std::uint8_t { event_driven, soft_sphere };
 enum class CollapseRule : std::uint8_t { tc_model };
 enum class SoftSpring : std::uint8_t { linear, hertz };
+enum class CorrelationGrid : std::uint8_t { explicit_times, fronts };
 
 /// Plate drive z_plate(t) = +-Lz/2 + A sin(omega t + phi) (PHYSICS.md "The model").
 struct Driving {
@@ -47,6 +48,14 @@ struct Protocol {
   double sample_interval = 0.5;       ///< time-series bin width (tau0); 0 = no time series
   std::vector<double> snapshots;      ///< production times at which positions are stored
   int realizations = 1;
+  /// Initial states of the realizations. 0: each realization equilibrates from its own random
+  /// start for `equilibrate`. > 0: `branch_chains` long runs each equilibrate once and hand on
+  /// their state every branch_interval (plus a uniform fraction of one plate period, so that
+  /// quenches are not in sync with the plates); realization s is branch s / chains of chain
+  /// s mod chains (core/run/protocol.cpp). The interval must exceed the steady state's
+  /// correlation time for the realizations to be independent.
+  double branch_interval = 0.0;
+  int branch_chains = 16;
 };
 
 /// Time-stepped soft-sphere parameters (engine = "soft"). Stiffness is given either directly
@@ -67,10 +76,28 @@ struct SoftParams {
 struct Observers {
   bool time_series = true;     ///< T, T_z, P_int, P_wall, event counts per bin
   int density_profile_bins = 0;    ///< rho_z(z) bins; 0 = off
-  std::vector<double> correlation_times;  ///< h(r,t) at these production times
+  /// h(r, t) times: the explicit list correlation_times, or "fronts": planned from the
+  /// physics (core/observe/correlation_grid.hpp): log-spaced from three collision times after
+  /// the quench to the time a front at correlation_front_speed reaches r_max, plus
+  /// correlation_late_points log-spaced up to protocol.time.
+  CorrelationGrid correlation_grid = CorrelationGrid::explicit_times;
+  std::vector<double> correlation_times;  ///< h(r,t) at these production times (explicit grid)
+  double correlation_front_speed = 0.0;   ///< fronts grid: sigma/tau0; 0 = estimated from A_F
+  int correlation_points = 24;            ///< fronts grid: times up to the front's exit
+  int correlation_late_points = 0;        ///< fronts grid: further times up to protocol.time
+  double correlation_window_fraction = 0.1;  ///< fronts grid: time bin width / t
   double correlation_dr = 0.1;
-  double correlation_window = 0.0;  ///< h(r,t): width of the time bin around each t (tau0)
+  double correlation_window = 0.0;  ///< explicit grid: width of the time bin around each t (tau0)
   int correlation_samples = 1;      ///< h(r,t): snapshots per time bin, evenly spread
+  /// Wide radial bins beyond the liquid structure: from correlation_wide_from on, each bin is
+  /// correlation_relative_width times its inner radius wide (rounded to whole dr bins).
+  double correlation_wide_from = 4.0;
+  double correlation_relative_width = 0.05;
+  /// Baseline h_I(r): snapshots of the steady state at A_I before the quench, spread over
+  /// [-correlation_baseline_window, 0); h(r, t) - h_I(r) is formed per realization.
+  /// -1 = automatic (8 for a quench, 0 otherwise); 0 = none.
+  int correlation_baseline_samples = -1;
+  double correlation_baseline_window = 0.0;  ///< tau0; 0 = ten collision times at A_I
   bool structure_factor = false;    ///< S(k), S(k -> 0) (periodic box only)
   double structure_factor_interval = 1.0;  ///< tau0 between S(k) snapshots
   double structure_factor_k_max = 6.283185307179586;  ///< largest |k| (1/sigma)
@@ -109,6 +136,12 @@ struct Scene {
     return (t >= 0.0 && driving.quench_amplitude) ? *driving.quench_amplitude : driving.amplitude;
   }
   bool periodic_x() const { return geometry == Geometry::bulk; }
+  bool is_quench() const { return driving.quench_amplitude.has_value(); }
+  /// Whether h(r, t) is measured (an explicit time list or the fronts grid).
+  bool measures_correlation() const {
+    return !observers.correlation_times.empty() ||
+           observers.correlation_grid == CorrelationGrid::fronts;
+  }
 };
 
 const char* to_string(Geometry g);

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <toml++/toml.h>
 
+#include "core/scene/steady_estimates.hpp"
+
 namespace shaker {
 namespace {
 
@@ -251,6 +253,12 @@ Scene build(FieldReader& in) {
   pr.realizations = static_cast<int>(in.integer("protocol.realizations", 1));
   require(pr.realizations >= 1 && pr.realizations <= 1'000'000, "protocol.realizations",
           pr.realizations, "[1, 1e6]");
+  pr.branch_interval = in.number("protocol.branch_interval", 0.0);
+  require(pr.branch_interval >= 0 && pr.branch_interval <= 1e9, "protocol.branch_interval",
+          pr.branch_interval, "[0, 1e9] tau0 (0 = every realization equilibrates on its own)");
+  pr.branch_chains = static_cast<int>(in.integer("protocol.branch_chains", 16));
+  require(pr.branch_chains >= 1 && pr.branch_chains <= 1'000'000, "protocol.branch_chains",
+          pr.branch_chains, "[1, 1e6]");
 
   const auto seed = in.integer("run.seed", 1);
   require(seed >= 0, "run.seed", static_cast<double>(seed), ">= 0");
@@ -299,6 +307,32 @@ Scene build(FieldReader& in) {
   std::sort(ob.correlation_times.begin(), ob.correlation_times.end());
   for (double t : ob.correlation_times)
     require(t >= 0 && t <= pr.time, "observers.correlation_times", t, "[0, protocol.time]");
+  const std::string grid = in.string("observers.correlation_grid", "explicit");
+  if (grid == "explicit")
+    ob.correlation_grid = CorrelationGrid::explicit_times;
+  else if (grid == "fronts")
+    ob.correlation_grid = CorrelationGrid::fronts;
+  else
+    throw SceneError("scene field 'observers.correlation_grid' = '" + grid +
+                     "': allowed \"explicit\" (the list observers.correlation_times) or \"fronts\"");
+  if (ob.correlation_grid == CorrelationGrid::fronts && !ob.correlation_times.empty())
+    throw SceneError("scene fields 'observers.correlation_times' and 'observers.correlation_grid' "
+                     "= \"fronts\" exclude each other: give the times or let the fronts grid "
+                     "plan them");
+  ob.correlation_front_speed = in.number("observers.correlation_front_speed", 0.0);
+  require(ob.correlation_front_speed >= 0 && ob.correlation_front_speed <= 1e6,
+          "observers.correlation_front_speed", ob.correlation_front_speed,
+          "[0, 1e6] sigma/tau0 (0 = estimated from the driving)");
+  ob.correlation_points = static_cast<int>(in.integer("observers.correlation_points", 24));
+  require(ob.correlation_points >= 2 && ob.correlation_points <= 1000,
+          "observers.correlation_points", ob.correlation_points, "[2, 1000]");
+  ob.correlation_late_points = static_cast<int>(in.integer("observers.correlation_late_points", 0));
+  require(ob.correlation_late_points >= 0 && ob.correlation_late_points <= 1000,
+          "observers.correlation_late_points", ob.correlation_late_points, "[0, 1000]");
+  ob.correlation_window_fraction = in.number("observers.correlation_window_fraction", 0.1);
+  require(ob.correlation_window_fraction >= 0 && ob.correlation_window_fraction <= 0.1,
+          "observers.correlation_window_fraction", ob.correlation_window_fraction,
+          "[0, 0.1] (time bin width / t)");
   ob.correlation_dr = in.number("observers.correlation_dr", 0.1);
   require(ob.correlation_dr > 0 && ob.correlation_dr <= 10, "observers.correlation_dr",
           ob.correlation_dr, "(0, 10] sigma");
@@ -308,6 +342,41 @@ Scene build(FieldReader& in) {
   ob.correlation_samples = static_cast<int>(in.integer("observers.correlation_samples", 1));
   require(ob.correlation_samples >= 1 && ob.correlation_samples <= 10000,
           "observers.correlation_samples", ob.correlation_samples, "[1, 10000]");
+  ob.correlation_wide_from = in.number("observers.correlation_wide_from", 4.0);
+  require(ob.correlation_wide_from >= ob.correlation_dr && ob.correlation_wide_from <= 1e6,
+          "observers.correlation_wide_from", ob.correlation_wide_from,
+          "[observers.correlation_dr, 1e6] sigma");
+  ob.correlation_relative_width = in.number("observers.correlation_relative_width", 0.05);
+  require(ob.correlation_relative_width > 0 && ob.correlation_relative_width <= 1,
+          "observers.correlation_relative_width", ob.correlation_relative_width, "(0, 1]");
+  // The baseline is resolved here, so that the stored scene says what ran.
+  const bool correlation_on = s.measures_correlation();
+  ob.correlation_baseline_samples =
+      static_cast<int>(in.integer("observers.correlation_baseline_samples", -1));
+  require(ob.correlation_baseline_samples >= -1 && ob.correlation_baseline_samples <= 10000,
+          "observers.correlation_baseline_samples", ob.correlation_baseline_samples,
+          "[-1, 10000] (-1 = 8 for a quench, 0 otherwise)");
+  if (ob.correlation_baseline_samples < 0)
+    ob.correlation_baseline_samples = correlation_on && s.is_quench() ? 8 : 0;
+  ob.correlation_baseline_window = in.number("observers.correlation_baseline_window", 0.0);
+  require(ob.correlation_baseline_window >= 0 && ob.correlation_baseline_window <= 1e9,
+          "observers.correlation_baseline_window", ob.correlation_baseline_window,
+          "[0, 1e9] tau0 (0 = ten collision times at A_I)");
+  if (ob.correlation_baseline_samples > 0 && ob.correlation_baseline_window == 0.0) {
+    const double tau_c = 1.0 / estimate_steady_state(s, s.driving.amplitude).collision_rate;
+    ob.correlation_baseline_window = std::min(10.0 * tau_c, pr.equilibrate);
+    if (pr.branch_interval > 0)
+      ob.correlation_baseline_window = std::min(ob.correlation_baseline_window, pr.branch_interval);
+  }
+  if (ob.correlation_baseline_samples > 0) {
+    require(ob.correlation_baseline_window > 0 && ob.correlation_baseline_window <= pr.equilibrate,
+            "observers.correlation_baseline_window", ob.correlation_baseline_window,
+            "(0, protocol.equilibrate]: the baseline is sampled before the quench");
+    if (pr.branch_interval > 0)
+      require(ob.correlation_baseline_window <= pr.branch_interval,
+              "observers.correlation_baseline_window", ob.correlation_baseline_window,
+              "(0, protocol.branch_interval]: a branch's baseline lies after the previous branch");
+  }
   ob.structure_factor = in.boolean("observers.structure_factor", false);
   ob.structure_factor_interval = in.number("observers.structure_factor_interval", 1.0);
   require(ob.structure_factor_interval > 0 &&
@@ -406,6 +475,8 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
   num("protocol.sample_interval", s.protocol.sample_interval);
   arr("protocol.snapshots", s.protocol.snapshots);
   f.emplace_back("protocol.realizations", std::to_string(s.protocol.realizations));
+  num("protocol.branch_interval", s.protocol.branch_interval);
+  f.emplace_back("protocol.branch_chains", std::to_string(s.protocol.branch_chains));
   str("run.name", s.name);
   f.emplace_back("run.seed", std::to_string(s.seed));
   str("run.output", s.output);
@@ -420,10 +491,22 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
   num("soft.skin", s.soft.skin);
   boolean("observers.time_series", s.observers.time_series);
   f.emplace_back("observers.density_profile_bins", std::to_string(s.observers.density_profile_bins));
+  str("observers.correlation_grid",
+      s.observers.correlation_grid == CorrelationGrid::fronts ? "fronts" : "explicit");
   arr("observers.correlation_times", s.observers.correlation_times);
+  num("observers.correlation_front_speed", s.observers.correlation_front_speed);
+  f.emplace_back("observers.correlation_points", std::to_string(s.observers.correlation_points));
+  f.emplace_back("observers.correlation_late_points",
+                 std::to_string(s.observers.correlation_late_points));
+  num("observers.correlation_window_fraction", s.observers.correlation_window_fraction);
   num("observers.correlation_dr", s.observers.correlation_dr);
   num("observers.correlation_window", s.observers.correlation_window);
   f.emplace_back("observers.correlation_samples", std::to_string(s.observers.correlation_samples));
+  num("observers.correlation_wide_from", s.observers.correlation_wide_from);
+  num("observers.correlation_relative_width", s.observers.correlation_relative_width);
+  f.emplace_back("observers.correlation_baseline_samples",
+                 std::to_string(s.observers.correlation_baseline_samples));
+  num("observers.correlation_baseline_window", s.observers.correlation_baseline_window);
   boolean("observers.structure_factor", s.observers.structure_factor);
   num("observers.structure_factor_interval", s.observers.structure_factor_interval);
   num("observers.structure_factor_k_max", s.observers.structure_factor_k_max);

@@ -57,6 +57,7 @@ class SoftSphereEngine final : public Engine {
   void snapshot(ParticleSnapshot& out) const override;
   Tally take_tally() override;
   void set_amplitude(double amplitude) override;
+  double plate_phase() const override { return omega_ * time() + phase_; }
   double max_overlap() const override { return std::max(now_max_pair_, now_max_boundary_); }
   std::vector<std::pair<std::string, double>> extra_stats() const override;
   int threads() const override { return threads_; }

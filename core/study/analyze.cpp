@@ -3,6 +3,7 @@
 #include <cmath>
 #include <map>
 #include <memory>
+#include <optional>
 
 #include "core/io/h5md_writer.hpp"
 #include "core/observe/observer.hpp"
@@ -59,9 +60,15 @@ const RunData* find_reference(const std::vector<std::unique_ptr<RunData>>& pool,
   return nullptr;
 }
 
-void add_relaxation(const std::string& name, const Series& s, nlohmann::json& out, Arrays& arrays) {
+void add_relaxation(const std::string& name, const Series& s, double plate_speed,
+                    nlohmann::json& out, Arrays& arrays) {
   const RelaxationResult r = analyse_relaxation(s);
   out[name] = to_json(r);
+  // tau A_F omega: the relaxation time in units of the final driving's time scale.
+  if (r.ok && plate_speed > 0)
+    out[name]["relaxation_time_times_AF_omega"] = {
+        {"value", json_number(r.time * plate_speed)},
+        {"error", json_number(r.time_error * plate_speed)}};
   if (r.model.empty()) return;
   std::vector<double> e, h;
   for (double t : s.t) {
@@ -73,7 +80,53 @@ void add_relaxation(const std::string& name, const Series& s, nlohmann::json& ou
   arrays.add("relaxation/" + name + "/haff", h, "");
 }
 
+/// Mean of a series over [t0, t1] (the points inside; the nearest one if none).
+std::optional<Measured> window_mean(const Series& s, double t0, double t1) {
+  if (s.empty()) return std::nullopt;
+  double sum = 0, sum_e2 = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < s.t.size(); ++i)
+    if (s.t[i] >= t0 && s.t[i] <= t1) {
+      sum += s.value[i];
+      if (s.error.size() == s.t.size()) sum_e2 += s.error[i] * s.error[i];
+      ++n;
+    }
+  if (n == 0) {
+    std::size_t best = 0;
+    for (std::size_t i = 1; i < s.t.size(); ++i)
+      if (std::abs(s.t[i] - 0.5 * (t0 + t1)) < std::abs(s.t[best] - 0.5 * (t0 + t1))) best = i;
+    return Measured{s.value[best], s.error.size() == s.t.size() ? s.error[best] : 0.0};
+  }
+  return Measured{sum / n, std::sqrt(sum_e2) / n};
+}
+
 }  // namespace
+
+nlohmann::json front_mechanism(const RunData& run, const Regime& g) {
+  // The proposed mechanism v_E = v_T + s r_c: thermal motion plus the distance s over which a
+  // collision hands momentum on, r_c times per tau0. The s it implies, (v_E - v_T) / r_c,
+  // against the s sampled at the collisions of the same time window.
+  nlohmann::json j;
+  const auto temp = window_mean(run.temperature, g.t_min, g.t_max);
+  const auto rc = window_mean(run.collision_rate_series, g.t_min, g.t_max);
+  const auto s = window_mean(run.contact_distance_series, g.t_min, g.t_max);
+  if (!g.ve_ok || !temp || !rc || !(rc->value > 0) || !(temp->value > 0)) return nullptr;
+  const double vt = std::sqrt(temp->value / run.scene.mass);
+  const double vt_err = 0.5 * temp->error / (run.scene.mass * vt);
+  const double implied = (g.ve.b - vt) / rc->value;
+  const double implied_err =
+      std::hypot(g.ve.b_error, vt_err, implied * rc->error) / rc->value;
+  j["v_T"] = measured(vt, vt_err);
+  j["r_c"] = measured(rc->value, rc->error);
+  j["s_implied"] = measured(implied, implied_err);
+  if (s) {
+    j["s_sampled"] = measured(s->value, s->error);
+    const double pull = (implied - s->value) / std::hypot(implied_err, s->error);
+    j["pull"] = json_number(pull);
+    j["agree"] = std::abs(pull) < 2.0;
+  }
+  return j;
+}
 
 nlohmann::json steady_headline(const RunData& run) {
   nlohmann::json j;
@@ -138,20 +191,60 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
       j["A_I"] = run->scene.driving.amplitude;
       j["A_F"] = run->final_amplitude();
       nlohmann::json rel;
-      if (!run->temperature.empty()) add_relaxation("temperature", run->temperature, rel, arr);
+      const double aw = run->final_amplitude() * run->scene.driving.omega;
+      if (!run->temperature.empty())
+        add_relaxation("temperature", run->temperature, aw, rel, arr);
       if (!run->pressure_internal.empty())
-        add_relaxation("pressure_internal", run->pressure_internal, rel, arr);
+        add_relaxation("pressure_internal", run->pressure_internal, aw, rel, arr);
       j["relaxation"] = rel;
       if (!run->correlation.empty() && run->scene.geometry == Geometry::bulk) {
-        const ExtremumTrack e = track_extremum(run->correlation, o.extremum);
-        const PropagationResult p = analyse_propagation(e, o.ve_t_min, o.ve_t_max, o.crossover);
+        const RelaxationResult t_rel = analyse_relaxation(run->temperature);
+        const double crossover_from_t = t_rel.ok ? t_rel.time : 0.0;
+        // The rightmost significant extremum of either sign (r_E of the definition, kept as
+        // "rightmost"), and the fronts of maxima and of minima (track_front): the front
+        // analysed is the one seen at more times (ties: the more significant).
+        const ExtremumTrack any = track_extremum(run->correlation, o.extremum);
+        const ExtremumTrack maxima = track_front(run->correlation, o.extremum, true);
+        const ExtremumTrack minima = track_front(run->correlation, o.extremum, false);
+        auto weight = [](const ExtremumTrack& x) {
+          double s = 0;
+          for (double v : x.significance) s += v;
+          return std::make_pair(x.size(), s);
+        };
+        const bool max_leads = weight(maxima) >= weight(minima);
+        const ExtremumTrack& e = max_leads ? maxima : minima;
+        auto propagation = [&](const ExtremumTrack& x) {
+          const PropagationResult p =
+              analyse_propagation(x, o.ve_t_min, o.ve_t_max, o.crossover, crossover_from_t);
+          nlohmann::json pj = to_json(p, run->plate_speed());
+          for (std::size_t g = 0; g < p.regimes.size(); ++g)
+            pj["regimes"][g]["mechanism"] = front_mechanism(*run, p.regimes[g]);
+          return pj;
+        };
         nlohmann::json c = to_json(e);
-        c["propagation"] = to_json(p, run->plate_speed());
+        c["front"] = e.size() > 0 ? nlohmann::json(max_leads ? "maximum" : "minimum")
+                                  : nlohmann::json(nullptr);
+        c["propagation"] = propagation(e);
+        c["rightmost"] = to_json(any);
+        c["fronts"] = {{"maximum", to_json(maxima)}, {"minimum", to_json(minima)}};
+        c["fronts"]["maximum"]["propagation"] = propagation(maxima);
+        c["fronts"]["minimum"]["propagation"] = propagation(minima);
+        c["crossover_from_temperature"] = t_rel.ok ? json_number(t_rel.time) : nlohmann::json(nullptr);
         arr.add("correlation/t", e.t, "tau0");
         arr.add("correlation/r_E", e.r, "sigma");
         arr.add("correlation/r_E_error", e.r_error, "sigma");
         arr.add("correlation/h_E", e.h, "1");
         arr.add("correlation/h_E_error", e.h_error, "1");
+        const std::pair<const char*, const ExtremumTrack*> tracks[] = {
+            {"rightmost", &any}, {"maximum", &maxima}, {"minimum", &minima}};
+        for (const auto& [name, x] : tracks) {
+          const std::string g = std::string("correlation/") + name + "/";
+          arr.add(g + "t", x->t, "tau0");
+          arr.add(g + "r_E", x->r, "sigma");
+          arr.add(g + "r_E_error", x->r_error, "sigma");
+          arr.add(g + "h_E", x->h, "1");
+          arr.add(g + "h_E_error", x->h_error, "1");
+        }
         if (e.size() > 0) {
           const RescaledCorrelation col = rescale(run->correlation, e, o.extremum.subtract_offset);
           arr.add("collapse/t", col.t, "tau0");

@@ -30,7 +30,9 @@ namespace shaker::study {
 struct AnalyzeOptions {
   ExtremumOptions extremum;
   double ve_t_min = 0.0, ve_t_max = 1e300;  ///< v_E fit window (tau0)
-  double crossover = 0.0;                   ///< alpha/beta regime split (tau0); 0 = automatic
+  /// alpha/beta regime split (tau0); 0 = at the temperature's relaxation time when its fit
+  /// is good, else the split of least chi^2
+  double crossover = 0.0;
   SlitQuenchOptions slit;
   std::vector<std::string> references;  ///< extra steady runs (Brownian S_I, S_F, D_F; bulk limit)
   bool write = true;                    ///< write /analysis back into each analysed file
@@ -42,5 +44,10 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
 
 /// Headline numbers of one steady run (see file comment).
 nlohmann::json steady_headline(const RunData& run);
+
+/// The mechanism check of one regime of a front: v_T, r_c and the s sampled at collisions
+/// over the regime's time window, and the s = (v_E - v_T) / r_c that v_E implies, with the
+/// pull between the two (null when the regime has no v_E).
+nlohmann::json front_mechanism(const RunData& run, const Regime& regime);
 
 }  // namespace shaker::study

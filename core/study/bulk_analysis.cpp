@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "core/analysis/profile_extremum.hpp"
 #include "core/observe/observer.hpp"
 
 namespace shaker::study {
@@ -43,17 +44,59 @@ RelaxationResult analyse_relaxation(const Series& s, double t_min) {
                                             : out.choice.haff;
   out.model = out.choice.best == analysis::RelaxationModel::exponential ? "exponential" : "haff";
   out.time = relaxation_time(best, &out.time_error);
+  // A poor fit (chi^2/nu > 1: the law misses part of the relaxation, or the errors are low)
+  // gets its parameter errors scaled by sqrt(chi^2/nu), the usual inflation.
+  out.error_scale = std::max(1.0, std::sqrt(best.chi2_per_dof()));
+  out.time_error *= out.error_scale;
   // A relaxation time far beyond the window (a flat or noisy series) is no measurement.
   const double window = t.back() - t.front();
   out.ok = best.converged && std::isfinite(out.time) && std::isfinite(out.time_error) &&
            out.time > 0 && out.time < 10 * window;
   out.y_inf = best.p[0];
-  out.y_inf_error = best.p_error[0];
+  out.y_inf_error = best.p_error[0] * out.error_scale;
   return out;
 }
 
-ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o) {
+ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o,
+                             ExtremumKind kind) {
   ExtremumTrack e;
+  e.searched = c.t.size();
+  if (c.has_delta()) {
+    e.method = "delta_wide";
+    analysis::ExtremumSearch search;
+    search.r_min = o.r_min;
+    search.n_sigma = o.n_sigma;
+    search.curvature_sigma = o.curvature_sigma;
+    search.width_factor = o.width_factor;
+    for (std::size_t i = 0; i < c.t.size(); ++i) {
+      std::vector<double> cov = c.delta_covariance[i];
+      // A bin with no spread at all (identical realizations) would get infinite weight.
+      const std::size_t nw = c.wide_r.size();
+      double floor = std::numeric_limits<double>::infinity();
+      for (std::size_t j = 0; j < nw; ++j)
+        if (cov[j * nw + j] > 0) floor = std::min(floor, cov[j * nw + j]);
+      if (!std::isfinite(floor)) continue;
+      for (std::size_t j = 0; j < nw; ++j)
+        if (!(cov[j * nw + j] > 0)) cov[j * nw + j] = floor;
+      const std::vector<analysis::ProfileExtremum> x =
+          analysis::significant_extrema(c.wide_r, c.delta[i], cov, search);
+      const auto it = std::find_if(x.begin(), x.end(), [&](const analysis::ProfileExtremum& p) {
+        return kind == ExtremumKind::any || p.is_maximum == (kind == ExtremumKind::maximum);
+      });
+      if (it == x.end()) continue;
+      e.t.push_back(c.t[i]);
+      e.r.push_back(it->r);
+      e.r_error.push_back(it->r_error);
+      e.h.push_back(it->h);
+      e.h_error.push_back(it->h_error);
+      e.significance.push_back(it->significance);
+      e.half_window.push_back(it->half_window);
+      e.is_maximum.push_back(it->is_maximum ? 1 : 0);
+      e.extrema.push_back(static_cast<int>(x.size()));
+    }
+    return e;
+  }
+  e.method = "fine_offset";
   for (std::size_t i = 0; i < c.t.size(); ++i) {
     std::vector<double> h = c.h[i], err = c.error[i];
     if (o.subtract_offset)
@@ -68,12 +111,84 @@ ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o)
     const analysis::Extremum x =
         analysis::rightmost_extremum(c.r, h, err, o.r_min, o.half_width, o.n_sigma);
     if (!x.found || !(x.r > 0)) continue;
+    if (kind != ExtremumKind::any && x.is_maximum != (kind == ExtremumKind::maximum)) continue;
     e.t.push_back(c.t[i]);
     e.r.push_back(x.r);
     e.r_error.push_back(x.r_error);
     e.h.push_back(x.h);
     e.h_error.push_back(x.h_error);
+    e.significance.push_back(x.h_error > 0 ? std::abs(x.h) / x.h_error : 0.0);
+    e.half_window.push_back(o.half_width);
     e.is_maximum.push_back(x.is_maximum ? 1 : 0);
+    e.extrema.push_back(1);
+  }
+  return e;
+}
+
+ExtremumTrack track_front(const CorrelationData& c, const ExtremumOptions& o, bool maxima) {
+  ExtremumTrack e;
+  e.searched = c.t.size();
+  e.method = c.has_delta() ? "delta_wide" : "fine_offset";
+  if (!c.has_delta()) return track_extremum(c, o, maxima ? ExtremumKind::maximum : ExtremumKind::minimum);
+  analysis::ExtremumSearch search;
+  search.r_min = o.r_min;
+  search.n_sigma = o.n_sigma;
+  search.curvature_sigma = o.curvature_sigma;
+  search.width_factor = o.width_factor;
+  struct Node {
+    std::size_t time;
+    analysis::ProfileExtremum x;
+    int count;
+    double score;
+    int prev;
+  };
+  std::vector<Node> nodes;
+  const std::size_t nw = c.wide_r.size();
+  for (std::size_t i = 0; i < c.t.size(); ++i) {
+    std::vector<double> cov = c.delta_covariance[i];
+    double floor = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j < nw; ++j)
+      if (cov[j * nw + j] > 0) floor = std::min(floor, cov[j * nw + j]);
+    if (!std::isfinite(floor)) continue;
+    for (std::size_t j = 0; j < nw; ++j)
+      if (!(cov[j * nw + j] > 0)) cov[j * nw + j] = floor;
+    for (const auto& x : analysis::significant_extrema(c.wide_r, c.delta[i], cov, search))
+      if (x.is_maximum == maxima) nodes.push_back({i, x, 1, x.significance, -1});
+  }
+  // Longest path through the nodes in time order (nodes are in time order already).
+  int best = -1;
+  for (std::size_t b = 0; b < nodes.size(); ++b) {
+    for (std::size_t a = 0; a < b; ++a) {
+      if (nodes[a].time >= nodes[b].time) continue;
+      const double tol = 2.0 * std::hypot(nodes[a].x.r_error, nodes[b].x.r_error);
+      if (nodes[b].x.r < nodes[a].x.r - tol) continue;
+      const int count = nodes[a].count + 1;
+      const double score = nodes[a].score + nodes[b].x.significance;
+      if (count > nodes[b].count || (count == nodes[b].count && score > nodes[b].score)) {
+        nodes[b].count = count;
+        nodes[b].score = score;
+        nodes[b].prev = static_cast<int>(a);
+      }
+    }
+    if (best < 0 || nodes[b].count > nodes[best].count ||
+        (nodes[b].count == nodes[best].count && nodes[b].score > nodes[best].score))
+      best = static_cast<int>(b);
+  }
+  std::vector<const Node*> path;
+  for (int k = best; k >= 0; k = nodes[k].prev) path.push_back(&nodes[k]);
+  std::reverse(path.begin(), path.end());
+  for (const Node* n : path) {
+    e.t.push_back(c.t[n->time]);
+    e.r.push_back(n->x.r);
+    e.r_error.push_back(n->x.r_error);
+    e.h.push_back(n->x.h);
+    e.h_error.push_back(n->x.h_error);
+    e.significance.push_back(n->x.significance);
+    e.half_window.push_back(n->x.half_window);
+    e.is_maximum.push_back(maxima ? 1 : 0);
+    int same_time = 0;
+    for (const Node& m : nodes) same_time += m.time == n->time;
+    e.extrema.push_back(same_time);
   }
   return e;
 }
@@ -120,7 +235,7 @@ analysis::PowerLawFit power_fit(const std::vector<double>& x, const std::vector<
 }  // namespace
 
 PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min, double ve_t_max,
-                                      double crossover) {
+                                      double crossover, double relaxation_time) {
   PropagationResult out;
   if (e.size() < 2) return out;
   std::vector<double> t, r, s;
@@ -149,16 +264,29 @@ PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min, d
   std::vector<double> habs(n);
   for (std::size_t i = 0; i < n; ++i) habs[i] = std::abs(e.h[i]);
   std::size_t split = 0;
+  auto split_at = [&](double time) {
+    const auto b =
+        static_cast<std::size_t>(std::lower_bound(e.t.begin(), e.t.end(), time) - e.t.begin());
+    return b < 3 || b + 3 > n ? std::size_t{0} : b;
+  };
   if (crossover > 0) {
-    split =
-        static_cast<std::size_t>(std::lower_bound(e.t.begin(), e.t.end(), crossover) - e.t.begin());
-    if (split < 2 || split + 2 > n)
-      split = 0;
-    else
+    split = split_at(crossover);
+    if (split) {
       out.crossover = crossover;
+      out.crossover_source = "given";
+    }
+  } else if (relaxation_time > 0) {
+    split = split_at(relaxation_time);
+    if (split) {
+      out.crossover = relaxation_time;
+      out.crossover_source = "relaxation";
+    }
   } else {
     split = best_split(e.t, e.r, e.r_error);
-    if (split > 0) out.crossover = std::sqrt(e.t[split - 1] * e.t[split]);
+    if (split > 0) {
+      out.crossover = std::sqrt(e.t[split - 1] * e.t[split]);
+      out.crossover_source = "chi2";
+    }
   }
   auto regime = [&](const std::string& name, std::size_t lo, std::size_t hi) {
     Regime g;
@@ -170,6 +298,12 @@ PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min, d
         rr(e.r.begin() + lo, e.r.begin() + hi), re(e.r_error.begin() + lo, e.r_error.begin() + hi),
         hh(habs.begin() + lo, habs.begin() + hi),
         he(e.h_error.begin() + lo, e.h_error.begin() + hi);
+    std::vector<double> rs;
+    for (double x : re) rs.push_back(std::max(x, 1e-6));
+    if (g.points >= 2 && tt.front() != tt.back()) {
+      g.ve = analysis::fit_linear(tt, rr, rs);
+      g.ve_ok = true;
+    }
     g.alpha = power_fit(tt, rr, re);
     g.beta = power_fit(rr, hh, he);
     return g;
@@ -234,6 +368,7 @@ nlohmann::json to_json(const RelaxationResult& r) {
   if (!r.ok && r.model.empty()) return j;
   j["model"] = r.model;
   j["relaxation_time"] = {{"value", json_number(r.time)}, {"error", json_number(r.time_error)}};
+  j["error_scale"] = json_number(r.error_scale);
   j["final_value"] = {{"value", json_number(r.y_inf)}, {"error", json_number(r.y_inf_error)}};
   j["delta_aic"] = json_number(r.choice.delta_aic);
   auto fit = [](const analysis::RelaxationFit& f) {
@@ -258,32 +393,53 @@ nlohmann::json to_json(const ExtremumTrack& e) {
           {"r_E_error", e.r_error},
           {"h_E", e.h},
           {"h_E_error", e.h_error},
-          {"is_maximum", e.is_maximum}};
+          {"significance", e.significance},
+          {"half_window", e.half_window},
+          {"is_maximum", e.is_maximum},
+          {"extrema", e.extrema},
+          {"times_searched", e.searched},
+          {"times_found", e.size()},
+          {"method", e.method}};
 }
 
 nlohmann::json to_json(const analysis::PowerLawFit& f) {
-  return {{"value", json_number(f.exponent)},
-          {"error", json_number(f.exponent_error)},
+  // A power law needs two distinct points; fewer leave a default-constructed fit.
+  const bool ok = f.prefactor > 0 && std::isfinite(f.exponent) && std::isfinite(f.exponent_error);
+  if (!ok) return {{"value", nullptr}, {"error", nullptr}, {"dof", f.dof}};
+  return {{"value", f.exponent},
+          {"error", f.exponent_error},
           {"prefactor", json_number(f.prefactor)},
           {"chi2", json_number(f.chi2)},
           {"dof", f.dof}};
 }
 
+namespace {
+/// {value, error}, or null when nothing was measured: a missing result is never 0 +- 0.
+nlohmann::json measured_or_null(bool ok, double v, double e) {
+  if (!ok || !std::isfinite(v) || !std::isfinite(e)) return nullptr;
+  return {{"value", v}, {"error", e}};
+}
+}  // namespace
+
 nlohmann::json to_json(const PropagationResult& p, double plate_speed) {
   nlohmann::json j;
   j["ok"] = p.ok;
-  j["v_E"] = {{"value", json_number(p.v_e)}, {"error", json_number(p.v_e_error)}};
-  if (plate_speed > 0)
-    j["v_E_over_AF_omega"] = {{"value", json_number(p.v_e / plate_speed)},
-                              {"error", json_number(p.v_e_error / plate_speed)}};
-  j["window"] = {p.window_min, p.window_max};
+  j["v_E"] = measured_or_null(p.ok, p.v_e, p.v_e_error);
+  j["v_E_over_AF_omega"] =
+      measured_or_null(p.ok && plate_speed > 0, p.v_e / plate_speed, p.v_e_error / plate_speed);
+  j["window"] = p.ok ? nlohmann::json{p.window_min, p.window_max} : nlohmann::json(nullptr);
   j["crossover_time"] = p.crossover > 0 ? json_number(p.crossover) : nlohmann::json(nullptr);
+  j["crossover_source"] = p.crossover_source.empty() ? nlohmann::json(nullptr)
+                                                     : nlohmann::json(p.crossover_source);
   nlohmann::json regimes = nlohmann::json::array();
   for (const auto& g : p.regimes)
     regimes.push_back({{"name", g.name},
                        {"t_min", g.t_min},
                        {"t_max", g.t_max},
                        {"points", g.points},
+                       {"v_E", measured_or_null(g.ve_ok, g.ve.b, g.ve.b_error)},
+                       {"v_E_chi2_per_dof", g.ve_ok ? json_number(g.ve.chi2_per_dof())
+                                                    : nlohmann::json(nullptr)},
                        {"alpha", to_json(g.alpha)},
                        {"beta", to_json(g.beta)}});
   j["regimes"] = regimes;

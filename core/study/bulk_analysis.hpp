@@ -28,6 +28,7 @@ struct RelaxationResult {
   std::string model;                      ///< "exponential" or "haff"
   double time = 0.0, time_error = 0.0;    ///< t_rel (tau0)
   double y_inf = 0.0, y_inf_error = 0.0;  ///< fitted final value
+  double error_scale = 1.0;  ///< max(1, sqrt(chi^2/nu)) applied to the errors above
 };
 /// 1/e time of a fitted relaxation law and its error.
 double relaxation_time(const analysis::RelaxationFit& fit, double* error = nullptr);
@@ -37,21 +38,47 @@ RelaxationResult analyse_relaxation(const Series& s, double t_min = 0.0);
 
 struct ExtremumOptions {
   double r_min = 5.0;           ///< sigma: only beyond the liquid structure
-  double half_width = 2.0;      ///< sigma: smoothing and quadratic-fit half width
-  double n_sigma = 4.0;         ///< significance of a candidate
-  bool subtract_offset = true;  ///< remove the O(1/N) offset of h first
+  double n_sigma = 4.0;         ///< significance of h_E
+  double curvature_sigma = 1.0;  ///< significance of the curvature's sign
+  double width_factor = 1.0;    ///< fit half window / the extremum's half width at half height
+  /// Files without the change Delta h (no baseline: steady runs, older files) fall back to
+  /// the fine-bin h with its O(1/N) offset subtracted, smoothed and fitted over +-half_width,
+  /// bins treated as independent.
+  double half_width = 2.0;
+  bool subtract_offset = true;
 };
+/// r_E(t), h_E(t): at each correlation time the rightmost significant extremum of
+/// Delta h(r, t) = h(r, t) - h_I(r) on the wide bins with the covariance of its mean
+/// (core/analysis/profile_extremum.hpp). Only times with an extremum are listed.
 struct ExtremumTrack {
   std::vector<double> t, r, r_error, h, h_error;  ///< only correlation times with an extremum
+  std::vector<double> significance, half_window;  ///< |h_E| / error; fit half window (sigma)
   std::vector<int> is_maximum;
+  std::vector<int> extrema;  ///< number of significant extrema at that time
+  std::size_t searched = 0;  ///< correlation times searched
+  std::string method;        ///< "delta_wide" or "fine_offset"
   std::size_t size() const { return t.size(); }
 };
-ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o = {});
+/// Which extrema a track follows: the rightmost significant one of either sign (r_E of the
+/// definition), or the rightmost significant maximum / minimum only (a front's leading bump
+/// and trailing dip are separate fronts with their own speeds).
+enum class ExtremumKind { any, maximum, minimum };
+ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o = {},
+                             ExtremumKind kind = ExtremumKind::any);
+/// A front: among every significant extremum of one sign at every time, the longest sequence
+/// (one per time) whose r_E never moves inward by more than twice the combined error; ties go
+/// to the more significant sequence. A front spreads outward, so this keeps the extrema of one
+/// front and drops those of other structure (the liquid's short-range change at 5-7 sigma,
+/// the trailing front once the leading one has left the box) that a per-time "rightmost"
+/// choice would splice into it.
+ExtremumTrack track_front(const CorrelationData& c, const ExtremumOptions& o, bool maxima);
 
 struct Regime {
   std::string name;  ///< "short", "long" or "all"
   double t_min = 0.0, t_max = 0.0;
   std::size_t points = 0;
+  bool ve_ok = false;
+  analysis::LinearFit ve;       ///< r_E = a + v_E t over the regime
   analysis::PowerLawFit alpha;  ///< r_E ~ t^alpha
   analysis::PowerLawFit beta;   ///< |h_E| ~ r_E^beta
 };
@@ -61,12 +88,17 @@ struct PropagationResult {
   double v_e = 0.0, v_e_error = 0.0;
   double window_min = 0.0, window_max = 0.0;
   double crossover = 0.0;  ///< tau0; 0 = a single regime
+  std::string crossover_source;  ///< "given", "relaxation" (of T), "chi2" (best split) or ""
   std::vector<Regime> regimes;
 };
 /// v_E over [ve_t_min, ve_t_max] (all points when the window holds fewer than 2); regimes
-/// split at `crossover` (> 0) or automatically (>= 6 points; else one regime "all").
+/// split at `crossover` (> 0), else at `relaxation_time` (> 0: the temperature's 1/e time,
+/// the short regime while T relaxes, the long one at constant T), else at the split of least
+/// chi^2 (>= 6 points). A split that leaves fewer than 3 points on a side gives the single
+/// regime "all". Each regime has its own v_E, alpha and beta.
 PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min = 0.0,
-                                      double ve_t_max = 1e300, double crossover = 0.0);
+                                      double ve_t_max = 1e300, double crossover = 0.0,
+                                      double relaxation_time = 0.0);
 /// Index b (3 <= b <= n-3) of the split of the power-law fits of y(x) into [0, b), [b, n)
 /// with the smallest total chi^2; 0 when n < 6.
 std::size_t best_split(const std::vector<double>& x, const std::vector<double>& y,

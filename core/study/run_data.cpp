@@ -44,6 +44,8 @@ RunData load_run(const std::string& path) {
   d.temperature_z = read_series(r, "temperature_z");
   d.pressure_internal = read_series(r, "pressure_internal");
   d.pressure_wall = read_series(r, "pressure_wall");
+  d.collision_rate_series = read_series(r, "collision_rate");
+  d.contact_distance_series = read_series(r, "contact_distance");
   const std::string pc = "/observables/pair_correlation/";
   if (r.exists(pc + "value")) {
     CorrelationData& c = d.correlation;
@@ -57,6 +59,31 @@ RunData load_run(const std::string& path) {
     }
     c.offset = r.read_doubles(pc + "offset");
     c.offset_error = r.read_doubles(pc + "offset_error");
+    auto rows = [&](const std::string& path, std::size_t width) {
+      const std::vector<double> v = r.read_doubles(path);
+      std::vector<std::vector<double>> out;
+      for (std::size_t i = 0; i * width < v.size() && width > 0; ++i)
+        out.emplace_back(v.begin() + i * width, v.begin() + (i + 1) * width);
+      return out;
+    };
+    if (r.exists(pc + "wide/r")) {
+      c.wide_r = r.read_doubles(pc + "wide/r");
+      c.wide_lower = r.read_doubles(pc + "wide/r_lower");
+      c.wide_upper = r.read_doubles(pc + "wide/r_upper");
+      const std::size_t nw = c.wide_r.size();
+      c.wide_h = rows(pc + "wide/value", nw);
+      c.wide_error = rows(pc + "wide/error", nw);
+      if (r.exists(pc + "wide/delta")) {
+        c.delta = rows(pc + "wide/delta", nw);
+        c.delta_error = rows(pc + "wide/delta_error", nw);
+        c.delta_covariance = rows(pc + "wide/delta_covariance", nw * nw);
+      }
+    }
+    if (r.exists(pc + "baseline/value")) {
+      c.baseline_r = c.r;
+      c.baseline = r.read_doubles(pc + "baseline/value");
+      c.baseline_error = r.read_doubles(pc + "baseline/error");
+    }
   }
   d.s0 =
       read_scalar(r, "/observables/structure_factor/s0", "/observables/structure_factor/s0_error");

@@ -28,7 +28,14 @@ struct CorrelationData {
   std::vector<double> t;                      ///< mean sample time of each correlation time (tau0)
   std::vector<std::vector<double>> h, error;  ///< [t][r]
   std::vector<double> offset, offset_error;   ///< [t]
+  /// Wide bins (pair-weighted mean r of each) and, for a quench with a baseline, the change
+  /// Delta h = h(r, t) - h_I(r) with the covariance of its ensemble mean (row-major nw x nw).
+  std::vector<double> wide_r, wide_lower, wide_upper;
+  std::vector<std::vector<double>> wide_h, wide_error;  ///< [t][nw]
+  std::vector<double> baseline_r, baseline, baseline_error;  ///< h_I(r) on the fine bins
+  std::vector<std::vector<double>> delta, delta_error, delta_covariance;  ///< [t][nw], [t][nw^2]
   bool empty() const { return t.empty(); }
+  bool has_delta() const { return !delta.empty(); }
 };
 
 struct RunData {
@@ -36,7 +43,8 @@ struct RunData {
   Scene scene;
   int realizations = 1;
   nlohmann::json summary;  ///< root attribute summary_json
-  Series temperature, temperature_z, pressure_internal, pressure_wall;
+  Series temperature, temperature_z, pressure_internal, pressure_wall, collision_rate_series,
+      contact_distance_series;
   CorrelationData correlation;
   std::optional<Measured> s0, diffusion, speed_of_sound, collision_rate, contact_distance;
   std::vector<double> rho_z_z, rho_z;

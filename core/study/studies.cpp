@@ -326,25 +326,39 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
                             {"A_F_omega", r.scene.amplitude_at(0.0) * r.scene.driving.omega}};
         for (const char* q : {"temperature", "pressure_internal"}) {
           const nlohmann::json& rel = f.at("relaxation").value(q, nlohmann::json::object());
-          p["relaxation"][q] = {{"model", rel.value("model", "")},
-                                {"time", rel.value("relaxation_time", nlohmann::json(nullptr))},
-                                {"ok", rel.value("ok", false)}};
+          p["relaxation"][q] = {
+              {"model", rel.value("model", "")},
+              {"time", rel.value("ok", false) ? rel.value("relaxation_time", nlohmann::json(nullptr))
+                                              : nlohmann::json(nullptr)},
+              {"time_times_AF_omega",
+               rel.value("relaxation_time_times_AF_omega", nlohmann::json(nullptr))},
+              {"ok", rel.value("ok", false)}};
         }
+        p["front"] = nullptr;
+        p["v_E"] = nullptr;
+        p["extrema_found"] = 0;
         if (f.contains("correlation")) {
-          const nlohmann::json& pr = f["correlation"]["propagation"];
+          const nlohmann::json& c = f["correlation"];
+          const nlohmann::json& pr = c["propagation"];
+          p["front"] = c["front"];
           p["v_E"] = pr["v_E"];
           p["v_E_over_AF_omega"] = pr.value("v_E_over_AF_omega", nlohmann::json(nullptr));
           p["crossover_time"] = pr["crossover_time"];
+          p["crossover_source"] = pr.value("crossover_source", nlohmann::json(nullptr));
           nlohmann::json reg = nlohmann::json::array();
           for (const auto& g : pr["regimes"])
-            reg.push_back(
-                {{"name", g["name"]},
-                 {"t_min", g["t_min"]},
-                 {"t_max", g["t_max"]},
-                 {"alpha", {{"value", g["alpha"]["value"]}, {"error", g["alpha"]["error"]}}},
-                 {"beta", {{"value", g["beta"]["value"]}, {"error", g["beta"]["error"]}}}});
+            reg.push_back({{"name", g["name"]},
+                           {"t_min", g["t_min"]},
+                           {"t_max", g["t_max"]},
+                           {"points", g["points"]},
+                           {"v_E", g.value("v_E", nlohmann::json(nullptr))},
+                           {"alpha", {{"value", g["alpha"]["value"]}, {"error", g["alpha"]["error"]}}},
+                           {"beta", {{"value", g["beta"]["value"]}, {"error", g["beta"]["error"]}}},
+                           {"mechanism", g.value("mechanism", nlohmann::json(nullptr))}});
           p["regimes"] = reg;
-          p["extrema_found"] = f["correlation"]["t"].size();
+          p["extrema_found"] = c["t"].size();
+          p["times_searched"] = c.value("times_searched", 0);
+          p["rightmost_found"] = c["rightmost"].value("times_found", 0);
         }
         list.push_back(p);
       }
