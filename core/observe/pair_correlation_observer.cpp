@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 #include "core/io/h5md_writer.hpp"
 
@@ -26,6 +27,60 @@ double scatter_error(double sum, double sum2, int K) {
 std::vector<double> slice(const std::vector<double>& v, std::size_t i, std::size_t n) {
   return {v.begin() + static_cast<std::ptrdiff_t>(i * n),
           v.begin() + static_cast<std::ptrdiff_t>((i + 1) * n)};
+}
+
+/// Lag-1 correlation, over consecutive branches of the same chain, of each column of the
+/// per-realization summary: branched realizations are independent when these are consistent
+/// with 0 (error 1/sqrt(pairs)); a branch interval shorter than the steady state's
+/// correlation time shows as a positive correlation.
+void write_branch_independence(const ensemble::EnsembleData& data, io::H5mdWriter& w,
+                               nlohmann::json& summary) {
+  if (!data.has("realizations/branch") || !data.has("pair_correlation/wide/realization_summary"))
+    return;
+  const auto& br = data.at("realizations/branch").data;  // [K][3]: chain, branch, time
+  const auto& sm = data.at("pair_correlation/wide/realization_summary").data;  // [K][2]
+  const std::size_t K = br.size() / 3;
+  if (sm.size() != 2 * K) return;
+  std::map<std::pair<long, long>, std::size_t> at;
+  for (std::size_t k = 0; k < K; ++k)
+    if (br[3 * k] >= 0) at[{std::lround(br[3 * k]), std::lround(br[3 * k + 1])}] = k;
+  if (at.empty()) return;
+  std::vector<double> corr, err;
+  std::size_t pairs = 0;
+  for (int col = 0; col < 2; ++col) {
+    std::vector<double> a, b;
+    for (const auto& [key, k] : at) {
+      const auto next = at.find({key.first, key.second + 1});
+      if (next == at.end()) continue;
+      a.push_back(sm[2 * k + col]);
+      b.push_back(sm[2 * next->second + col]);
+    }
+    pairs = a.size();
+    if (a.size() < 3) return;
+    double ma = 0, mb = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      ma += a[i] / a.size();
+      mb += b[i] / b.size();
+    }
+    double sab = 0, saa = 0, sbb = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      sab += (a[i] - ma) * (b[i] - mb);
+      saa += (a[i] - ma) * (a[i] - ma);
+      sbb += (b[i] - mb) * (b[i] - mb);
+    }
+    corr.push_back(saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0);
+    err.push_back(1.0 / std::sqrt(double(a.size())));
+  }
+  const std::string g = "/observables/pair_correlation/branch_independence/";
+  w.write_array(g + "lag1_correlation", corr, {2}, "1");
+  w.write_array(g + "error", err, {2}, "1");
+  w.set_attribute(g + "lag1_correlation", "columns",
+                  "baseline h over [5, 15] sigma; last time's Delta h over [r_max/2, r_max]");
+  const bool independent = std::abs(corr[0]) < 3 * err[0] && std::abs(corr[1]) < 3 * err[1];
+  summary["branch_independence"] = {{"lag1_correlation", corr},
+                                    {"error", err},
+                                    {"pairs", pairs},
+                                    {"consistent_with_independent", independent}};
 }
 
 }  // namespace
@@ -154,6 +209,25 @@ void PairCorrelationObserver::save(ensemble::EnsembleData& out) const {
   out.add_sum("pair_correlation/wide/baseline_sum_squares", b2, {nw}, "1");
   out.add_sum("pair_correlation/wide/delta_sum", ds, {nt, nw}, "1");
   out.add_sum("pair_correlation/wide/delta_outer", douter, {nt, nw, nw}, "1");
+  // Two numbers per realization for the independence check of branched realizations
+  // (write()): the baseline's mean over [5, 15] sigma and the last time's Delta h over the
+  // outer half of the range.
+  const double r_max = correlation_r_max(scene_);
+  double b_sum = 0, b_n = 0, d_sum = 0, d_n = 0;
+  for (std::size_t j = 0; j < nw; ++j) {
+    const double r = 0.5 * (wide_.lower(j) + wide_.upper(j));
+    if (r >= 5 && r <= 15) {
+      b_sum += base[j];
+      b_n += 1;
+    }
+    if (r >= 0.5 * r_max && nt > 0) {
+      d_sum += ds[(nt - 1) * nw + j];
+      d_n += 1;
+    }
+  }
+  out.append_row("pair_correlation/wide/realization_summary",
+                 std::vector<double>{b_n > 0 ? b_sum / b_n : 0.0, d_n > 0 ? d_sum / d_n : 0.0},
+                 "1");
 }
 
 void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,
@@ -332,6 +406,7 @@ void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, i
   w.set_attribute(gw + "delta", "definition",
                   "Delta h(r, t) = h(r, t) - h_I(r), paired per realization, mean over "
                   "realizations; no offset subtracted");
+  write_branch_independence(data, w, summary);
   w.set_attribute(gw + "delta_covariance", "method",
                   scatter ? "covariance of the mean over realizations (scatter of the paired "
                             "differences)"
