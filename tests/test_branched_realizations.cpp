@@ -33,7 +33,7 @@ Scene branched(const std::string& out, int K, double interval, int threads = 1) 
                       "protocol.realizations=" + std::to_string(K),
                       "protocol.branch_interval=" + std::to_string(interval),
                       "protocol.branch_chains=4", "observers.correlation_grid=\"fronts\"",
-                      "observers.correlation_points=4", "observers.correlation_wide_from=2",
+                      "observers.correlation_points_per_decade=4", "observers.correlation_wide_from=2",
                       "run.threads=" + std::to_string(threads), "run.output=\"" + out + "\""});
 }
 

@@ -48,21 +48,23 @@ double minimum_image(double d, double l) { return d - l * std::nearbyint(d / l);
 
 TEST(CorrelationPlan, FrontsGridFollowsTheFrontSpeed) {
   // A1 -> A3 heating at L = 100: from three collision times at A3 to r_max / v_F plus the
-  // temperature's relaxation time at A3, 24 log-spaced times, windows a tenth of t.
+  // temperature's relaxation time at A3, 20 times per decade, windows a tenth of t.
   const Scene s = parse_scene("", "t",
                               {"geometry.L=100", "driving.amplitude=0.002", "driving.quench_to=0.05",
                                "protocol.time=5", "observers.correlation_grid=\"fronts\"",
                                "observers.correlation_samples=3"});
   const observe::CorrelationPlan p = observe::plan_correlation(s);
   const SteadyEstimate a3 = estimate_steady_state(s, 0.05);
-  ASSERT_EQ(p.times.size(), 24u);
-  EXPECT_DOUBLE_EQ(p.times.front(), 3.0 / a3.collision_rate);
-  EXPECT_NEAR(p.times.back(), 50.0 / a3.front_speed() + a3.relaxation_time(0.95), 1e-12);
-  EXPECT_NEAR(p.front_speed, 0.283 * 0 + a3.front_speed(), 1e-12);
   EXPECT_NEAR(a3.front_speed(), 7.62 + 0.874 * 24.3, 1e-9);  // the calibration at A3
-  const double ratio = p.times[1] / p.times[0];
-  for (std::size_t i = 1; i < p.times.size(); ++i) {
-    EXPECT_NEAR(p.times[i] / p.times[i - 1], ratio, 1e-9) << "log-spaced";
+  const double t_first = 3.0 / a3.collision_rate;
+  const double t_exit = 50.0 / a3.front_speed() + a3.relaxation_time(0.95);
+  EXPECT_DOUBLE_EQ(p.t_first, t_first);
+  EXPECT_NEAR(p.t_exit, t_exit, 1e-12);
+  EXPECT_NEAR(p.front_speed, a3.front_speed(), 1e-12);
+  const auto n = static_cast<std::size_t>(std::floor(20 * std::log10(t_exit / t_first))) + 1;
+  ASSERT_EQ(p.times.size(), n);
+  for (std::size_t i = 0; i < n; ++i) {
+    EXPECT_NEAR(p.times[i], t_first * std::pow(10.0, i / 20.0), 1e-12 * p.times[i]);
     // Each bin spans at most a tenth of its time and lies inside the production window.
     ASSERT_EQ(p.samples[i].size(), 3u);
     EXPECT_LE(p.samples[i].back() - p.samples[i].front(), 0.1 * p.times[i] + 1e-12);
@@ -70,6 +72,16 @@ TEST(CorrelationPlan, FrontsGridFollowsTheFrontSpeed) {
     EXPECT_LE(p.samples[i].back(), s.protocol.time);
     EXPECT_NEAR((p.samples[i][0] + p.samples[i][1] + p.samples[i][2]) / 3, p.times[i], 1e-12);
   }
+  EXPECT_LE(p.times.back(), t_exit);
+  EXPECT_GT(p.times.back() * std::pow(10.0, 1 / 20.0), t_exit);
+  // A box four times larger has the same times up to its own, later exit.
+  const Scene big = parse_scene("", "t",
+                                {"geometry.L=400", "driving.amplitude=0.002",
+                                 "driving.quench_to=0.05", "protocol.time=12",
+                                 "observers.correlation_grid=\"fronts\""});
+  const observe::CorrelationPlan q = observe::plan_correlation(big);
+  ASSERT_GT(q.times.size(), p.times.size());
+  for (std::size_t i = 0; i < p.times.size(); ++i) EXPECT_EQ(q.times[i], p.times[i]);
   // The baseline is resolved at parse time: 8 snapshots over ten collision times at A1.
   ASSERT_EQ(p.baseline.size(), 8u);
   const double w = 10.0 / estimate_steady_state(s, 0.002).collision_rate;
@@ -84,13 +96,14 @@ TEST(CorrelationPlan, CoolingEndsAtTheSlowFrontAndAddsLateTimes) {
   const Scene s = parse_scene("", "t",
                               {"geometry.L=100", "driving.amplitude=0.005", "driving.quench_to=0.002",
                                "protocol.time=80", "observers.correlation_grid=\"fronts\"",
-                               "observers.correlation_points=10", "observers.correlation_late_points=4"});
+                               "observers.correlation_points_per_decade=5",
+                               "observers.correlation_late_points=4"});
   const observe::CorrelationPlan p = observe::plan_correlation(s);
   const SteadyEstimate a1 = estimate_steady_state(s, 0.002), a2 = estimate_steady_state(s, 0.005);
-  ASSERT_EQ(p.times.size(), 14u);
   EXPECT_DOUBLE_EQ(p.times.front(), 3.0 / a2.collision_rate);  // the faster collisions, at A_I
-  EXPECT_NEAR(p.times[9], 50.0 / a1.front_speed(), 1e-9);
   EXPECT_NEAR(p.t_exit, 50.0 / a1.front_speed(), 1e-9);
+  const auto n = static_cast<std::size_t>(std::floor(5 * std::log10(p.t_exit / p.t_first))) + 1;
+  ASSERT_EQ(p.times.size(), n + 4);
   EXPECT_DOUBLE_EQ(p.times.back(), 80.0);
   for (std::size_t i = 1; i < p.times.size(); ++i) EXPECT_GT(p.times[i], p.times[i - 1]);
   // A given front speed replaces the estimate.

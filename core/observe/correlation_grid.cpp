@@ -62,7 +62,13 @@ CorrelationPlan plan_correlation(const Scene& s) {
     p.front_speed = front_speed(s);
     p.t_first = first_time(s);
     p.t_exit = std::clamp(front_exit_time(s), 1.5 * p.t_first, end);
-    p.times = log_spaced(p.t_first, p.t_exit, o.correlation_points);
+    // t_i = t_first 10^(i/n): the same times for every box size up to its own exit.
+    const double n = o.correlation_points_per_decade;
+    for (int i = 0;; ++i) {
+      const double t = p.t_first * std::pow(10.0, i / n);
+      if (t > p.t_exit * (1 + 1e-12)) break;
+      p.times.push_back(t);
+    }
     if (o.correlation_late_points > 0 && end > p.t_exit * 1.0001) {
       const std::vector<double> late = log_spaced(p.t_exit, end, o.correlation_late_points + 1);
       p.times.insert(p.times.end(), late.begin() + 1, late.end());

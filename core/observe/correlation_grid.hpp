@@ -12,9 +12,11 @@
 /// or observers.correlation_front_speed). The grid is log-spaced from three collision times
 /// after the quench, t_first = 3 / max(r_c(A_I), r_c(A_F)), to the time the front leaves the
 /// measured range, t_exit = r_max / v_F (+ the temperature's relaxation time 2/((1 - e^2) r_c)
-/// at A_F for a heating quench, during which the front is still slower than v_F), with
-/// correlation_points times, plus correlation_late_points log-spaced times from t_exit to
-/// protocol.time for protocols without fronts. Each time t pools correlation_samples snapshots
+/// at A_F for a heating quench, during which the front is still slower than v_F), at
+/// t_i = t_first 10^(i / correlation_points_per_decade) (the same times in boxes of every
+/// size, up to each box's own exit, so that a small and a large box combine time by time),
+/// plus correlation_late_points log-spaced times from t_exit to protocol.time for protocols
+/// without fronts. Each time t pools correlation_samples snapshots
 /// over [t - f t/2, t + f t/2], f = correlation_window_fraction <= 0.1, so the front moves by
 /// at most a tenth of its distance within a bin. The runner stops the engine at exactly these
 /// times.

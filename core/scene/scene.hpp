@@ -83,7 +83,9 @@ struct Observers {
   CorrelationGrid correlation_grid = CorrelationGrid::explicit_times;
   std::vector<double> correlation_times;  ///< h(r,t) at these production times (explicit grid)
   double correlation_front_speed = 0.0;   ///< fronts grid: sigma/tau0; 0 = estimated from A_F
-  int correlation_points = 24;            ///< fronts grid: times up to the front's exit
+  /// fronts grid: t_i = t_first 10^(i / points_per_decade) up to the front's exit (boxes of
+  /// different size share their times, so their h(r, t) combine time by time)
+  double correlation_points_per_decade = 20.0;
   int correlation_late_points = 0;        ///< fronts grid: further times up to protocol.time
   double correlation_window_fraction = 0.1;  ///< fronts grid: time bin width / t
   double correlation_dr = 0.1;

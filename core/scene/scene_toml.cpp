@@ -323,9 +323,10 @@ Scene build(FieldReader& in) {
   require(ob.correlation_front_speed >= 0 && ob.correlation_front_speed <= 1e6,
           "observers.correlation_front_speed", ob.correlation_front_speed,
           "[0, 1e6] sigma/tau0 (0 = estimated from the driving)");
-  ob.correlation_points = static_cast<int>(in.integer("observers.correlation_points", 24));
-  require(ob.correlation_points >= 2 && ob.correlation_points <= 1000,
-          "observers.correlation_points", ob.correlation_points, "[2, 1000]");
+  ob.correlation_points_per_decade =
+      in.number("observers.correlation_points_per_decade", 20.0);
+  require(ob.correlation_points_per_decade >= 1 && ob.correlation_points_per_decade <= 1000,
+          "observers.correlation_points_per_decade", ob.correlation_points_per_decade, "[1, 1000]");
   ob.correlation_late_points = static_cast<int>(in.integer("observers.correlation_late_points", 0));
   require(ob.correlation_late_points >= 0 && ob.correlation_late_points <= 1000,
           "observers.correlation_late_points", ob.correlation_late_points, "[0, 1000]");
@@ -495,7 +496,7 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
       s.observers.correlation_grid == CorrelationGrid::fronts ? "fronts" : "explicit");
   arr("observers.correlation_times", s.observers.correlation_times);
   num("observers.correlation_front_speed", s.observers.correlation_front_speed);
-  f.emplace_back("observers.correlation_points", std::to_string(s.observers.correlation_points));
+  num("observers.correlation_points_per_decade", s.observers.correlation_points_per_decade);
   f.emplace_back("observers.correlation_late_points",
                  std::to_string(s.observers.correlation_late_points));
   num("observers.correlation_window_fraction", s.observers.correlation_window_fraction);

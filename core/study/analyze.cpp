@@ -100,6 +100,84 @@ std::optional<Measured> window_mean(const Series& s, double t0, double t1) {
   return Measured{sum / n, std::sqrt(sum_e2) / n};
 }
 
+/// The front analysis of one h(r, t) record (one run's, or several boxes' combined): the
+/// rightmost extremum, the fronts of maxima and minima, propagation, regimes, the mechanism
+/// check, the collapse and the Brownian reference; arrays under `prefix` in /analysis.
+nlohmann::json analyse_correlation(const RunData& run, const CorrelationData& corr,
+                                   const AnalyzeOptions& o, const RunData* ri, const RunData* rf,
+                                   Arrays& arr, const std::string& prefix) {
+  const RelaxationResult t_rel = analyse_relaxation(run.temperature);
+  const double crossover_from_t = t_rel.ok ? t_rel.time : 0.0;
+  // The rightmost significant extremum of either sign (r_E of the definition, kept as
+  // "rightmost"), and the fronts of maxima and of minima (track_front): the front analysed
+  // is the one seen at more times (ties: the more significant).
+  const ExtremumTrack any = track_extremum(corr, o.extremum);
+  const ExtremumTrack maxima = track_front(corr, o.extremum, true);
+  const ExtremumTrack minima = track_front(corr, o.extremum, false);
+  auto weight = [](const ExtremumTrack& x) {
+    double s = 0;
+    for (double v : x.significance) s += v;
+    return std::make_pair(x.size(), s);
+  };
+  const bool max_leads = weight(maxima) >= weight(minima);
+  const ExtremumTrack& e = max_leads ? maxima : minima;
+  auto propagation = [&](const ExtremumTrack& x) {
+    const PropagationResult p =
+        analyse_propagation(x, o.ve_t_min, o.ve_t_max, o.crossover, crossover_from_t);
+    nlohmann::json pj = to_json(p, run.plate_speed());
+    for (std::size_t g = 0; g < p.regimes.size(); ++g)
+      pj["regimes"][g]["mechanism"] = front_mechanism(run, p.regimes[g]);
+    return pj;
+  };
+  nlohmann::json c = to_json(e);
+  c["front"] = e.size() > 0 ? nlohmann::json(max_leads ? "maximum" : "minimum")
+                            : nlohmann::json(nullptr);
+  c["propagation"] = propagation(e);
+  c["rightmost"] = to_json(any);
+  c["fronts"] = {{"maximum", to_json(maxima)}, {"minimum", to_json(minima)}};
+  c["fronts"]["maximum"]["propagation"] = propagation(maxima);
+  c["fronts"]["minimum"]["propagation"] = propagation(minima);
+  c["crossover_from_temperature"] = t_rel.ok ? json_number(t_rel.time) : nlohmann::json(nullptr);
+  const std::string g0 = prefix + "correlation/";
+  arr.add(g0 + "t", e.t, "tau0");
+  arr.add(g0 + "r_E", e.r, "sigma");
+  arr.add(g0 + "r_E_error", e.r_error, "sigma");
+  arr.add(g0 + "h_E", e.h, "1");
+  arr.add(g0 + "h_E_error", e.h_error, "1");
+  const std::pair<const char*, const ExtremumTrack*> tracks[] = {
+      {"rightmost", &any}, {"maximum", &maxima}, {"minimum", &minima}};
+  for (const auto& [name, x] : tracks) {
+    const std::string g = g0 + name + "/";
+    arr.add(g + "t", x->t, "tau0");
+    arr.add(g + "r_E", x->r, "sigma");
+    arr.add(g + "r_E_error", x->r_error, "sigma");
+    arr.add(g + "h_E", x->h, "1");
+    arr.add(g + "h_E_error", x->h_error, "1");
+  }
+  if (e.size() > 0) {
+    const RescaledCorrelation col = rescale(corr, e, o.extremum.subtract_offset);
+    arr.add(prefix + "collapse/t", col.t, "tau0");
+    arr.add2(prefix + "collapse/x", col.x, "1");
+    arr.add2(prefix + "collapse/y", col.y, "1");
+  }
+  if (ri && rf) {
+    const BrownianReference b = brownian_reference(corr, ri->s0->value, rf->s0->value,
+                                                   run.scene.density(), rf->diffusion->value);
+    c["brownian"] = {{"S_I", b.s_i},
+                     {"S_F", b.s_f},
+                     {"rho", b.rho},
+                     {"D_F", b.d_f},
+                     {"references", {ri->path, rf->path}}};
+    arr.add(prefix + "brownian/t", b.t, "tau0");
+    arr.add(prefix + "brownian/r_d", b.r_d, "sigma");
+    arr.add(prefix + "brownian/h_d_at_r_d", b.h_d_at_r_d, "1");
+    arr.add2(prefix + "brownian/h", b.h, "1");
+  } else {
+    c["brownian"] = nullptr;
+  }
+  return c;
+}
+
 }  // namespace
 
 nlohmann::json front_mechanism(const RunData& run, const Regime& g) {
@@ -185,6 +263,8 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
     j["geometry"] = to_string(run->scene.geometry);
     j["Lx"] = run->scene.Lx;
     j["realizations"] = run->realizations;
+    j["initial_states"] = run->summary.value("initial_states", "independent");
+    j["branch_independence"] = run->summary.value("branch_independence", nlohmann::json(nullptr));
     if (!run->is_quench()) {
       j["steady"] = steady_headline(*run);
     } else {
@@ -198,81 +278,38 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
         add_relaxation("pressure_internal", run->pressure_internal, aw, rel, arr);
       j["relaxation"] = rel;
       if (!run->correlation.empty() && run->scene.geometry == Geometry::bulk) {
-        const RelaxationResult t_rel = analyse_relaxation(run->temperature);
-        const double crossover_from_t = t_rel.ok ? t_rel.time : 0.0;
-        // The rightmost significant extremum of either sign (r_E of the definition, kept as
-        // "rightmost"), and the fronts of maxima and of minima (track_front): the front
-        // analysed is the one seen at more times (ties: the more significant).
-        const ExtremumTrack any = track_extremum(run->correlation, o.extremum);
-        const ExtremumTrack maxima = track_front(run->correlation, o.extremum, true);
-        const ExtremumTrack minima = track_front(run->correlation, o.extremum, false);
-        auto weight = [](const ExtremumTrack& x) {
-          double s = 0;
-          for (double v : x.significance) s += v;
-          return std::make_pair(x.size(), s);
-        };
-        const bool max_leads = weight(maxima) >= weight(minima);
-        const ExtremumTrack& e = max_leads ? maxima : minima;
-        auto propagation = [&](const ExtremumTrack& x) {
-          const PropagationResult p =
-              analyse_propagation(x, o.ve_t_min, o.ve_t_max, o.crossover, crossover_from_t);
-          nlohmann::json pj = to_json(p, run->plate_speed());
-          for (std::size_t g = 0; g < p.regimes.size(); ++g)
-            pj["regimes"][g]["mechanism"] = front_mechanism(*run, p.regimes[g]);
-          return pj;
-        };
-        nlohmann::json c = to_json(e);
-        c["front"] = e.size() > 0 ? nlohmann::json(max_leads ? "maximum" : "minimum")
-                                  : nlohmann::json(nullptr);
-        c["propagation"] = propagation(e);
-        c["rightmost"] = to_json(any);
-        c["fronts"] = {{"maximum", to_json(maxima)}, {"minimum", to_json(minima)}};
-        c["fronts"]["maximum"]["propagation"] = propagation(maxima);
-        c["fronts"]["minimum"]["propagation"] = propagation(minima);
-        c["crossover_from_temperature"] = t_rel.ok ? json_number(t_rel.time) : nlohmann::json(nullptr);
-        arr.add("correlation/t", e.t, "tau0");
-        arr.add("correlation/r_E", e.r, "sigma");
-        arr.add("correlation/r_E_error", e.r_error, "sigma");
-        arr.add("correlation/h_E", e.h, "1");
-        arr.add("correlation/h_E_error", e.h_error, "1");
-        const std::pair<const char*, const ExtremumTrack*> tracks[] = {
-            {"rightmost", &any}, {"maximum", &maxima}, {"minimum", &minima}};
-        for (const auto& [name, x] : tracks) {
-          const std::string g = std::string("correlation/") + name + "/";
-          arr.add(g + "t", x->t, "tau0");
-          arr.add(g + "r_E", x->r, "sigma");
-          arr.add(g + "r_E_error", x->r_error, "sigma");
-          arr.add(g + "h_E", x->h, "1");
-          arr.add(g + "h_E_error", x->h_error, "1");
-        }
-        if (e.size() > 0) {
-          const RescaledCorrelation col = rescale(run->correlation, e, o.extremum.subtract_offset);
-          arr.add("collapse/t", col.t, "tau0");
-          arr.add2("collapse/x", col.x, "1");
-          arr.add2("collapse/y", col.y, "1");
-        }
         const RunData* ri = reference(run->scene.driving.amplitude, run->scene, true, false);
         const RunData* rf = reference(run->final_amplitude(), run->scene, true, true);
-        if (ri && rf) {
-          const BrownianReference b =
-              brownian_reference(run->correlation, ri->s0->value, rf->s0->value,
-                                 run->scene.density(), rf->diffusion->value);
-          c["brownian"] = {{"S_I", b.s_i},
-                           {"S_F", b.s_f},
-                           {"rho", b.rho},
-                           {"D_F", b.d_f},
-                           {"references", {ri->path, rf->path}}};
-          arr.add("brownian/t", b.t, "tau0");
-          arr.add("brownian/r_d", b.r_d, "sigma");
-          arr.add("brownian/h_d_at_r_d", b.h_d_at_r_d, "1");
-          arr.add2("brownian/h", b.h, "1");
-        } else {
-          c["brownian"] = nullptr;
-        }
-        j["correlation"] = c;
+        j["correlation"] = analyse_correlation(*run, run->correlation, o, ri, rf, arr, "");
       }
     }
     per_file[run->path] = j;
+  }
+
+  // One quench in several bulk boxes (the paper budget's L = 100 and 400): Delta h combined,
+  // the small box below its r_max and the large one beyond, analysed as one record.
+  out["combined_fronts"] = nlohmann::json::array();
+  std::map<std::pair<double, double>, std::vector<const RunData*>> boxes;
+  for (const auto& run : runs)
+    if (run->is_quench() && run->scene.geometry == Geometry::bulk && run->correlation.has_delta())
+      boxes[{run->scene.driving.amplitude, run->final_amplitude()}].push_back(run.get());
+  for (auto& [key, group] : boxes) {
+    std::sort(group.begin(), group.end(),
+              [](const RunData* a, const RunData* b) { return a->scene.Lx < b->scene.Lx; });
+    if (group.size() < 2 || group.front()->scene.Lx == group.back()->scene.Lx) continue;
+    const RunData& small = *group.front();
+    const RunData& large = *group.back();
+    const double r_split = 0.5 * std::min(small.scene.Lx, small.scene.Ly);
+    const CorrelationData c = combine_boxes(small.correlation, r_split, large.correlation);
+    const RunData* ri = reference(large.scene.driving.amplitude, large.scene, true, false);
+    const RunData* rf = reference(large.final_amplitude(), large.scene, true, true);
+    nlohmann::json j = {{"A_I", key.first},
+                        {"A_F", key.second},
+                        {"files", {small.path, large.path}},
+                        {"r_split", r_split}};
+    j["correlation"] = analyse_correlation(large, c, o, ri, rf, arrays[large.path], "combined/");
+    per_file[large.path]["combined_fronts"] = j;
+    out["combined_fronts"].push_back(j);
   }
 
   // Slit groups.

@@ -319,21 +319,96 @@ PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min, d
 
 RescaledCorrelation rescale(const CorrelationData& c, const ExtremumTrack& e,
                             bool subtract_offset) {
+  // Delta h on the wide bins where the run has it (no offset to remove), else the fine h.
+  const bool delta = c.has_delta();
+  const std::vector<double>& r = delta ? c.wide_r : c.r;
   RescaledCorrelation out;
   for (std::size_t j = 0; j < e.size(); ++j) {
     const auto it = std::find(c.t.begin(), c.t.end(), e.t[j]);
     if (it == c.t.end()) continue;
     const std::size_t i = static_cast<std::size_t>(it - c.t.begin());
-    std::vector<double> x(c.r.size()), y(c.r.size());
-    for (std::size_t b = 0; b < c.r.size(); ++b) {
-      x[b] = c.r[b] / e.r[j];
-      y[b] = (c.h[i][b] - (subtract_offset ? c.offset[i] : 0.0)) / std::abs(e.h[j]);
+    std::vector<double> x(r.size()), y(r.size());
+    for (std::size_t b = 0; b < r.size(); ++b) {
+      x[b] = r[b] / e.r[j];
+      y[b] = delta ? c.delta[i][b] / std::abs(e.h[j])
+                   : (c.h[i][b] - (subtract_offset ? c.offset[i] : 0.0)) / std::abs(e.h[j]);
     }
     out.t.push_back(e.t[j]);
     out.x.push_back(std::move(x));
     out.y.push_back(std::move(y));
   }
   return out;
+}
+
+CorrelationData combine_boxes(const CorrelationData& small, double r_split,
+                              const CorrelationData& large) {
+  CorrelationData c;
+  if (!small.has_delta() || !large.has_delta()) return c;
+  // Both boxes' wide bins come from the same rule (start, relative width, fine dr), so they
+  // share their edges up to the small box's last bin (which may have absorbed a narrow
+  // remainder): the seam is the small box's largest upper edge that is a large-box edge.
+  double edge = 0;
+  for (std::size_t j = 0; j < small.wide_r.size(); ++j)
+    if (small.wide_upper[j] <= r_split * (1 + 1e-12) &&
+        std::find(large.wide_lower.begin(), large.wide_lower.end(), small.wide_upper[j]) !=
+            large.wide_lower.end())
+      edge = std::max(edge, small.wide_upper[j]);
+  std::vector<std::size_t> from_small, from_large, large_below;
+  for (std::size_t j = 0; j < small.wide_r.size(); ++j)
+    if (small.wide_upper[j] <= edge) from_small.push_back(j);
+  for (std::size_t j = 0; j < large.wide_r.size(); ++j)
+    (large.wide_lower[j] >= edge ? from_large : large_below).push_back(j);
+  if (large_below.size() != from_small.size()) return c;  // not the same bins: no combination
+  const std::size_t ns = from_small.size(), nl = from_large.size(), n = ns + nl;
+  for (std::size_t j : from_small) {
+    c.wide_r.push_back(small.wide_r[j]);
+    c.wide_lower.push_back(small.wide_lower[j]);
+    c.wide_upper.push_back(small.wide_upper[j]);
+  }
+  for (std::size_t j : from_large) {
+    c.wide_r.push_back(large.wide_r[j]);
+    c.wide_lower.push_back(large.wide_lower[j]);
+    c.wide_upper.push_back(large.wide_upper[j]);
+  }
+  const std::size_t ws = small.wide_r.size(), wl = large.wide_r.size();
+  for (std::size_t i = 0; i < large.t.size(); ++i) {
+    const double t = large.t[i];
+    std::size_t k = small.t.size();
+    for (std::size_t q = 0; q < small.t.size(); ++q)
+      if (std::abs(small.t[q] - t) <= 1e-9 * t) k = q;
+    std::vector<double> d(n), e(n), cov(n * n, 0.0);
+    // Times the small box does not reach: the large box's own bins below the edge.
+    const bool both = k < small.t.size();
+    if (both) {
+      for (std::size_t a = 0; a < ns; ++a) {
+        d[a] = small.delta[k][from_small[a]];
+        e[a] = small.delta_error[k][from_small[a]];
+        for (std::size_t b = 0; b < ns; ++b)
+          cov[a * n + b] = small.delta_covariance[k][from_small[a] * ws + from_small[b]];
+      }
+    } else {
+      // The large box's own bins below the seam: the same edges.
+      for (std::size_t a = 0; a < ns; ++a) {
+        d[a] = large.delta[i][large_below[a]];
+        e[a] = large.delta_error[i][large_below[a]];
+        for (std::size_t b = 0; b < ns; ++b)
+          cov[a * n + b] = large.delta_covariance[i][large_below[a] * wl + large_below[b]];
+      }
+    }
+    for (std::size_t a = 0; a < nl; ++a) {
+      d[ns + a] = large.delta[i][from_large[a]];
+      e[ns + a] = large.delta_error[i][from_large[a]];
+      for (std::size_t b = 0; b < nl; ++b)
+        cov[(ns + a) * n + ns + b] = large.delta_covariance[i][from_large[a] * wl + from_large[b]];
+    }
+    c.t.push_back(t);
+    c.delta.push_back(d);
+    c.delta_error.push_back(e);
+    c.delta_covariance.push_back(cov);
+    c.offset.push_back(0.0);
+    c.offset_error.push_back(0.0);
+  }
+  return c;
 }
 
 BrownianReference brownian_reference(const CorrelationData& c, double s_i, double s_f, double rho,
@@ -349,14 +424,15 @@ BrownianReference brownian_reference(const CorrelationData& c, double s_i, doubl
     if (!(t > 0) || !(d_f > 0)) {
       b.r_d.push_back(0.0);
       b.h_d_at_r_d.push_back(0.0);
-      b.h.emplace_back(c.r.size(), 0.0);
+      b.h.emplace_back((c.has_delta() ? c.wide_r : c.r).size(), 0.0);
       continue;
     }
     b.r_d.push_back(analysis::brownian_r_d(d_f, t));
     b.h_d_at_r_d.push_back(analysis::brownian_h_at_r_d(t, s_i, s_f, rho, d_f));
-    std::vector<double> h(c.r.size());
-    for (std::size_t k = 0; k < c.r.size(); ++k)
-      h[k] = analysis::brownian_h(c.r[k], t, s_i, s_f, rho, d_f);
+    const std::vector<double>& r = c.has_delta() ? c.wide_r : c.r;
+    std::vector<double> h(r.size());
+    for (std::size_t k = 0; k < r.size(); ++k)
+      h[k] = analysis::brownian_h(r[k], t, s_i, s_f, rho, d_f);
     b.h.push_back(std::move(h));
   }
   return b;

@@ -104,6 +104,8 @@ PropagationResult analyse_propagation(const ExtremumTrack& e, double ve_t_min = 
 std::size_t best_split(const std::vector<double>& x, const std::vector<double>& y,
                        const std::vector<double>& sigma);
 
+/// h/|h_E| versus r/r_E at every time of the track: Delta h on the wide bins where the run
+/// has it, else the fine h with its offset removed.
 struct RescaledCorrelation {
   std::vector<double> t;
   std::vector<std::vector<double>> x, y;  ///< r/r_E and h/|h_E| per time of the track
@@ -111,6 +113,15 @@ struct RescaledCorrelation {
 RescaledCorrelation rescale(const CorrelationData& c, const ExtremumTrack& e,
                             bool subtract_offset = true);
 
+/// Delta h(r, t) of one quench in two boxes combined, as the reference study combined its
+/// L = 100 and L = 400 runs: the small box's wide bins up to r_split (its r_max), the large
+/// box's beyond, at every time of the large box's grid (the fronts grids of all boxes share
+/// their times; where the small box has no such time, the large box alone). The runs are
+/// independent, so the covariance is block-diagonal. Both must carry Delta h.
+CorrelationData combine_boxes(const CorrelationData& small, double r_split,
+                              const CorrelationData& large);
+
+/// On the wide bins where the run has Delta h, else on the fine bins.
 struct BrownianReference {
   double s_i = 0.0, s_f = 0.0, rho = 0.0, d_f = 0.0;
   std::vector<double> t, r_d, h_d_at_r_d;  ///< at each correlation time

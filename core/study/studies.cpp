@@ -15,6 +15,8 @@
 #include "core/run/protocol.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "core/study/analyze.hpp"
+#include "core/study/quench_plan.hpp"
+#include "core/scene/steady_estimates.hpp"
 
 namespace shaker::study {
 
@@ -106,6 +108,29 @@ Params params(Budget b) {
   throw std::logic_error("budget");
 }
 
+/// The boxes and budgets of the fronts runs (quench_plan.hpp): thread-seconds of simulation,
+/// the significance aimed at, realization bounds. The paper budget combines L = 100 for
+/// r < 50 with L = 400 beyond, as the reference study did.
+std::vector<FrontBudget> front_budgets(Budget b) {
+  switch (b) {
+    case Budget::tiny:
+      return {{.L = 20, .chain_equilibrate = 8, .chains = 2, .cpu_seconds = 3, .z_target = 8,
+               .k_min = 2, .k_max = 8, .k_type_two = 2}};
+    case Budget::small:
+      return {{.L = 40, .chain_equilibrate = 50, .chains = 8, .cpu_seconds = 150, .z_target = 8,
+               .k_min = 16, .k_max = 2000, .k_type_two = 16}};
+    case Budget::medium:
+      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 2000,
+               .z_target = 8, .k_min = 32, .k_max = 4000, .k_type_two = 64}};
+    case Budget::paper:
+      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 4000,
+               .z_target = 10, .k_min = 64, .k_max = 8000, .k_type_two = 128},
+              {.L = 400, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 60000,
+               .z_target = 10, .k_min = 16, .k_max = 2000, .k_type_two = 16}};
+  }
+  throw std::logic_error("budget");
+}
+
 std::string num(double v) {
   std::ostringstream os;
   os.precision(17);
@@ -193,22 +218,47 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
         bulk_steady(a, "bulk_" + label(a), "main", p.steady_time, p.k_steady);
       break;
     case StudyKind::bulk_quench: {
-      const std::vector<std::pair<int, int>> every = {{0, 1}, {0, 2}, {1, 0},
-                                                      {1, 2}, {2, 0}, {2, 1}};
-      const double t = p.quench_time;
-      for (const auto& [i, f] : every)
-        add("quench_" + label(i) + "_" + label(f), "main",
+      // Fronts runs (realizations by expected significance, quench_plan.hpp) and relaxation
+      // runs per quench; the paper budget's fronts combine L = 100 (r < 50) and L = 400.
+      const std::vector<FrontBudget> boxes = front_budgets(budget);
+      for (const FrontBudget& fb : boxes)
+        for (const FrontRunPlan& f : plan_front_runs(fb, 50.0, 0.95)) {
+          const std::string name = "fronts_" + label(f.from) + "_" + label(f.to) +
+                                   (boxes.size() > 1 ? "_L" + num(f.L) : "");
+          add(name, "main",
+              {"geometry.kind=bulk", "geometry.L=" + num(f.L),
+               "driving.amplitude=" + num(amplitudes[f.from]),
+               "driving.quench_to=" + num(amplitudes[f.to]),
+               "protocol.equilibrate=" + num(fb.chain_equilibrate), "protocol.time=" + num(f.time),
+               "protocol.sample_interval=" + num(f.time / 40),
+               "protocol.realizations=" + std::to_string(f.realizations),
+               "protocol.branch_interval=" + num(f.branch_interval),
+               "protocol.branch_chains=" + std::to_string(fb.chains),
+               "observers.correlation_grid=\"fronts\"",
+               "observers.correlation_samples=" + std::to_string(p.corr_samples)});
+          plan.runs.back().purpose = "fronts";
+          plan.runs.back().expected_significance = f.expected_significance;
+        }
+      for (const auto& [i, f] : std::vector<std::pair<int, int>>{
+               {0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}}) {
+        // Eight relaxation times of the temperature at A_F (estimated), branched from four
+        // chains: the fits of the relaxation laws need the tail.
+        const Scene probe = parse_scene("", "probe", {"geometry.L=" + num(p.L)});
+        const double t = std::clamp(
+            8.0 * estimate_steady_state(probe, amplitudes[f]).relaxation_time(0.95), 8.0,
+            p.quench_time);
+        add("relax_" + label(i) + "_" + label(f), "main",
             {"geometry.kind=bulk", "geometry.L=" + num(p.L),
              "driving.amplitude=" + num(amplitudes[i]), "driving.quench_to=" + num(amplitudes[f]),
              "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(t),
-             "protocol.sample_interval=" + num(budget == Budget::tiny ? 0.5 : 0.25),
+             "protocol.sample_interval=" + num(t / 200),
              "protocol.realizations=" + std::to_string(p.k_quench),
-             "protocol.snapshots=" + array({0.0, 0.1 * t, t}),
-             "observers.correlation_times=" +
-                 array(log_times(std::max(0.5, 0.5 * p.corr_window), t, p.corr_times)),
-             "observers.correlation_window=" + num(p.corr_window),
-             "observers.correlation_samples=" + std::to_string(p.corr_samples),
+             "protocol.branch_interval=" +
+                 num(20.0 / estimate_steady_state(probe, amplitudes[i]).collision_rate),
+             "protocol.branch_chains=4", "protocol.snapshots=" + array({0.0, 0.1 * t, t}),
              "observers.voronoi=true"});
+        plan.runs.back().purpose = "relaxation";
+      }
       for (int a = 0; a < 3; ++a)
         bulk_steady(a, "ref_" + label(a), "reference", p.steady_time / 2, p.k_steady);
       break;
@@ -243,21 +293,18 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
                "protocol.realizations=" + std::to_string(p.k_slit_quench)});
       break;
   }
+  double parallel = 0.0;  // realizations (or chains) run one per thread
   for (const auto& r : plan.runs) {
     const Scene& s = r.scene;
-    plan.estimated_events += s.protocol.realizations * static_cast<double>(s.N) *
-                             (s.protocol.equilibrate * events_per_sphere_time(s.driving.amplitude) +
-                              s.protocol.time * events_per_sphere_time(s.amplitude_at(0.0)));
+    const double cpu = estimate_cpu_seconds(s);
+    plan.estimated_cpu_seconds += cpu;
+    plan.estimated_events += cpu * events_per_second_per_thread;
+    const int tasks = s.protocol.branch_interval > 0
+                          ? std::min(s.protocol.realizations, s.protocol.branch_chains)
+                          : s.protocol.realizations;
+    parallel += cpu / std::max(1, std::min(plan.threads, tasks));
   }
-  double parallel = 0.0;  // realizations run one per thread: a run with K < threads uses K
-  for (const auto& r : plan.runs) {
-    const Scene& s = r.scene;
-    const double ev = s.protocol.realizations * static_cast<double>(s.N) *
-                      (s.protocol.equilibrate * events_per_sphere_time(s.driving.amplitude) +
-                       s.protocol.time * events_per_sphere_time(s.amplitude_at(0.0)));
-    parallel += ev / std::max(1, std::min(s.threads, s.protocol.realizations));
-  }
-  plan.estimated_seconds = parallel / events_per_second_per_thread;
+  plan.estimated_seconds = parallel;
   return plan;
 }
 
@@ -281,7 +328,15 @@ std::string describe_cost(const StudyPlan& plan) {
     const Scene& s = r.scene;
     os << "  " << r.name << " (" << r.role << "): " << to_string(s.geometry) << " " << s.Lx << " x "
        << s.Ly << ", N = " << s.N << ", K = " << s.protocol.realizations
-       << ", t = " << s.protocol.equilibrate << " + " << s.protocol.time << "\n";
+       << ", t = " << s.protocol.equilibrate << " + " << s.protocol.time;
+    if (s.protocol.branch_interval > 0)
+      os << " (branched from " << std::min(s.protocol.realizations, s.protocol.branch_chains)
+         << " chains every " << std::setprecision(2) << s.protocol.branch_interval << ")";
+    if (r.expected_significance > 0)
+      os << ", expected front significance " << std::setprecision(1) << r.expected_significance
+         << " at r = L/4";
+    os << std::setprecision(6) << ", ~" << std::setprecision(0) << estimate_cpu_seconds(s)
+       << " thread-s\n";
   }
   return os.str();
 }
@@ -316,31 +371,60 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
       break;
     }
     case StudyKind::bulk_quench: {
+      // One entry per quench: the relaxation from its relaxation run, the front from its
+      // fronts run (or, with several boxes, from their combination).
       nlohmann::json list = nlohmann::json::array();
+      std::vector<std::pair<double, double>> seen;
       for (const auto& r : plan.runs) {
         if (r.role != "main") continue;
-        const nlohmann::json& f = file(r);
-        nlohmann::json p = {{"run", r.name},
-                            {"A_I", f.at("A_I")},
-                            {"A_F", f.at("A_F")},
-                            {"A_F_omega", r.scene.amplitude_at(0.0) * r.scene.driving.omega}};
-        for (const char* q : {"temperature", "pressure_internal"}) {
-          const nlohmann::json& rel = f.at("relaxation").value(q, nlohmann::json::object());
-          p["relaxation"][q] = {
-              {"model", rel.value("model", "")},
-              {"time", rel.value("ok", false) ? rel.value("relaxation_time", nlohmann::json(nullptr))
-                                              : nlohmann::json(nullptr)},
-              {"time_times_AF_omega",
-               rel.value("relaxation_time_times_AF_omega", nlohmann::json(nullptr))},
-              {"ok", rel.value("ok", false)}};
+        const std::pair<double, double> key{r.scene.driving.amplitude, r.scene.amplitude_at(0.0)};
+        if (std::find(seen.begin(), seen.end(), key) != seen.end()) continue;
+        seen.push_back(key);
+        const StudyRun *relax = nullptr, *fronts = nullptr;
+        for (const auto& x : plan.runs)
+          if (x.role == "main" && x.scene.driving.amplitude == key.first &&
+              x.scene.amplitude_at(0.0) == key.second) {
+            if (x.purpose == "relaxation" && !relax) relax = &x;
+            if (x.purpose != "relaxation" && !fronts) fronts = &x;
+          }
+        const int from = static_cast<int>(std::find(amplitudes, amplitudes + 3, key.first) - amplitudes);
+        const int to = static_cast<int>(std::find(amplitudes, amplitudes + 3, key.second) - amplitudes);
+        nlohmann::json p = {{"A_I", key.first},
+                            {"A_F", key.second},
+                            {"A_F_omega", key.second * r.scene.driving.omega},
+                            {"type", from < 3 && to < 3 && is_type_one(from, to) ? "I" : "II"}};
+        const StudyRun* rel_run = relax ? relax : fronts;
+        if (rel_run) {
+          const nlohmann::json& f = file(*rel_run);
+          p["relaxation_run"] = rel_run->name;
+          for (const char* q : {"temperature", "pressure_internal"}) {
+            const nlohmann::json& rel = f.at("relaxation").value(q, nlohmann::json::object());
+            p["relaxation"][q] = {
+                {"model", rel.value("model", "")},
+                {"time", rel.value("ok", false) ? rel.value("relaxation_time", nlohmann::json(nullptr))
+                                                : nlohmann::json(nullptr)},
+                {"time_times_AF_omega",
+                 rel.value("relaxation_time_times_AF_omega", nlohmann::json(nullptr))},
+                {"error_scale", rel.value("error_scale", nlohmann::json(nullptr))},
+                {"ok", rel.value("ok", false)}};
+          }
         }
         p["front"] = nullptr;
         p["v_E"] = nullptr;
         p["extrema_found"] = 0;
-        if (f.contains("correlation")) {
-          const nlohmann::json& c = f["correlation"];
-          const nlohmann::json& pr = c["propagation"];
-          p["front"] = c["front"];
+        const nlohmann::json* c = nullptr;
+        if (analysis.contains("combined_fronts"))
+          for (const auto& x : analysis["combined_fronts"])
+            if (x["A_I"] == key.first && x["A_F"] == key.second) c = &x["correlation"];
+        if (!c && fronts && file(*fronts).contains("correlation")) c = &file(*fronts)["correlation"];
+        if (fronts) {
+          p["fronts_run"] = fronts->name;
+          p["realizations"] = fronts->scene.protocol.realizations;
+          p["planned_significance_at_L_over_4"] = fronts->expected_significance;
+        }
+        if (c) {
+          const nlohmann::json& pr = (*c)["propagation"];
+          p["front"] = (*c)["front"];
           p["v_E"] = pr["v_E"];
           p["v_E_over_AF_omega"] = pr.value("v_E_over_AF_omega", nlohmann::json(nullptr));
           p["crossover_time"] = pr["crossover_time"];
@@ -356,9 +440,12 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
                            {"beta", {{"value", g["beta"]["value"]}, {"error", g["beta"]["error"]}}},
                            {"mechanism", g.value("mechanism", nlohmann::json(nullptr))}});
           p["regimes"] = reg;
-          p["extrema_found"] = c["t"].size();
-          p["times_searched"] = c.value("times_searched", 0);
-          p["rightmost_found"] = c["rightmost"].value("times_found", 0);
+          p["extrema_found"] = (*c)["t"].size();
+          p["times_searched"] = c->value("times_searched", 0);
+          p["rightmost_found"] = (*c)["rightmost"].value("times_found", 0);
+          p["branch_independence"] =
+              fronts ? file(*fronts).value("branch_independence", nlohmann::json(nullptr))
+                     : nlohmann::json(nullptr);
         }
         list.push_back(p);
       }
@@ -420,6 +507,8 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
     const Scene& s = r.scene;
     manifest["runs"].push_back({{"name", r.name},
                                 {"role", r.role},
+                                {"purpose", r.purpose},
+                                {"expected_significance", r.expected_significance},
                                 {"path", s.output},
                                 {"geometry", to_string(s.geometry)},
                                 {"Lx", s.Lx},

@@ -39,6 +39,10 @@ struct StudyRun {
   std::string name;
   std::string role;  ///< "main" or "reference"
   Scene scene;       ///< scene.output = DIR/runs/<name>.h5
+  /// bulk-quench: "fronts" (many short branched realizations, h(r, t) on the fronts grid) or
+  /// "relaxation" (a few long realizations: T(t), P_int(t), snapshots); empty elsewhere.
+  std::string purpose;
+  double expected_significance = 0.0;  ///< fronts runs: planned significance at r = L/4
 };
 
 struct StudyPlan {
@@ -48,6 +52,7 @@ struct StudyPlan {
   std::vector<StudyRun> runs;
   double estimated_events = 0.0;
   double estimated_seconds = 0.0;  ///< at events_per_second_per_thread on `threads` threads
+  double estimated_cpu_seconds = 0.0;  ///< thread-seconds, whatever the thread count
   int threads = 1;
 };
 

@@ -1,0 +1,129 @@
+#include "core/study/quench_plan.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "core/observe/correlation_grid.hpp"
+#include "core/scene/scene_toml.hpp"
+#include "core/scene/steady_estimates.hpp"
+
+namespace shaker::study {
+
+namespace {
+
+/// Significance of the front's extremum at r ~ L/4 per realization, L = 100, measured on the
+/// fronts grid with wide bins (significance at K realizations / sqrt(K); 400 realizations of
+/// each quench, `shaker bulk --L 100 --amplitude A_I --quench-to A_F --set
+/// observers.correlation_grid=fronts --set protocol.branch_interval=10 --realizations 400`):
+/// A1 -> A3 11.6 / 20, A2 -> A3 10.9 / 20 at r_E ~ 22; the moderate quenches A1 <-> A2 carry
+/// a front of 1/3 of that (1600 realizations: see docs/analysis.md); the strong coolings from
+/// A3 develop box-scale density changes rather than a front (type II).
+constexpr double significance_per_realization[3][3] = {
+    // to:  A1     A2     A3
+    {0.0, 0.19, 0.58},   // from A1
+    {0.19, 0.0, 0.55},   // from A2
+    {0.30, 0.30, 0.0}};  // from A3
+
+constexpr double h_seconds_per_sphere = 0.55e-6;  // one h(r) snapshot (bench_observers)
+
+std::string num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+}  // namespace
+
+bool is_type_one(int from, int to) { return to > from || (from == 1 && to == 0); }
+
+double front_significance_per_realization(int from, int to, double L) {
+  return significance_per_realization[from][to] * (L / 100.0);
+}
+
+double estimate_cpu_seconds(const Scene& s) {
+  const double n = static_cast<double>(s.N);
+  const double a_i = s.driving.amplitude, a_f = s.amplitude_at(0.0);
+  const double rate_i = events_per_sphere_time(a_i), rate_f = events_per_sphere_time(a_f);
+  // A heating quench reaches the final rates within the first relaxation time; a cooling one
+  // slows down over the whole window.
+  const double rate_production = a_f >= a_i ? rate_f : 0.5 * (rate_i + rate_f);
+  const Protocol& p = s.protocol;
+  const double K = p.realizations;
+  double events = K * n * p.time * rate_production;
+  if (p.branch_interval > 0) {
+    const double chains = std::min(p.realizations, p.branch_chains);
+    events += chains * n * p.equilibrate * rate_i + K * n * p.branch_interval * rate_i;
+  } else {
+    events += K * n * p.equilibrate * rate_i;
+  }
+  const observe::CorrelationPlan c = observe::plan_correlation(s);
+  double snapshots = static_cast<double>(c.baseline.size());
+  for (const auto& w : c.samples) snapshots += static_cast<double>(w.size());
+  return events / events_per_second_per_thread + K * snapshots * h_seconds_per_sphere * n;
+}
+
+std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, double restitution) {
+  const int pairs[6][2] = {{0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}};
+  std::vector<FrontRunPlan> plans;
+  std::vector<double> per_realization, fixed;
+  auto scene_of = [&](const FrontRunPlan& p, int K) {
+    return parse_scene(
+        "", "front plan",
+        {"geometry.L=" + num(p.L), "driving.omega=" + num(omega),
+         "restitution.pair=" + num(restitution), "driving.amplitude=" + num(amplitudes[p.from]),
+         "driving.quench_to=" + num(amplitudes[p.to]),
+         "protocol.equilibrate=" + num(b.chain_equilibrate), "protocol.time=" + num(p.time),
+         "protocol.realizations=" + std::to_string(K),
+         "protocol.branch_interval=" + num(p.branch_interval),
+         "protocol.branch_chains=" + std::to_string(b.chains),
+         "observers.correlation_grid=\"fronts\""});
+  };
+  for (const auto& [from, to] : pairs) {
+    FrontRunPlan p;
+    p.from = from;
+    p.to = to;
+    p.L = b.L;
+    p.time = 1.0;
+    p.branch_interval = 1.0;
+    const Scene probe = scene_of(p, 1);
+    // Consecutive branches 20 collision times apart at A_I (checked on every run by the
+    // lag-1 correlation of the branches' baselines, branch_independence in the output).
+    p.branch_interval = 20.0 / estimate_steady_state(probe, amplitudes[from]).collision_rate;
+    p.time = b.tail * observe::front_exit_time(probe);
+    // cost(K) = chains x equilibration + K x (branch interval + production + snapshots)
+    // for K >= chains.
+    const double c0 = estimate_cpu_seconds(scene_of(p, b.chains)),
+                 c1 = estimate_cpu_seconds(scene_of(p, b.chains + 1));
+    per_realization.push_back(c1 - c0);
+    fixed.push_back(c0 - b.chains * (c1 - c0));
+    plans.push_back(p);
+  }
+  // Realizations needed for z_target at L/4, then scaled together into the budget.
+  double need = 0, base = 0;
+  for (std::size_t i = 0; i < plans.size(); ++i) {
+    FrontRunPlan& p = plans[i];
+    base += fixed[i];
+    if (!is_type_one(p.from, p.to)) {
+      p.realizations = b.k_type_two > 0 ? b.k_type_two : b.k_min;
+      base += p.realizations * per_realization[i];
+      continue;
+    }
+    const double z1 = front_significance_per_realization(p.from, p.to, p.L);
+    p.realizations = static_cast<int>(std::ceil(std::pow(b.z_target / z1, 2)));
+    p.realizations = std::clamp(p.realizations, b.k_min, b.k_max);
+    need += p.realizations * per_realization[i];
+  }
+  const double scale = need > 0 ? std::min(1.0, std::max(0.0, b.cpu_seconds - base) / need) : 1.0;
+  for (std::size_t i = 0; i < plans.size(); ++i) {
+    FrontRunPlan& p = plans[i];
+    if (is_type_one(p.from, p.to))
+      p.realizations = std::max(b.k_min, static_cast<int>(std::floor(scale * p.realizations)));
+    p.expected_significance =
+        front_significance_per_realization(p.from, p.to, p.L) * std::sqrt(double(p.realizations));
+    p.cpu_seconds = fixed[i] + p.realizations * per_realization[i];
+  }
+  return plans;
+}
+
+}  // namespace shaker::study
