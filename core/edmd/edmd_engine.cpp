@@ -80,7 +80,8 @@ template <class Queue>
 void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   advance_sphere(spheres_[i], t);
   advance_sphere(spheres_[j], t);
-  if (!collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules, tally_)) {
+  if (!collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules, tally_,
+                               stress_)) {
     predictor().predict_pairs(i, t);  // grazing, already receding: no impulse, re-predict
     schedule(i);
     return;
@@ -101,7 +102,7 @@ void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, tally_);
+  collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, tally_, stress_);
   predict_all(i, t);
 }
 

@@ -62,6 +62,7 @@ class EventDrivenEngine final : public Engine {
   Tally take_tally() override;
   void set_amplitude(double amplitude) override;
   double max_overlap() const override;
+  void collect_collisional_stress(CollisionalStressBins* bins) override { stress_ = bins; }
   int domains() const override { return static_cast<int>(queues_.size()); }
   std::vector<std::pair<std::string, double>> extra_stats() const override;
 
@@ -123,6 +124,7 @@ class EventDrivenEngine final : public Engine {
   std::vector<Queue> queues_;
   Tally tally_, totals_;
   std::uint64_t stale_ = 0;
+  CollisionalStressBins* stress_ = nullptr;  ///< the attached stress profile deposit, if any
 };
 
 extern template class EventDrivenEngine<CalendarQueue>;

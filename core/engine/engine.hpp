@@ -9,6 +9,8 @@
 
 namespace shaker {
 
+class CollisionalStressBins;
+
 /// Positions and velocities of every sphere at one instant, struct of arrays. Positions are
 /// wrapped into the box; image_x/image_y count periodic wraps so that x + image_x * Lx is the
 /// unwrapped coordinate (for displacements).
@@ -60,6 +62,11 @@ class Engine {
   virtual double max_overlap() const = 0;
   /// Engine-specific figures for the run summary (name, value) (e.g. steps, max overlap seen).
   virtual std::vector<std::pair<std::string, double>> extra_stats() const { return {}; }
+  /// From now on, every pair and side-wall collision also adds its Irving-Kirkwood deposit
+  /// (core/engine/collisional_stress.hpp) to *bins, which the caller keeps alive; nullptr
+  /// stops it. The deposit is complete up to time() after each take_tally(). Event-driven
+  /// engines only: the default refuses (the scene validation refuses first).
+  virtual void collect_collisional_stress(CollisionalStressBins* bins);
   /// Number of threads / domains in use.
   virtual int threads() const { return 1; }
   virtual int domains() const { return 1; }

@@ -6,6 +6,8 @@
 ///
 ///   snapshot_times(), tally_times()    production times the observer needs (the runner stops
 ///                                      the engine at the union of all of them)
+///   collisional_stress()               a deposit the engine adds every pair and wall collision
+///                                      of the production to (null: none; the stress profile)
 ///   on_tally(t0, t1, tally)            collision sums of (t0, t1]: consecutive stops
 ///   on_snapshot(snapshot)              particle state at each of its snapshot_times(), in order
 ///   save(data)                         this realization's sums and per-realization rows
@@ -53,6 +55,10 @@ class Observer {
   /// Ascending production times that must be tally boundaries.
   virtual std::vector<double> tally_times() const { return {}; }
   virtual void begin(const RealizationInfo&) {}
+  /// The deposit (core/engine/collisional_stress.hpp) the runner attaches to the engine for
+  /// the production phase, asked once after begin(); when on_tally runs, it holds the
+  /// collisions of that tally interval (on top of what the observer left in it).
+  virtual CollisionalStressBins* collisional_stress() { return nullptr; }
   virtual void on_tally(double /*t_begin*/, double /*t_end*/, const Tally&) {}
   virtual void on_snapshot(const ParticleSnapshot&) {}
   /// Per-particle fields (name, unit, values) to store with a written snapshot of

@@ -6,6 +6,7 @@
 #include "core/observe/msd_observer.hpp"
 #include "core/observe/observer.hpp"
 #include "core/observe/pair_correlation_observer.hpp"
+#include "core/observe/stress_profile_observer.hpp"
 #include "core/observe/structure_factor_observer.hpp"
 #include "core/observe/time_series_observer.hpp"
 #include "core/observe/voronoi_observer.hpp"
@@ -27,6 +28,7 @@ std::vector<std::unique_ptr<Observer>> make_observers(const Scene& scene) {
   if (o.msd) out.push_back(std::make_unique<MsdObserver>(scene));
   if (o.voronoi && !scene.protocol.snapshots.empty())
     out.push_back(std::make_unique<VoronoiObserver>(scene));
+  if (o.stress_profile_bins > 0) out.push_back(std::make_unique<StressProfileObserver>(scene));
   return out;
 }
 

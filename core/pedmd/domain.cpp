@@ -92,7 +92,7 @@ void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   advance_sphere(spheres_[i], t);
   advance_sphere(spheres_[j], t);
   if (!edmd::collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules,
-                                     *sink_)) {
+                                     *sink_, stress_sink())) {
     predictor().predict_pairs(i, t);
     schedule(i);
     return;
@@ -111,7 +111,7 @@ void Domain::collide_plate(std::uint32_t i, double t) {
 
 void Domain::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, *sink_);
+  edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, *sink_, stress_sink());
   predict_all(i, t);
 }
 
@@ -246,6 +246,7 @@ void Domain::clear_window_logs() {
 void Domain::begin_window() {
   clear_window_logs();
   tally_saved_ = tally_;
+  if (stress_on_) stress_saved_ = stress_;
   stale_saved_ = stale_;
   event_log_saved_ = event_log_.size();
   rerun_ = false;
@@ -305,6 +306,7 @@ void Domain::restore() {
   }
   clear_window_logs();
   tally_ = tally_saved_;
+  if (stress_on_) stress_ = stress_saved_;
   stale_ = stale_saved_;
   event_log_.resize(event_log_saved_);
 }
@@ -407,6 +409,24 @@ Tally Domain::take_tally() {
   tally_ = {};
   tally_saved_ = {};
   return t;
+}
+
+void Domain::collect_collisional_stress(const CollisionalStressBins* like) {
+  if (!like) {
+    stress_on_ = nullptr;
+    return;
+  }
+  stress_ = stress_saved_ = *like;
+  stress_.clear();
+  stress_saved_.clear();
+  stress_on_ = &stress_;
+}
+
+void Domain::take_collisional_stress(CollisionalStressBins& out) {
+  if (!stress_on_) return;
+  out += stress_;
+  stress_.clear();
+  stress_saved_.clear();
 }
 
 std::vector<std::uint64_t> Domain::take_column_profile() {

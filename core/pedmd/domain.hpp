@@ -24,6 +24,7 @@
 #include "core/edmd/event_queue.hpp"
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
+#include "core/engine/collisional_stress.hpp"
 #include "core/engine/engine.hpp"
 #include "core/memory/huge_pages.hpp"
 #include "core/pedmd/strip_partition.hpp"
@@ -100,6 +101,11 @@ class Domain {
 
   /// Counts of owned events since the last take (restored by a rollback).
   Tally take_tally();
+  /// Collects the Irving-Kirkwood deposit of owned pair and wall collisions in bins like
+  /// `*like` (zeroed), restored by a rollback like the tally; null stops. Outside a window.
+  void collect_collisional_stress(const CollisionalStressBins* like);
+  /// Adds the deposit since the last take to `out`, then resets it (if collecting).
+  void take_collisional_stress(CollisionalStressBins& out);
   std::uint64_t stale_events() const { return stale_; }
   const DomainWork& work() const { return work_; }
   /// Owned events per column, sampled 1 in 8 (load balancing); reset by take.
@@ -178,6 +184,11 @@ class Domain {
   std::vector<ZoneEvent> zone_left_, zone_right_;
   Tally tally_, halo_tally_, tally_saved_;
   Tally* sink_ = &tally_;
+  /// Stress profile deposit of owned collisions (stress_on_ = &stress_ when collecting, else
+  /// null: then the collision rules see null), and its copy at the window start.
+  CollisionalStressBins stress_, stress_saved_;
+  CollisionalStressBins* stress_on_ = nullptr;
+  CollisionalStressBins* stress_sink() { return sink_ == &tally_ ? stress_on_ : nullptr; }
   std::uint64_t stale_ = 0, stale_saved_ = 0;
   std::size_t event_log_saved_ = 0;
   std::uint64_t window_events_ = 0;

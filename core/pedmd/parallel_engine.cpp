@@ -455,7 +455,14 @@ Tally ParallelEventDrivenEngine::take_tally() {
   Tally t;
   for (auto& d : domains_) t += d->take_tally();
   totals_ += t;
+  if (stress_)
+    for (auto& d : domains_) d->take_collisional_stress(*stress_);
   return t;
+}
+
+void ParallelEventDrivenEngine::collect_collisional_stress(CollisionalStressBins* bins) {
+  stress_ = bins;
+  for (auto& d : domains_) d->collect_collisional_stress(bins);
 }
 
 void ParallelEventDrivenEngine::set_amplitude(double amplitude) {

@@ -70,6 +70,9 @@ class ParallelEventDrivenEngine final : public Engine {
   Tally take_tally() override;
   void set_amplitude(double amplitude) override;
   double max_overlap() const override;
+  /// Each domain collects its owned collisions (restored by rollbacks like the tallies);
+  /// take_tally() adds them into *bins.
+  void collect_collisional_stress(CollisionalStressBins* bins) override;
   int threads() const override { return threads_; }
   int domains() const override { return static_cast<int>(domains_.size()); }
   std::vector<std::pair<std::string, double>> extra_stats() const override;
@@ -136,6 +139,7 @@ class ParallelEventDrivenEngine final : public Engine {
   mutable ParallelStats stats_cache_;
   std::vector<ThreadClock> clocks_;
   Tally totals_;
+  CollisionalStressBins* stress_ = nullptr;
 };
 
 /// The engine for `threads` threads: the serial engine for threads <= 1 (bit-identical by

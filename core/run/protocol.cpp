@@ -85,6 +85,11 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
     const std::vector<double> tt = observers[o]->tally_times();
     stops.insert(stops.end(), tt.begin(), tt.end());
   }
+  // The stress profile's collisional part: the engine deposits every production collision.
+  // Attached after equilibration, so only production collisions count.
+  for (auto& obs : observers)
+    if (CollisionalStressBins* bins = obs->collisional_stress())
+      engine->collect_collisional_stress(bins);
   std::sort(stops.begin(), stops.end());
   stops.erase(std::unique(stops.begin(), stops.end()), stops.end());
   stops.erase(std::remove_if(stops.begin(), stops.end(), [&](double t) { return t < 0 || t > T; }),
@@ -146,6 +151,7 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
   const double wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
 
+  engine->collect_collisional_stress(nullptr);  // the observers' deposits go with them
   for (const auto& obs : observers) obs->save(out.data);
   ensemble::EnsembleData& d = out.data;
   d.append_row("realizations/seed", std::vector<double>{static_cast<double>(scene.seed)}, "1");

@@ -81,6 +81,10 @@ struct Observers {
   double msd_interval = 0.5;      ///< tau0 between MSD frames
   int msd_particles = 10000;      ///< MSD of spheres 0 .. msd_particles-1 (all if fewer)
   bool collisions = true;         ///< r_c and s with errors (free: from the tallies)
+  /// Pressure tensor P_xx(x), P_yy(x) (kinetic and collisional parts) in this many bins of x
+  /// across the box; 0 = off (event-driven engine only).
+  int stress_profile_bins = 0;
+  double stress_profile_interval = 0.5;  ///< tau0 between samples of the kinetic part
   bool voronoi = false;        ///< Voronoi local density with every snapshot
 };
 

@@ -333,6 +333,18 @@ Scene build(FieldReader& in) {
   require(ob.msd_particles >= 1, "observers.msd_particles", ob.msd_particles, ">= 1");
   ob.collisions = in.boolean("observers.collisions", true);
   ob.voronoi = in.boolean("observers.voronoi", false);
+  ob.stress_profile_bins = static_cast<int>(in.integer("observers.stress_profile_bins", 0));
+  require(ob.stress_profile_bins >= 0 && ob.stress_profile_bins <= 100000,
+          "observers.stress_profile_bins", ob.stress_profile_bins, "[0, 100000] (0 = off)");
+  if (ob.stress_profile_bins > 0 && s.engine != EngineKind::event_driven)
+    throw SceneError("scene field 'observers.stress_profile_bins' = " +
+                     std::to_string(ob.stress_profile_bins) +
+                     ": the stress profile needs run.engine = \"event-driven\" (the soft-sphere "
+                     "engine has no collision impulses to deposit); allowed 0 with the soft engine");
+  ob.stress_profile_interval = in.number("observers.stress_profile_interval", 0.5);
+  require(ob.stress_profile_interval > 0 && ob.stress_profile_interval <= pr.time,
+          "observers.stress_profile_interval", ob.stress_profile_interval,
+          "(0, protocol.time] tau0");
   if (s.geometry != Geometry::bulk && (ob.structure_factor || ob.dynamic_structure_factor))
     throw SceneError("scene fields 'observers.structure_factor' and "
                      "'observers.dynamic_structure_factor' need a periodic (bulk) box");
@@ -435,6 +447,12 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
   f.emplace_back("observers.msd_particles", std::to_string(s.observers.msd_particles));
   boolean("observers.collisions", s.observers.collisions);
   boolean("observers.voronoi", s.observers.voronoi);
+  // Written only when on, so that files of runs without the stress profile keep their
+  // /parameters unchanged (and merge with files written before the field existed).
+  if (s.observers.stress_profile_bins > 0) {
+    f.emplace_back("observers.stress_profile_bins", std::to_string(s.observers.stress_profile_bins));
+    num("observers.stress_profile_interval", s.observers.stress_profile_interval);
+  }
   return f;
 }
 
