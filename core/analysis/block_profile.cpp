@@ -43,7 +43,54 @@ void moments(const Eigen::MatrixXd& y, Eigen::VectorXd& mean, Eigen::MatrixXd& c
   cov_of_mean = (d.transpose() * d) / ((n - 1.0) * n);
 }
 
+/// Continued fraction of I_x(a, b) (modified Lentz), converging for x < (a + 1)/(a + b + 2).
+double beta_fraction(double a, double b, double x) {
+  constexpr double tiny = 1e-300, eps = 1e-15;
+  double c = 1.0, d = 1.0 - (a + b) * x / (a + 1.0);
+  d = std::abs(d) < tiny ? tiny : d;
+  d = 1.0 / d;
+  double h = d;
+  for (int m = 1; m <= 1000; ++m) {
+    const double m2 = 2.0 * m;
+    double num = m * (b - m) * x / ((a + m2 - 1.0) * (a + m2));
+    for (int step = 0; step < 2; ++step) {
+      d = 1.0 + num * d;
+      d = std::abs(d) < tiny ? tiny : d;
+      c = 1.0 + num / c;
+      c = std::abs(c) < tiny ? tiny : c;
+      d = 1.0 / d;
+      const double del = d * c;
+      h *= del;
+      if (step == 1 && std::abs(del - 1.0) < eps) return h;
+      num = -(a + m) * (a + b + m) * x / ((a + m2) * (a + m2 + 1.0));
+    }
+  }
+  return h;
+}
+
+/// The Hotelling p-value of T^2 for q dimensions and n samples.
+double hotelling_p_value(double t2, double q, double n) {
+  if (!(n > q) || !(q > 0)) return nan;
+  return fisher_f_survival(t2 * (n - q) / ((n - 1.0) * q), q, n - q);
+}
+
 }  // namespace
+
+double incomplete_beta(double a, double b, double x) {
+  if (x <= 0.0) return 0.0;
+  if (x >= 1.0) return 1.0;
+  const double front =
+      std::exp(std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) + a * std::log(x) +
+               b * std::log1p(-x));
+  // The fraction converges fast on the side of the mean; use the symmetry on the other.
+  if (x < (a + 1.0) / (a + b + 2.0)) return front * beta_fraction(a, b, x) / a;
+  return 1.0 - front * beta_fraction(b, a, 1.0 - x) / b;
+}
+
+double fisher_f_survival(double f, double d1, double d2) {
+  if (!(f > 0)) return 1.0;
+  return incomplete_beta(0.5 * d2, 0.5 * d1, d2 / (d2 + d1 * f));
+}
 
 BlockProfile block_profile(const std::vector<std::vector<double>>& s) {
   BlockProfile r;
@@ -98,7 +145,7 @@ ProfileTest test_uniform(const std::vector<std::vector<double>>& s, std::size_t 
   t.constant_error = bp.bin_average_error;
   const std::size_t groups = group_count(n, p, max_groups);
   if (groups < 2) {
-    t.chi2 = nan;
+    t.chi2 = t.p_value = nan;
     return t;
   }
   Eigen::VectorXd mean;
@@ -112,7 +159,9 @@ ProfileTest test_uniform(const std::vector<std::vector<double>>& s, std::size_t 
   t.constant_error = 1.0 / std::sqrt(norm);
   const Eigen::VectorXd r = mean - t.constant * one;
   const double q = static_cast<double>(groups - 1);
-  t.chi2 = r.dot(ldlt.solve(r)) * (double(n) - q - 2.0) / (double(n) - 1.0);
+  const double t2 = r.dot(ldlt.solve(r));  // Hotelling's T^2 of the q contrasts
+  t.chi2 = t2 * (double(n) - q - 2.0) / (double(n) - 1.0);
+  t.p_value = hotelling_p_value(t2, q, double(n));
   t.dof = groups - 1;
   t.groups = groups;
   return t;
@@ -135,14 +184,16 @@ ProfileTest test_zero(const std::vector<std::vector<double>>& s, std::size_t max
   t.constant_error = bp.bin_average_error;
   const std::size_t groups = group_count(n, p, max_groups);
   if (groups < 1) {
-    t.chi2 = nan;
+    t.chi2 = t.p_value = nan;
     return t;
   }
   Eigen::VectorXd mean;
   Eigen::MatrixXd cov;
   moments(grouped(s, groups), mean, cov);
   const double q = static_cast<double>(groups);
-  t.chi2 = mean.dot(cov.ldlt().solve(mean)) * (double(n) - q - 2.0) / (double(n) - 1.0);
+  const double t2 = mean.dot(cov.ldlt().solve(mean));
+  t.chi2 = t2 * (double(n) - q - 2.0) / (double(n) - 1.0);
+  t.p_value = hotelling_p_value(t2, q, double(n));
   t.dof = groups;
   t.groups = groups;
   return t;

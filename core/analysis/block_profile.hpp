@@ -18,7 +18,8 @@
 /// near-equal size (the mean of each group's bins), groups = min(p, max_groups, (n - 4)/2),
 /// so that the covariance is estimated from at least twice as many blocks as it has rows.
 /// The per-bin diagonal chi2 (weights 1/err_b^2, ignoring the covariance) is reported beside
-/// it for comparison.
+/// it for comparison. The p-value is exact for Gaussian blocks: T^2 (n - q) / ((n - 1) q) is
+/// Fisher-F distributed with (q, n - q) degrees of freedom.
 
 #include <cstddef>
 #include <vector>
@@ -40,9 +41,15 @@ struct ProfileTest {
   double chi2 = 0.0;                            ///< covariance chi2 (Hartlap-corrected)
   std::size_t dof = 0;
   std::size_t groups = 0;          ///< bins merged into this many groups; 0: test not possible
+  double p_value = 0.0;            ///< P(chi2 this large or larger | hypothesis), Hotelling
   double chi2_diagonal = 0.0;      ///< all bins, diagonal errors
   std::size_t dof_diagonal = 0;
 };
+
+/// Regularized incomplete beta function I_x(a, b) (a, b > 0, x in [0, 1]; continued fraction).
+double incomplete_beta(double a, double b, double x);
+/// P(F > f) for a Fisher-F variable with (d1, d2) degrees of freedom.
+double fisher_f_survival(double f, double d1, double d2);
 
 /// Is the profile constant (the uniform test)?
 ProfileTest test_uniform(const std::vector<std::vector<double>>& samples,

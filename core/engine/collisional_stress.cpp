@@ -31,14 +31,23 @@ void CollisionalStressBins::add_segment(double x_from, double r_x, double w_xx, 
     yy_[index(k)] += w_yy;
     return;
   }
+  // Fraction of the x-extent in each bin crossed; the last bin takes what the others left, so
+  // that the fractions add up to 1 (the deposit conserves the virial to rounding).
   const double u1 = u0 + span;
-  for (double left = u0; left < u1; ++k) {
-    const double right = std::min(static_cast<double>(k + 1), u1);
-    const double f = (right - left) / span;  // fraction of the x-extent in bin k
+  double left = u0, used = 0.0;
+  for (;; ++k) {
+    const double edge = static_cast<double>(k + 1);
     const std::size_t b = index(k);
+    if (!(edge < u1)) {
+      xx_[b] += w_xx * (1.0 - used);
+      yy_[b] += w_yy * (1.0 - used);
+      return;
+    }
+    const double f = (edge - left) / span;
     xx_[b] += w_xx * f;
     yy_[b] += w_yy * f;
-    left = right;
+    used += f;
+    left = edge;
   }
 }
 

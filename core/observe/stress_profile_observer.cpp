@@ -24,6 +24,7 @@ nlohmann::json to_json(const analysis::ProfileTest& t) {
   return {{"chi2", json_number(t.chi2)},
           {"dof", t.dof},
           {"groups", t.groups},
+          {"p_value", json_number(t.p_value)},
           {"chi2_diagonal", json_number(t.chi2_diagonal)},
           {"dof_diagonal", t.dof_diagonal},
           {"constant", measured(t.constant, t.constant_error)}};
@@ -45,11 +46,12 @@ std::size_t StressProfileObserver::samples_per_block() const {
 std::vector<double> StressProfileObserver::snapshot_times() const {
   // The same number of samples in every block, evenly spread (the block's kinetic mean then
   // weighs its time uniformly).
-  const std::size_t m = samples_per_block();
-  const double per_block = scene_.protocol.time / blocks;
+  // As (k + 1/2) dt with dt = time / (16 m), the form of the time series' bin centres, so that
+  // with dt = protocol.sample_interval both observers stop at the same times.
+  const std::size_t n = blocks * samples_per_block();
+  const double dt = scene_.protocol.time / static_cast<double>(n);
   std::vector<double> t;
-  for (std::size_t b = 0; b < blocks; ++b)
-    for (std::size_t j = 0; j < m; ++j) t.push_back((b + (j + 0.5) / m) * per_block);
+  for (std::size_t k = 0; k < n; ++k) t.push_back(k * dt + 0.5 * dt);
   return t;
 }
 
@@ -198,6 +200,7 @@ void StressProfileObserver::write(const ensemble::EnsembleData& data, int, io::H
                     "covariance chi2 over bins merged into `groups` groups, Hartlap-corrected "
                     "(core/analysis/block_profile.hpp)");
     w.write_array(g + name + "/groups", std::vector<double>{double(t.groups)}, {}, "1");
+    w.write_array(g + name + "/p_value", std::vector<double>{t.p_value}, {}, "1");
     j[name] = to_json(t);
   };
   write_test("uniform_xx", analysis::test_uniform(B.xx_total));
