@@ -200,10 +200,14 @@ TEST(Analyze, SlitSteadyFiniteSizeLaw) {
   std::vector<const RunData*> ptr;
   for (const auto& r : runs) ptr.push_back(&r);
   const SlitSteadyResult res = analyse_slit_steady(ptr, nullptr);
-  ASSERT_EQ(res.fits.size(), 3u);
+  ASSERT_EQ(res.fits.size(), 4u);  // T, P_int, P_wall, P = rho T + P_int (no stress profile)
   EXPECT_NEAR(res.fits[0].fit.y_bulk, 2.0, 1e-6);
   EXPECT_NEAR(res.fits[0].fit.a, 3.0, 1e-5);
   EXPECT_NEAR(res.fits[2].fit.y_bulk, 1.0, 1e-6);  // P_wall = Y / 2 in the synthetic runs
+  EXPECT_EQ(res.fits[3].quantity, "pressure_total");
+  EXPECT_NEAR(res.fits[3].fit.y_bulk, 3.0, 1e-6);  // rho = 0.5: P = 0.5 Y + Y
+  EXPECT_NEAR(res.fits[3].fit.a, 3.0, 1e-5);
+  EXPECT_TRUE(res.balance.empty());
 }
 
 TEST(Analyze, SlitQuenchExtrapolationAndCollapse) {

@@ -3,10 +3,13 @@
 /// Mean and standard error of a correlated time series by block averaging (Flyvbjerg &
 /// Petersen 1989): the series is cut into `blocks` consecutive blocks whose means are close
 /// to independent; the stderr is the standard deviation of the block means over sqrt(blocks).
+/// block_average uses a fixed number of blocks; blocking_average doubles the block length
+/// until the error stops growing (blocks longer than the correlation time).
 
 #include <cmath>
 #include <limits>
 #include <span>
+#include <vector>
 
 namespace shaker {
 
@@ -36,6 +39,52 @@ inline MeanError block_average(std::span<const double> v, std::size_t blocks = 1
   const double bm = bm_sum / nb;
   const double var = std::max(0.0, (s2 / nb - bm * bm) * nb / (nb - 1));
   r.stderr_ = std::sqrt(var / nb);
+  return r;
+}
+
+/// Flyvbjerg-Petersen blocking: at level k the series is averaged over blocks of 2^k samples
+/// (a trailing odd sample dropped at each halving), with error e_k = sd(block means)/sqrt(n_k)
+/// and that error's own uncertainty u_k = e_k / sqrt(2 (n_k - 1)); levels go on while
+/// n_k >= min_blocks. The estimate is e_k of the first level whose value every coarser level
+/// confirms within that level's uncertainty (the plateau reached once blocks outlast the
+/// correlation time), else of the coarsest level: then `converged` is false and the error is a
+/// lower bound (the series is too short for its correlation time).
+struct BlockingResult {
+  double mean = std::numeric_limits<double>::quiet_NaN();
+  double stderr_ = std::numeric_limits<double>::quiet_NaN();
+  std::size_t block_length = 0;  ///< samples per block at the chosen level
+  bool converged = false;
+};
+
+inline BlockingResult blocking_average(std::span<const double> v, std::size_t min_blocks = 8) {
+  BlockingResult r;
+  if (v.empty()) return r;
+  std::vector<double> x(v.begin(), v.end());
+  double sum = 0.0;
+  for (double a : x) sum += a;
+  r.mean = sum / static_cast<double>(x.size());
+  std::vector<double> err, unc;
+  while (x.size() >= std::max<std::size_t>(min_blocks, 2)) {
+    const double n = static_cast<double>(x.size());
+    double m = 0.0, s2 = 0.0;
+    for (double a : x) m += a / n;
+    for (double a : x) s2 += (a - m) * (a - m);
+    err.push_back(std::sqrt(s2 / (n * (n - 1.0))));
+    unc.push_back(err.back() / std::sqrt(2.0 * (n - 1.0)));
+    const std::size_t half = x.size() / 2;
+    for (std::size_t i = 0; i < half; ++i) x[i] = 0.5 * (x[2 * i] + x[2 * i + 1]);
+    x.resize(half);
+  }
+  if (err.empty()) return r;
+  std::size_t k = 0;
+  for (; k < err.size(); ++k) {
+    bool plateau = true;
+    for (std::size_t j = k + 1; j < err.size(); ++j) plateau = plateau && std::abs(err[j] - err[k]) <= unc[j];
+    if (plateau) break;
+  }
+  r.converged = k + 1 < err.size();
+  r.stderr_ = err[k];
+  r.block_length = std::size_t{1} << k;
   return r;
 }
 

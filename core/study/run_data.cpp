@@ -72,6 +72,24 @@ RunData load_run(const std::string& path) {
       read_scalar(r, "/observables/collisions/rate", "/observables/collisions/rate_error");
   d.contact_distance = read_scalar(r, "/observables/collisions/contact_distance",
                                    "/observables/collisions/contact_distance_error");
+  const std::string sp = "/observables/stress_profile/";
+  if (r.exists(sp + "xx_mean")) {
+    StressProfileSummary st;
+    const bool slit = d.scene.geometry == Geometry::slit;
+    const std::string test = slit ? "balance/" : "isotropy/";
+    auto one = [&](const std::string& name) { return r.read_doubles(sp + name).at(0); };
+    st.xx_mean = {one("xx_mean"), one("xx_mean_error")};
+    st.yy_mean = {one("yy_mean"), one("yy_mean_error")};
+    if (slit) st.pressure_wall = {one("pressure_wall"), one("pressure_wall_error")};
+    st.residual = {one(test + "residual"), one(test + "residual_error")};
+    st.uniform_chi2 = one("uniform_xx/chi2");
+    st.uniform_dof = one("uniform_xx/dof");
+    st.uniform_p = one("uniform_xx/p_value");
+    st.balance_chi2 = one(test + "chi2");
+    st.balance_dof = one(test + "dof");
+    st.balance_p = one(test + "p_value");
+    d.stress = st;
+  }
   if (r.exists("/observables/density_profile/value")) {
     d.rho_z_z = r.read_doubles("/observables/density_profile/z");
     d.rho_z = r.read_doubles("/observables/density_profile/value");
@@ -83,10 +101,22 @@ Measured steady_mean(const Series& s, double t_min) {
   std::vector<double> v;
   for (std::size_t i = 0; i < s.t.size(); ++i)
     if (s.t[i] >= t_min) v.push_back(s.value[i]);
-  const MeanError m = block_average(v);
+  const BlockingResult m = blocking_average(v);
   Measured out;
   out.value = m.mean;
   out.error = std::isfinite(m.stderr_) ? m.stderr_ : 0.0;
+  return out;
+}
+
+Stationarity stationarity(const Series& s) {
+  Stationarity out;
+  const std::size_t n = s.value.size(), h = n / 2;
+  if (h < 8) return out;
+  const std::span<const double> v(s.value);
+  const BlockingResult a = blocking_average(v.first(h)), b = blocking_average(v.last(n - h));
+  out.drift = b.mean - a.mean;
+  out.error = std::hypot(a.stderr_, b.stderr_);
+  out.converged = a.converged && b.converged;
   return out;
 }
 

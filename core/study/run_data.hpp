@@ -4,6 +4,7 @@
 /// run_scene or merge_runs): the scene, the ensemble time series, h(r, t), and the scalar
 /// measurements with their errors. Missing observables are empty / nullopt.
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -31,6 +32,15 @@ struct CorrelationData {
   bool empty() const { return t.empty(); }
 };
 
+/// The stress profile's box averages and momentum-balance tests (/observables/stress_profile).
+struct StressProfileSummary {
+  Measured xx_mean, yy_mean;  ///< bin averages of the total P_xx(x), P_yy(x)
+  Measured pressure_wall;     ///< slit: P_wall over the profile's window
+  Measured residual;          ///< slit: <P_xx - P_wall>; bulk: <P_xx - P_yy>
+  double uniform_chi2 = 0.0, uniform_dof = 0.0, uniform_p = 0.0;  ///< total P_xx(x) constant
+  double balance_chi2 = 0.0, balance_dof = 0.0, balance_p = 0.0;  ///< residual 0 in every bin
+};
+
 struct RunData {
   std::string path;
   Scene scene;
@@ -40,6 +50,7 @@ struct RunData {
   CorrelationData correlation;
   std::optional<Measured> s0, diffusion, speed_of_sound, collision_rate, contact_distance;
   std::vector<double> rho_z_z, rho_z;
+  std::optional<StressProfileSummary> stress;
 
   bool is_quench() const { return scene.driving.quench_amplitude.has_value(); }
   double final_amplitude() const { return scene.amplitude_at(0.0); }
@@ -50,8 +61,21 @@ struct RunData {
 /// Reads a run file; throws std::runtime_error naming the file if it is not a shaker output.
 RunData load_run(const std::string& path);
 
-/// Time average of a series over t >= t_min (steady state): mean and block-average error
-/// (16 blocks) of the ensemble-mean series.
+/// Time average of a series over t >= t_min (steady state): mean and error of the
+/// ensemble-mean series by Flyvbjerg-Petersen blocking (core/run/statistics.hpp), blocks
+/// doubled until they outlast the correlation time (at A1 in a 100-sigma box T stays
+/// correlated for ~40 tau0, where 16 fixed blocks of a 200-tau0 run gave half the error).
 Measured steady_mean(const Series& s, double t_min = 0.0);
+
+/// A stationarity check of a steady series: the mean of its second half minus that of its
+/// first half, with the blocking error of the difference; `converged`: both halves' blocking
+/// reached its plateau (else the error is a lower bound: the run is short for its correlation
+/// time). Not stationary: |drift| > 3 error, or not converged.
+struct Stationarity {
+  double drift = 0.0, error = 0.0;
+  bool converged = false;
+  bool stationary() const { return converged && !(std::abs(drift) > 3.0 * error); }
+};
+Stationarity stationarity(const Series& s);
 
 }  // namespace shaker::study

@@ -20,22 +20,58 @@ bool all_positive(const std::vector<double>& v) {
 
 }  // namespace
 
+namespace {
+
+/// P = rho T + P_int per time bin (the trace of the pressure tensor, kinetic + collisional).
+Series total_pressure(const RunData& r) {
+  Series p;
+  const Series &t = r.temperature, &q = r.pressure_internal;
+  if (t.empty() || q.empty() || t.t.size() != q.t.size()) return p;
+  const double rho = r.scene.density();
+  const bool err = t.error.size() == t.t.size() && q.error.size() == q.t.size();
+  for (std::size_t i = 0; i < t.t.size(); ++i) {
+    p.t.push_back(t.t[i]);
+    p.value.push_back(rho * t.value[i] + q.value[i]);
+    if (err) p.error.push_back(std::hypot(rho * t.error[i], q.error[i]));
+  }
+  return p;
+}
+
+/// The time series of quantity q of run r (empty if it has none or q is not one).
+Series series_of(const RunData& r, const std::string& q) {
+  if (q == "temperature") return r.temperature;
+  if (q == "pressure_internal") return r.pressure_internal;
+  if (q == "pressure_wall") return r.pressure_wall;
+  if (q == "pressure_total") return total_pressure(r);
+  return {};
+}
+
+/// The steady value of quantity q of run r, if it has it.
+std::optional<Measured> steady_value(const RunData& r, const std::string& q) {
+  if (q == "pressure_xx") return r.stress ? std::optional<Measured>(r.stress->xx_mean) : std::nullopt;
+  const Series s = series_of(r, q);
+  return s.empty() ? std::nullopt : std::optional<Measured>(steady_mean(s));
+}
+
+}  // namespace
+
 SlitSteadyResult analyse_slit_steady(const std::vector<const RunData*>& runs, const RunData* bulk) {
   SlitSteadyResult out;
   if (runs.empty()) return out;
   out.amplitude = runs.front()->final_amplitude();
-  for (const char* q : {"temperature", "pressure_internal", "pressure_wall"}) {
+  for (const char* q : {"temperature", "pressure_internal", "pressure_wall", "pressure_total",
+                        "pressure_xx"}) {
     FiniteSizeResult f;
     f.quantity = q;
     for (const RunData* r : runs) {
-      const Series& s = std::string(q) == "temperature"         ? r->temperature
-                        : std::string(q) == "pressure_internal" ? r->pressure_internal
-                                                                : r->pressure_wall;
-      if (s.empty()) continue;
-      const Measured m = steady_mean(s);
+      const std::optional<Measured> m = steady_value(*r, q);
+      if (!m) continue;
       f.lx.push_back(r->scene.Lx);
-      f.value.push_back(m.value);
-      f.error.push_back(m.error);
+      f.value.push_back(m->value);
+      f.error.push_back(m->error);
+      const Series s = series_of(*r, q);
+      f.stationarity.push_back(s.empty() ? std::nullopt
+                                         : std::optional<Stationarity>(stationarity(s)));
     }
     std::vector<double> distinct(f.lx);
     std::sort(distinct.begin(), distinct.end());
@@ -44,16 +80,19 @@ SlitSteadyResult analyse_slit_steady(const std::vector<const RunData*>& runs, co
     f.fit = analysis::fit_finite_size(f.lx, f.value,
                                       all_positive(f.error) ? f.error : std::vector<double>{});
     if (bulk && std::string(q) != "pressure_wall") {
-      const Series& s =
-          std::string(q) == "temperature" ? bulk->temperature : bulk->pressure_internal;
-      if (!s.empty()) {
-        f.bulk = steady_mean(s);
+      // The bulk is isotropic: its P_xx is its P where it has no stress profile.
+      std::optional<Measured> b = steady_value(*bulk, q);
+      if (!b && std::string(q) == "pressure_xx") b = steady_value(*bulk, "pressure_total");
+      if (b) {
+        f.bulk = b;
         const double e = std::hypot(f.fit.y_bulk_error, f.bulk->error);
         f.pull = e > 0 ? (f.fit.y_bulk - f.bulk->value) / e : 0.0;
       }
     }
     out.fits.push_back(std::move(f));
   }
+  for (const RunData* r : runs)
+    if (r->stress) out.balance.push_back({r->scene.Lx, *r->stress});
   return out;
 }
 
@@ -193,12 +232,40 @@ nlohmann::json to_json(const SlitSteadyResult& r) {
         {"a", {{"value", json_number(f.fit.a)}, {"error", json_number(f.fit.a_error)}}},
         {"chi2", json_number(f.fit.chi2)},
         {"dof", f.fit.dof}};
+    nlohmann::json st = nlohmann::json::array();
+    for (const auto& x : f.stationarity)
+      st.push_back(x ? nlohmann::json{{"drift", json_number(x->drift)},
+                                      {"error", json_number(x->error)},
+                                      {"converged", x->converged},
+                                      {"stationary", x->stationary()}}
+                     : nlohmann::json(nullptr));
+    q["stationarity"] = st;
     if (f.bulk) {
       q["bulk_run"] = {{"value", json_number(f.bulk->value)},
                        {"error", json_number(f.bulk->error)}};
       q["pull"] = json_number(f.pull);
     }
     j[f.quantity] = q;
+  }
+  if (!r.balance.empty()) {
+    // Momentum balance per Lx: the uniform P_xx of the profile equals P_wall.
+    nlohmann::json rows = nlohmann::json::array();
+    auto m = [](const Measured& x) {
+      return nlohmann::json{{"value", json_number(x.value)}, {"error", json_number(x.error)}};
+    };
+    for (const auto& b : r.balance)
+      rows.push_back({{"lx", b.lx},
+                      {"P_xx", m(b.stress.xx_mean)},
+                      {"P_yy", m(b.stress.yy_mean)},
+                      {"P_wall", m(b.stress.pressure_wall)},
+                      {"residual", m(b.stress.residual)},
+                      {"uniform_chi2", json_number(b.stress.uniform_chi2)},
+                      {"uniform_dof", b.stress.uniform_dof},
+                      {"uniform_p", json_number(b.stress.uniform_p)},
+                      {"balance_chi2", json_number(b.stress.balance_chi2)},
+                      {"balance_dof", b.stress.balance_dof},
+                      {"balance_p", json_number(b.stress.balance_p)}});
+    j["momentum_balance"] = rows;
   }
   return j;
 }

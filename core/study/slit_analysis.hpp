@@ -1,8 +1,11 @@
 #pragma once
 /// \file
 /// Analyses across slit runs of several wall separations Lx (PHYSICS.md "Analyses"):
-///  - steady state: T, P_int, P_wall (time averages, block errors) versus 1/Lx, fits
-///    Y(Lx) = Y_bulk (1 + a_Y sigma/Lx); the Lx -> inf limit compared with a bulk run (pull);
+///  - steady state: T, P_int, P_wall, the total pressure P = rho T + P_int (time averages,
+///    block errors) and, where the run has the stress profile, the uniform P_xx (bin average
+///    of its total) versus 1/Lx, fits Y(Lx) = Y_bulk (1 + a_Y sigma/Lx); the Lx -> inf limit
+///    compared with a bulk run (pull; the bulk's P_xx, or its P where it has no profile, is the
+///    reference of P_xx: the bulk is isotropic); per Lx the momentum balance P_xx = P_wall;
 ///  - quench: Y(t, Lx) extrapolated to Lx -> inf at each t (straight line in 1/Lx), the
 ///    differences Delta Y(t, Lx) = Y(t, inf) - Y(t, Lx) for Y = T, P_wall, the two-parameter
 ///    scaling collapse Y(t/s_t, Lx) = s_Y Y(t, inf) per Lx (core/analysis fit_scaling_collapse)
@@ -20,17 +23,27 @@
 namespace shaker::study {
 
 struct FiniteSizeResult {
-  std::string quantity;  ///< "temperature", "pressure_internal", "pressure_wall"
+  /// "temperature", "pressure_internal", "pressure_wall", "pressure_total", "pressure_xx"
+  std::string quantity;
   std::vector<double> lx, value, error;
+  /// Per Lx: first half against second half of the run (time-series quantities only).
+  std::vector<std::optional<Stationarity>> stationarity;
   analysis::FiniteSizeFit fit;
   std::optional<Measured> bulk;  ///< the bulk run's value, when given
   double pull = 0.0;             ///< (Y_bulk fit - bulk) / combined error
 };
+/// Momentum balance of one slit run: its uniform P_xx against its P_wall.
+struct BalanceRow {
+  double lx = 0.0;
+  StressProfileSummary stress;
+};
 struct SlitSteadyResult {
   double amplitude = 0.0;
   std::vector<FiniteSizeResult> fits;
+  std::vector<BalanceRow> balance;  ///< runs with the stress profile, in input order
 };
 /// Fits for runs of one amplitude (at least 2 distinct Lx). `bulk` may be null.
+/// P = rho T + P_int is formed time bin by time bin, so its block error holds the covariance.
 SlitSteadyResult analyse_slit_steady(const std::vector<const RunData*>& runs, const RunData* bulk);
 
 /// Y(t, inf) at each t from straight-line fits of Y(t, Lx) in sigma/Lx (weighted when every

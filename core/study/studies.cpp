@@ -213,24 +213,57 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
         bulk_steady(a, "ref_" + label(a), "reference", p.steady_time / 2, p.k_steady);
       break;
     }
-    case StudyKind::slit_steady:
+    case StudyKind::slit_steady: {
+      // Equilibration and production per amplitude, long against the relaxation of T. From
+      // the T = 1 start (rho = 0.5, Lx, Ly, L = 100, 4 realizations) T is within 0.3 % of its
+      // steady value after ~200 tau0 at A1, ~50 at A2, ~10 at A3; in the steady state its
+      // blocking error stops growing only for blocks of ~40 tau0 at A1, ~20 at A2, ~2 at A3.
+      // The medium budget's 100 + 200 tau0 at A1 therefore started production ~1 % hot and gave
+      // errors half the true ones: the slit fits' Lx -> inf limit missed the bulk run by 4.3
+      // standard errors in T; with 250 + 600 tau0, by +1.1 (docs/analysis.md, "Slit steady
+      // states"). A1 is the cheapest amplitude per tau0 (2.2 events per sphere, A3: 35): +8 %
+      // on the whole study at the medium and paper budgets.
+      const double equilibrate_min[3] = {250.0, 80.0, 15.0}, time_min[3] = {600.0, 300.0, 0.0};
+      auto times = [&](int a) {
+        return std::vector<std::string>{
+            "protocol.equilibrate=" + num(std::max(p.equilibrate, equilibrate_min[a])),
+            "protocol.time=" + num(std::max(p.slit_time, time_min[a]))};
+      };
+      // The pressure tensor across every slit in bins of sigma/2 (the layering at the walls)
+      // and across the bulk references in bins of sigma; kinetic samples every 0.5 tau0, and
+      // every sigma / v_T at A3 where that is shorter (the collisional part is exact).
+      auto stress = [&](int a, double width, double lx) {
+        return std::vector<std::string>{
+            "observers.stress_profile_bins=" +
+                std::to_string(std::max(1L, std::lround(lx / width))),
+            "observers.stress_profile_interval=" + num(std::min(0.5, tau_d[a]))};
+      };
+      auto with = [](std::vector<std::string> a, const std::vector<std::string>& b) {
+        a.insert(a.end(), b.begin(), b.end());
+        return a;
+      };
       for (int a = 0; a < 3; ++a)
         for (double lx : p.lx)
           add("slit_" + label(a) + "_Lx" + num(lx), "main",
-              {"geometry.kind=slit", "geometry.Lx=" + num(lx), "geometry.Ly=" + num(p.ly),
-               "driving.amplitude=" + num(amplitudes[a]),
-               "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(p.slit_time),
-               "protocol.sample_interval=0.5", "protocol.realizations=" + std::to_string(p.k_slit),
-               "protocol.snapshots=" + array({p.slit_time}), "observers.density_profile_bins=40",
-               "observers.voronoi=true"});
+              with(with({"geometry.kind=slit", "geometry.Lx=" + num(lx),
+                         "geometry.Ly=" + num(p.ly), "driving.amplitude=" + num(amplitudes[a]),
+                         "protocol.sample_interval=0.5",
+                         "protocol.realizations=" + std::to_string(p.k_slit),
+                         "protocol.snapshots=" +
+                             array({std::max(p.slit_time, time_min[a])}),
+                         "observers.density_profile_bins=40", "observers.voronoi=true"},
+                        times(a)),
+                   stress(a, 0.5, lx)));
       for (int a = 0; a < 3; ++a)
         add("bulk_" + label(a), "reference",
-            {"geometry.kind=bulk", "geometry.L=" + num(p.ly),
-             "driving.amplitude=" + num(amplitudes[a]),
-             "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(p.slit_time),
-             "protocol.sample_interval=0.5", "protocol.realizations=" + std::to_string(p.k_slit),
-             "observers.density_profile_bins=40"});
+            with(with({"geometry.kind=bulk", "geometry.L=" + num(p.ly),
+                       "driving.amplitude=" + num(amplitudes[a]), "protocol.sample_interval=0.5",
+                       "protocol.realizations=" + std::to_string(p.k_slit),
+                       "observers.density_profile_bins=40"},
+                      times(a)),
+                 stress(a, 1.0, p.ly)));
       break;
+    }
     case StudyKind::slit_quench:
       for (const auto& [i, f] : p.slit_protocols)
         for (double lx : p.lx)
@@ -355,14 +388,36 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
       nlohmann::json list = nlohmann::json::array();
       for (const auto& g : analysis.at("slit_steady")) {
         nlohmann::json a = {{"amplitude", g["amplitude"]}};
-        const std::pair<const char*, const char*> names[] = {
-            {"temperature", "a_T"}, {"pressure_internal", "a_Pint"}, {"pressure_wall", "a_Pwall"}};
+        const std::pair<const char*, const char*> names[] = {{"temperature", "a_T"},
+                                                             {"pressure_internal", "a_Pint"},
+                                                             {"pressure_wall", "a_Pwall"},
+                                                             {"pressure_total", "a_P"},
+                                                             {"pressure_xx", "a_Pxx"}};
         for (const auto& [q, key] : names)
           if (g.contains(q)) {
             a[key] = g[q]["a"];
             a[std::string(key) + "_Y_bulk"] = g[q]["Y_bulk"];
             if (g[q].contains("pull")) a[std::string(key) + "_pull_vs_bulk_run"] = g[q]["pull"];
           }
+        if (g.contains("temperature")) {
+          // Runs whose T drifts between the halves of production, or whose blocking did not
+          // reach a plateau (errors then are lower bounds): the study is too short there.
+          nlohmann::json bad = nlohmann::json::array();
+          const nlohmann::json& t = g["temperature"];
+          for (std::size_t i = 0; i < t["lx"].size(); ++i)
+            if (t["stationarity"][i].is_object() && !t["stationarity"][i]["stationary"].get<bool>())
+              bad.push_back(t["lx"][i]);
+          a["T_not_stationary_lx"] = bad;
+        }
+        if (g.contains("momentum_balance")) {
+          // Per Lx: P_xx - P_wall with its error and the p-value of P_xx(x) uniform.
+          nlohmann::json rows = nlohmann::json::array();
+          for (const auto& b : g["momentum_balance"])
+            rows.push_back({{"lx", b["lx"]},
+                            {"P_xx_minus_P_wall", b["residual"]},
+                            {"uniform_p", b["uniform_p"]}});
+          a["momentum_balance"] = rows;
+        }
         list.push_back(a);
       }
       h["amplitudes"] = list;
