@@ -116,7 +116,7 @@ Stationarity stationarity(const Series& s) {
   const BlockingResult a = blocking_average(v.first(h)), b = blocking_average(v.last(n - h));
   out.drift = b.mean - a.mean;
   out.error = std::hypot(a.stderr_, b.stderr_);
-  out.converged = a.converged && b.converged;
+  out.converged = blocking_average(v).converged;
   return out;
 }
 

@@ -68,13 +68,14 @@ RunData load_run(const std::string& path);
 Measured steady_mean(const Series& s, double t_min = 0.0);
 
 /// A stationarity check of a steady series: the mean of its second half minus that of its
-/// first half, with the blocking error of the difference; `converged`: both halves' blocking
-/// reached its plateau (else the error is a lower bound: the run is short for its correlation
-/// time). Not stationary: |drift| > 3 error, or not converged.
+/// first half, with the blocking error of the difference (not stationary: |drift| > 3 error);
+/// `converged`: the blocking of the whole series found blocks long against its correlation
+/// time (else its error, and the drift's, are lower bounds: the run is short for its
+/// correlation time).
 struct Stationarity {
   double drift = 0.0, error = 0.0;
   bool converged = false;
-  bool stationary() const { return converged && !(std::abs(drift) > 3.0 * error); }
+  bool stationary() const { return !(std::abs(drift) > 3.0 * error); }
 };
 Stationarity stationarity(const Series& s);
 

@@ -400,14 +400,18 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
             if (g[q].contains("pull")) a[std::string(key) + "_pull_vs_bulk_run"] = g[q]["pull"];
           }
         if (g.contains("temperature")) {
-          // Runs whose T drifts between the halves of production, or whose blocking did not
-          // reach a plateau (errors then are lower bounds): the study is too short there.
-          nlohmann::json bad = nlohmann::json::array();
+          // Runs whose T drifts between the halves of production, and runs too short for the
+          // correlation time of T (their errors are lower bounds).
+          nlohmann::json drift = nlohmann::json::array(), short_runs = nlohmann::json::array();
           const nlohmann::json& t = g["temperature"];
-          for (std::size_t i = 0; i < t["lx"].size(); ++i)
-            if (t["stationarity"][i].is_object() && !t["stationarity"][i]["stationary"].get<bool>())
-              bad.push_back(t["lx"][i]);
-          a["T_not_stationary_lx"] = bad;
+          for (std::size_t i = 0; i < t["lx"].size(); ++i) {
+            const nlohmann::json& st = t["stationarity"][i];
+            if (!st.is_object()) continue;
+            if (!st["stationary"].get<bool>()) drift.push_back(t["lx"][i]);
+            if (!st["converged"].get<bool>()) short_runs.push_back(t["lx"][i]);
+          }
+          a["T_not_stationary_lx"] = drift;
+          a["T_error_not_converged_lx"] = short_runs;
         }
         if (g.contains("momentum_balance")) {
           // Per Lx: P_xx - P_wall with its error and the p-value of P_xx(x) uniform.
