@@ -45,6 +45,7 @@ def main(directory):
             out += sf.steady_profiles(refs, stem("reference_steady_rho_z_and_h"))
     elif kind == "slit-steady":
         out += sf.slit_steady(main_runs, refs, stem("slit_steady_vs_inverse_Lx"))
+        out += sf.slit_stress_profiles(main_runs, stem("slit_stress_profile"))
         profiles = [r for r in main_runs if r.rho_z is not None]
         if profiles:
             widest = max(r.lx for r in profiles)

@@ -495,3 +495,68 @@ def slit_quench_te(groups, stem):
     else:
         note(ax, "no significant extremum of ΔP_wall")
     return save(fig, stem)
+
+
+# ---------------------------------------------------------------- slit stress profiles
+def _stress_profile(path):
+    """The stress profile of one run file (docs/analysis.md, stress profile), or None."""
+    with h5py.File(path, "r") as f:
+        if "observables/stress_profile/x" not in f:
+            return None
+        g = f["observables/stress_profile"]
+        p = {k: g[k][()] for k in g if isinstance(g[k], h5py.Dataset)}
+        p["balance"] = {k: float(g["balance"][k][()]) for k in g["balance"]} if "balance" in g else {}
+        return p
+
+
+def slit_stress_profiles(runs, stem):
+    """P_xx(x) and P_yy(x) across the slit, kinetic, collisional and total, for every Lx at
+    each amplitude, with P_wall as a line (momentum balance: the total P_xx(x) is uniform and
+    equals P_wall). One figure per amplitude, STEM_A1.png/.pdf, ...; returns the files."""
+    groups = {}
+    for r in runs:
+        if r.geometry == "slit" and not r.quench:
+            groups.setdefault(r.a_i, []).append(r)
+    out = []
+    styles = (("kinetic", "--", "C0"), ("collisional", ":", "C1"), ("total", "-", "C3"))
+    for a, group in sorted(groups.items()):
+        group = sorted(group, key=lambda r: r.lx)
+        n = len(group)
+        fig, axes = plt.subplots(2, n, figsize=(3.3 * n + 0.6, 6.2), sharey="row", squeeze=False)
+        for col, r in enumerate(group):
+            p = _stress_profile(r.path)
+            for row, comp in enumerate(("xx", "yy")):
+                ax = axes[row][col]
+                if p is None:
+                    note(ax, "no stress profile")
+                    continue
+                x = p["x"]
+                if "pressure_wall" in p:
+                    pw, pe = float(p["pressure_wall"]), float(p["pressure_wall_error"])
+                    ax.axhspan(pw - pe, pw + pe, color="0.85", lw=0)
+                    ax.axhline(pw, color="k", lw=0.8, label="P_wall")
+                for part, ls, c in styles:
+                    v, e = p["%s_%s" % (comp, part)], p["%s_%s_error" % (comp, part)]
+                    ax.plot(x, v, ls, color=c, lw=1.0, label=part)
+                    if part == "total":
+                        ax.fill_between(x, v - e, v + e, color=c, alpha=0.25, lw=0)
+                ax.set_xlim(0, r.lx)
+                ax.set_ylim(bottom=0)
+                if row == 1:
+                    ax.set_xlabel("x / σ")
+                if col == 0:
+                    ax.set_ylabel("P_%s(x)  (m / τ0²)" % comp)
+            title = "Lx = %gσ" % r.lx
+            if p is not None and p["balance"]:
+                b = p["balance"]
+                title += "\n⟨P_xx⟩ − P_wall = %.2g ± %.1g" % (b["residual"], b["residual_error"])
+            axes[0][col].set_title(title, fontsize=9)
+        fig.tight_layout(rect=(0, 0, 1, 0.9))
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="center", ncol=len(labels), fontsize=9,
+                       bbox_to_anchor=(0.5, 0.925), frameon=False)
+        fig.suptitle("Pressure tensor across the slit at %s (total = kinetic + collisional; band: "
+                     "±1 s.e.)" % amp_label(a), y=0.975)
+        out += save(fig, "%s_%s" % (stem, amp_label(a)))
+    return out

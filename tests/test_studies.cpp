@@ -106,12 +106,19 @@ TEST(Studies, BulkQuench) {
 }
 
 TEST(Studies, SlitSteady) {
-  const auto h =
-      run_study("slit-steady", {"slit_steady_vs_inverse_Lx", "slit_steady_rho_z", "slit_snapshot"});
+  const auto h = run_study("slit-steady",
+                           {"slit_steady_vs_inverse_Lx", "slit_steady_rho_z", "slit_snapshot",
+                            "slit_stress_profile_A1", "slit_stress_profile_A2",
+                            "slit_stress_profile_A3"});
   ASSERT_EQ(h["amplitudes"].size(), 3u);
-  for (const auto& a : h["amplitudes"])
-    for (const char* key : {"a_T", "a_Pint", "a_Pwall"})
+  for (const auto& a : h["amplitudes"]) {
+    for (const char* key : {"a_T", "a_Pint", "a_Pwall", "a_P", "a_Pxx"})
       EXPECT_TRUE(measured(a[key])) << key << ": " << a.dump();
+    // Momentum balance at every Lx: P_xx - P_wall with an error.
+    ASSERT_EQ(a["momentum_balance"].size(), 3u) << a.dump();
+    for (const auto& b : a["momentum_balance"]) EXPECT_TRUE(measured(b["P_xx_minus_P_wall"]));
+    EXPECT_TRUE(a["T_not_stationary_lx"].is_array());
+  }
 }
 
 TEST(Studies, SlitQuench) {
