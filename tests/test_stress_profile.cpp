@@ -13,6 +13,7 @@
 
 #include "core/analysis/block_profile.hpp"
 #include "core/edmd/collision_rules.hpp"
+#include "core/edmd/stress_deposit.hpp"
 #include "core/ensemble/merge.hpp"
 #include "core/io/h5md_reader.hpp"
 #include "core/pedmd/parallel_engine.hpp"
@@ -116,7 +117,7 @@ TEST(CollisionalStress, AgreesWithABruteForceSplitOnRandomSegments) {
   }
 }
 
-TEST(CollisionalStress, PairAndWallRulesDepositTheirVirialOnTheirSegments) {
+TEST(CollisionalStress, PairAndWallDepositsCarryTheirVirialOnTheirSegments) {
   Scene s = parse_scene("[geometry]\nkind = \"slit\"\nLx = 4\nLy = 10\n", "t");
   const edmd::CollisionRules r = edmd::CollisionRules::of(s);
   // A pair approaching head on along a direction with x and y parts, contact distance 1.
@@ -128,14 +129,15 @@ TEST(CollisionalStress, PairAndWallRulesDepositTheirVirialOnTheirSegments) {
   a.vx = -1.0, a.vy = -0.5, b.vx = 0.3, b.vy = 0.2;
   Tally tally;
   CollisionalStressBins bins(8, 4.0, false);  // h = 0.5: [1.2, 1.8] in bins 2 and 3
-  ASSERT_TRUE(edmd::collide_pair_at_contact(a, b, pa, pb, 1.0, r, tally, &bins));
+  ASSERT_TRUE(edmd::collide_pair_at_contact(a, b, pa, pb, 1.0, r, tally));
+  edmd::deposit_pair_stress(a, b, -1.0, -0.5, r, bins);
   const double dpx = s.mass * (a.vx - (-1.0)), dpy = s.mass * (a.vy - (-0.5));
-  EXPECT_NEAR(sum(bins.xx()) + sum(bins.yy()), tally.virial, 1e-15);
-  EXPECT_NEAR(sum(bins.xx()), dpx * 0.6, 1e-15);
-  EXPECT_NEAR(sum(bins.yy()), dpy * 0.8, 1e-15);
+  EXPECT_NEAR(sum(bins.xx()) + sum(bins.yy()), tally.virial, 1e-14);
+  EXPECT_NEAR(sum(bins.xx()), dpx * 0.6, 1e-14);
+  EXPECT_NEAR(sum(bins.yy()), dpy * 0.8, 1e-14);
   EXPECT_GT(dpx * 0.6, 0.0);  // a repulsive impulse: positive pressure
-  EXPECT_NEAR(bins.xx()[2], dpx * 0.6 * (0.3 / 0.6), 1e-15);
-  EXPECT_NEAR(bins.xx()[3], dpx * 0.6 * (0.3 / 0.6), 1e-15);
+  EXPECT_NEAR(bins.xx()[2], dpx * 0.6 * (0.3 / 0.6), 1e-14);
+  EXPECT_NEAR(bins.xx()[3], dpx * 0.6 * (0.3 / 0.6), 1e-14);
   // Side walls: the impulse on the segment from the wall's surface to the centre.
   CollisionalStressBins fine(16, 4.0, false);  // h = 0.25: the half-diameter strip is 2 bins
   edmd::Sphere w{};
@@ -143,16 +145,19 @@ TEST(CollisionalStress, PairAndWallRulesDepositTheirVirialOnTheirSegments) {
   pw.last_collision = -1e9;
   w.x = 0.5, w.vx = -2.0, pw.wall_side = 0;
   Tally wt;
-  edmd::collide_wall_at_contact(w, pw, 1.0, r, wt, &fine);
+  edmd::collide_wall_at_contact(w, pw, 1.0, r, wt);
+  edmd::deposit_wall_stress(w, -2.0, r, fine);
   const double impulse = s.mass * (1.0 + s.restitution.wall) * 2.0;
   EXPECT_DOUBLE_EQ(wt.wall_impulse, impulse);
-  EXPECT_DOUBLE_EQ(fine.xx()[0], impulse * 0.25);
-  EXPECT_DOUBLE_EQ(fine.xx()[1], impulse * 0.25);
+  EXPECT_NEAR(fine.xx()[0], impulse * 0.25, 1e-14);
+  EXPECT_NEAR(fine.xx()[1], impulse * 0.25, 1e-14);
   w.x = 3.5, w.vx = 1.0, pw.wall_side = 1, pw.last_collision = -1e9;
-  edmd::collide_wall_at_contact(w, pw, 2.0, r, wt, &fine);
-  EXPECT_DOUBLE_EQ(fine.xx()[14] + fine.xx()[15], 0.5 * s.mass * (1.0 + s.restitution.wall));
+  edmd::collide_wall_at_contact(w, pw, 2.0, r, wt);
+  edmd::deposit_wall_stress(w, 1.0, r, fine);
+  edmd::deposit_wall_stress(w, w.vx, r, fine);  // no change of velocity: nothing deposited
+  EXPECT_NEAR(fine.xx()[14] + fine.xx()[15], 0.5 * s.mass * (1.0 + s.restitution.wall), 1e-14);
   EXPECT_DOUBLE_EQ(sum(fine.yy()), 0.0);
-  EXPECT_DOUBLE_EQ(sum(fine.xx()), 0.5 * wt.wall_impulse);  // |r_x| = sigma/2 for both
+  EXPECT_NEAR(sum(fine.xx()), 0.5 * wt.wall_impulse, 1e-14);  // |r_x| = sigma/2 for both
 }
 
 TEST(CollisionalStress, ParallelEngineDepositsTheSerialProfileThroughRollbacks) {

@@ -13,7 +13,6 @@
 
 #include "core/edmd/cell_grid.hpp"
 #include "core/edmd/sphere.hpp"
-#include "core/engine/collisional_stress.hpp"
 #include "core/engine/engine.hpp"
 #include "core/scene/scene.hpp"
 #include "kernels/pair_collision.hpp"
@@ -60,13 +59,10 @@ inline double restitution_with_tc(double e, double last_collision, double t,
 
 /// The pair collision of spheres a and b (plans pa, pb), both advanced to their contact at t:
 /// the normal relative velocity is reversed and scaled by e (elastic under the TC model), the
-/// collisional virial and contact distance are tallied, and the impulse is deposited on the
-/// segment between the centres when a stress profile is collected (`stress`, null when not:
-/// one predictable test). Returns false, changing nothing, for a grazing pair already receding
-/// at the contact (roundoff): the caller only re-predicts.
+/// collisional virial and contact distance are tallied. Returns false, changing nothing, for a
+/// grazing pair already receding at the contact (roundoff): the caller only re-predicts.
 inline bool collide_pair_at_contact(Sphere& a, Sphere& b, Plan& pa, Plan& pb, double t,
-                                    const CollisionRules& r, Tally& tally,
-                                    CollisionalStressBins* stress = nullptr) {
+                                    const CollisionRules& r, Tally& tally) {
   double dx = a.x - b.x, dy = a.y - b.y;
   if (!r.slit) dx = kernels::minimum_image(dx, r.Lx);
   dy = kernels::minimum_image(dy, r.Ly);
@@ -85,10 +81,6 @@ inline bool collide_pair_at_contact(Sphere& a, Sphere& b, Plan& pa, Plan& pb, do
   b.vz -= dv.dvz;
   // Collisional virial dp_i . r_ij of the projected motion (PHYSICS.md, P_int).
   tally.virial += r.mass * (dv.dvx * dx + dv.dvy * dy);
-  // Irving-Kirkwood: dp_a r_ab (xx, yy) on the segment from b's centre to a's
-  // (core/engine/collisional_stress.hpp).
-  if (stress) [[unlikely]]
-    stress->add_segment(b.x, dx, r.mass * dv.dvx * dx, r.mass * dv.dvy * dy);
   tally.contact_distance += std::sqrt(dx * dx + dy * dy);  // projected distance at contact, s
   ++tally.pair;
   ++a.count;
@@ -114,24 +106,13 @@ inline void collide_plate_at_contact(Sphere& s, Plan& p, double t, const kernels
 }
 
 /// The side-wall contact of sphere s (advanced to t) on the side its plan predicted; the
-/// impulse on the wall dp . n_w (n_w the inward normal) is tallied for P_wall, and deposited
-/// on the segment from the contact point on the wall's surface to the centre when a stress
-/// profile is collected (`stress`, null when not).
+/// impulse on the wall dp . n_w (n_w the inward normal) is tallied for P_wall.
 inline void collide_wall_at_contact(Sphere& s, Plan& p, double t, const CollisionRules& r,
-                                    Tally& tally, CollisionalStressBins* stress = nullptr) {
+                                    Tally& tally) {
   const bool low = p.wall_side == 0;
   if ((low && s.vx < 0.0) || (!low && s.vx > 0.0)) {
     const double e = restitution_with_tc(r.e_wall, p.last_collision, t, r, tally);
-    const double impulse = r.mass * (1.0 + e) * std::abs(s.vx);  // dp . n_w > 0
-    tally.wall_impulse += impulse;
-    if (stress) [[unlikely]] {
-      // The wall pushes at its surface (x = 0 or Lx) and the centre is sigma/2 inside: the
-      // sphere receives dp_x = +-impulse and r_x = x - x_wall = +-sigma/2 (low, high wall),
-      // so dp_x r_x = impulse |r_x| > 0.
-      const double x_wall = low ? 0.0 : r.Lx;
-      const double rx = s.x - x_wall;
-      stress->add_segment(x_wall, rx, impulse * std::abs(rx), 0.0);
-    }
+    tally.wall_impulse += r.mass * (1.0 + e) * std::abs(s.vx);
     s.vx = kernels::wall_reflect(s.vx, e);
     ++s.count;
     p.last_collision = t;

@@ -10,6 +10,7 @@
 #include "core/edmd/overlap_validator.hpp"
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
+#include "core/edmd/stress_deposit.hpp"
 
 namespace shaker::edmd {
 
@@ -80,12 +81,14 @@ template <class Queue>
 void EventDrivenEngine<Queue>::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   advance_sphere(spheres_[i], t);
   advance_sphere(spheres_[j], t);
-  if (!collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules, tally_,
-                               stress_)) {
+  const double vx0 = spheres_[i].vx, vy0 = spheres_[i].vy;  // for the stress deposit
+  if (!collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules, tally_)) {
     predictor().predict_pairs(i, t);  // grazing, already receding: no impulse, re-predict
     schedule(i);
     return;
   }
+  if (stress_) [[unlikely]]
+    deposit_pair_stress(spheres_[i], spheres_[j], vx0, vy0, k_.rules, *stress_);
   predictor().predict_after_pair_collision(i, j, t);
   schedule(i);
   schedule(j);
@@ -102,8 +105,10 @@ void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, tally_, stress_);
+  const double vx0 = spheres_[i].vx;  // for the stress deposit
+  collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, tally_);
   predict_all(i, t);
+  if (stress_) [[unlikely]] deposit_wall_stress(spheres_[i], vx0, k_.rules, *stress_);
 }
 
 template <class Queue>

@@ -9,6 +9,7 @@
 
 #include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
+#include "core/edmd/stress_deposit.hpp"
 
 namespace shaker::pedmd {
 
@@ -91,12 +92,16 @@ void Domain::schedule(std::uint32_t i) {
 void Domain::collide_pair(std::uint32_t i, std::uint32_t j, double t) {
   advance_sphere(spheres_[i], t);
   advance_sphere(spheres_[j], t);
+  const double vx0 = spheres_[i].vx, vy0 = spheres_[i].vy;  // for the stress deposit
   if (!edmd::collide_pair_at_contact(spheres_[i], spheres_[j], plans_[i], plans_[j], t, k_.rules,
-                                     *sink_, stress_sink())) {
+                                     *sink_)) {
     predictor().predict_pairs(i, t);
     schedule(i);
     return;
   }
+  // Owned events only, as the tally (a rollback restores both).
+  if (stress_on_ && sink_ == &tally_) [[unlikely]]
+    edmd::deposit_pair_stress(spheres_[i], spheres_[j], vx0, vy0, k_.rules, stress_);
   predictor().predict_after_pair_collision(i, j, t);
   schedule(i);
   schedule(j);
@@ -111,7 +116,10 @@ void Domain::collide_plate(std::uint32_t i, double t) {
 
 void Domain::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
-  edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, *sink_, stress_sink());
+  if (stress_on_ && sink_ == &tally_) [[unlikely]]  // owned events only, as the tally
+    edmd::collide_wall_depositing(spheres_[i], plans_[i], t, k_.rules, *sink_, stress_);
+  else
+    edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, *sink_);
   predict_all(i, t);
 }
 

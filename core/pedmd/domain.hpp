@@ -185,10 +185,9 @@ class Domain {
   Tally tally_, halo_tally_, tally_saved_;
   Tally* sink_ = &tally_;
   /// Stress profile deposit of owned collisions (stress_on_ = &stress_ when collecting, else
-  /// null: then the collision rules see null), and its copy at the window start.
+  /// null), and its copy at the window start.
   CollisionalStressBins stress_, stress_saved_;
   CollisionalStressBins* stress_on_ = nullptr;
-  CollisionalStressBins* stress_sink() { return sink_ == &tally_ ? stress_on_ : nullptr; }
   std::uint64_t stale_ = 0, stale_saved_ = 0;
   std::size_t event_log_saved_ = 0;
   std::uint64_t window_events_ = 0;
