@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The pressure tensor across the box in bins of x (PHYSICS.md "Measurements", slit), in the
+/// The pressure tensor across the box in bins of x (docs/analysis.md, "Stress profile"), in the
 /// projected 2-D convention of P_int (force per length, d = 2): for p = stress_profile_bins
 /// bins of width h = Lx/p over [0, Lx] and A_bin = Ly h,
 ///
