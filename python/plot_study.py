@@ -18,6 +18,7 @@ def main(directory):
     fig_dir = os.path.join(directory, "figures")
     os.makedirs(fig_dir, exist_ok=True)
     main_runs = [sf.Run(r["path"]) for r in study["runs"] if r["role"] == "main"]
+    purposes = [r.get("purpose", "") for r in study["runs"] if r["role"] == "main"]
     refs = [sf.Run(r["path"]) for r in study["runs"] if r["role"] == "reference"]
     kind = study["study"]
     out = []
@@ -34,17 +35,30 @@ def main(directory):
         for r in main_runs:
             out += sf.snapshots(r, stem("snapshot_" + name(r)))
     elif kind == "bulk-quench":
-        out += sf.relaxation(main_runs, stem("relaxation"))
-        for r in main_runs:
-            out += sf.correlation_series(r, stem("correlation_" + name(r)))
+        # Fronts runs carry h(r, t); relaxation runs T(t), P_int(t) and the snapshots.
+        fronts = [r for r, p in zip(main_runs, purposes) if p != "relaxation"]
+        relax = [r for r, p in zip(main_runs, purposes) if p == "relaxation"] or fronts
+        out += sf.relaxation(relax, stem("relaxation"))
+        boxes = len(set(r.lx for r in fronts)) > 1
+        for r in fronts:
+            out += sf.correlation_series(r, stem("correlation_" + name(r) + ("_L%g" % r.lx if boxes else "")))
+        for r in relax:
             if (sf.amp_label(r.a_i), sf.amp_label(r.a_f)) in (("A1", "A3"), ("A3", "A1")):
                 out += sf.snapshots(r, stem("snapshots_" + name(r)))
-        out += sf.extremum_scaling(main_runs, stem("extremum_scaling"))
-        out += sf.collapse(main_runs, stem("collapse"))
+        # One entry per quench: the largest box (which holds the combined record, if any).
+        largest = {}
+        for r in fronts:
+            key = (r.a_i, r.a_f)
+            if key not in largest or r.lx > largest[key].lx:
+                largest[key] = r
+        front_runs = [largest[k] for k in sorted(largest)]
+        out += sf.extremum_scaling(front_runs, stem("extremum_scaling"))
+        out += sf.collapse(front_runs, stem("collapse"))
         if refs:
             out += sf.steady_profiles(refs, stem("reference_steady_rho_z_and_h"))
     elif kind == "slit-steady":
         out += sf.slit_steady(main_runs, refs, stem("slit_steady_vs_inverse_Lx"))
+        out += sf.slit_stress_profiles(main_runs, stem("slit_stress_profile"))
         profiles = [r for r in main_runs if r.rho_z is not None]
         if profiles:
             widest = max(r.lx for r in profiles)

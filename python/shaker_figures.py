@@ -55,10 +55,18 @@ class Run:
                     e = f[g + "/error"][()] if g + "/error" in f else np.zeros_like(v)
                     self.series[name] = (t, v, e)
             self.h = None
+            self.wide = None
             if "observables/pair_correlation/value" in f:
                 g = f["observables/pair_correlation"]
                 self.h = dict(r=g["r"][()], t=g["time"][()], value=g["value"][()], error=g["error"][()],
                               offset=g["offset"][()])
+                if "baseline/value" in g:
+                    self.h["baseline"] = g["baseline/value"][()]
+                    self.h["baseline_error"] = g["baseline/error"][()]
+                if "wide/delta" in g:
+                    w = g["wide"]
+                    self.wide = dict(r=w["r"][()], lower=w["r_lower"][()], upper=w["r_upper"][()],
+                                     t=g["time"][()], delta=w["delta"][()], error=w["delta_error"][()])
             self.rho_z = None
             if "observables/density_profile/value" in f:
                 self.rho_z = (f["observables/density_profile/z"][()], f["observables/density_profile/value"][()])
@@ -195,34 +203,74 @@ def snapshots(run, stem, max_points=200000):
     return save(fig, stem)
 
 
-def correlation_series(run, stem, r_min=1.0):
-    """h(r, t) at the correlation times (offset subtracted), with the Brownian reference."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+def _front_marks(run):
+    """(t, r_E) of the front the analysis followed, by time."""
+    a = run.analysis_arrays
+    if "correlation/t" not in a:
+        return {}
+    return {float(t): (float(r), float(h)) for t, r, h in zip(a["correlation/t"], a["correlation/r_E"],
+                                                               a["correlation/h_E"])}
+
+
+def correlation_series(run, stem, r_min=1.0, curves=8):
+    """The baseline h_I(r) and the change Delta h(r, t) = h(r, t) - h_I(r) after the quench on the
+    wide bins, at up to `curves` times spread in log t, with the front's r_E marked; runs without
+    a baseline: h(r, t) with its offset removed, as before."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw=dict(width_ratios=[1, 1.6], wspace=0.3))
     if run.h is None:
         note(axes[0], "no h(r, t) in this run")
+        note(axes[1], "no h(r, t) in this run")
         return save(fig, stem)
-    r, times = run.h["r"], run.h["t"]
     cmap = plt.get_cmap("plasma")
-    bro = run.analysis_arrays.get("brownian/h")
-    for i, t in enumerate(times):
-        h = run.h["value"][i] - run.h["offset"][i]
-        e = run.h["error"][i]
-        c = cmap(i / max(1, len(times) - 1))
-        axes[0].plot(r, h, color=c, lw=0.8, label="t = %.3g" % t)
-        rb, hb, eb = rebin(r, h, e, 0.5, 3.0)
-        axes[1].plot(rb, hb, color=c, lw=0.8)
-        axes[1].fill_between(rb, hb - eb, hb + eb, color=c, alpha=0.2, lw=0)
-        if bro is not None and i < len(bro):
-            sel = r >= 3.0
-            axes[1].plot(r[sel], bro[i][sel], "--", color=c, lw=0.8)
-    axes[0].set_xlim(0, min(10, r[-1]))
-    axes[0].set_xlabel("r / σ")
-    axes[0].set_ylabel("h(r, t)")
-    axes[0].legend(fontsize=7)
-    axes[1].axhline(0, color="0.5", lw=0.5)
-    axes[1].set_xlabel("r / σ")
-    axes[1].set_ylabel("h(r, t), r ≥ 3σ, 0.5σ bins (dashed: Brownian h_D)")
-    fig.suptitle("Total correlation function after the quench %s" % run.label)
+    r = run.h["r"]
+    if run.wide is None:
+        times = run.h["t"]
+        for i, t in enumerate(times):
+            h = run.h["value"][i] - run.h["offset"][i]
+            c = cmap(i / max(1, len(times) - 1))
+            axes[0].plot(r, h, color=c, lw=0.8, label="t = %.3g" % t)
+            rb, hb, eb = rebin(r, h, run.h["error"][i], 0.5, 3.0)
+            axes[1].plot(rb, hb, color=c, lw=0.8)
+            axes[1].fill_between(rb, hb - eb, hb + eb, color=c, alpha=0.2, lw=0)
+        axes[0].set_xlim(0, min(10, r[-1]))
+        axes[0].set_ylabel("h(r, t) − offset")
+        axes[1].set_ylabel("h(r, t) − offset, r ≥ 3σ (0.5σ bins)")
+    else:
+        if "baseline" in run.h:
+            axes[0].plot(r, run.h["baseline"], color="k", lw=0.9, label="h_I(r) before the quench")
+            axes[0].plot(r, run.h["value"][-1], color=cmap(0.85), lw=0.8,
+                         label="h(r, t = %.3g)" % run.h["t"][-1])
+        axes[0].set_xlim(0, min(10, r[-1]))
+        axes[0].set_ylabel("h(r)")
+        w = run.wide
+        times = w["t"]
+        n = len(times)
+        pick = sorted(set(np.unique(np.round(np.geomspace(1, n, min(curves, n))).astype(int) - 1)))
+        marks = _front_marks(run)
+        for j, i in enumerate(pick):
+            c = cmap(j / max(1, len(pick) - 1))
+            d, e = w["delta"][i], w["error"][i]
+            axes[1].plot(w["r"], d, color=c, lw=0.9, label="t = %.3g τ0" % times[i])
+            axes[1].fill_between(w["r"], d - e, d + e, color=c, alpha=0.18, lw=0)
+            m = marks.get(float(times[i]))
+            if m:
+                axes[1].plot([m[0]], [m[1]], "o", color=c, ms=5, mec="k", mew=0.5)
+        axes[1].axhline(0, color="0.5", lw=0.5)
+        axes[1].set_xscale("log")
+        axes[1].set_ylabel("Δh(r, t) = h(r, t) − h_I(r)  (dots: front r_E)")
+        front = run.analysis.get("correlation", {}).get("front")
+        if not marks:
+            axes[1].text(0.02, 0.95, "no significant front extremum", transform=axes[1].transAxes,
+                         fontsize=8, va="top", color="0.3")
+        elif front:
+            axes[1].text(0.02, 0.95, "front followed: %s of Δh" % front, transform=axes[1].transAxes,
+                         fontsize=8, va="top", color="0.3")
+    for ax in axes:
+        ax.set_xlabel("r / σ")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="lower right" if ax is axes[1] else "upper right")
+    fig.suptitle("Pair correlations after the quench %s (L = %g σ, %d realizations)" %
+                 (run.label, run.lx, run.analysis.get("realizations", 0) or 0), fontsize=10)
     return save(fig, stem)
 
 
@@ -230,15 +278,20 @@ def extremum_scaling(runs, stem):
     """r_E versus t A_F ω and |h_E| versus r_E (log-log), with the Brownian lines."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     drawn = False
+    markers = "osD^vP*X"
     for k, r in enumerate(runs):
         a = r.analysis_arrays
         c = "C%d" % (k % 10)
-        if "correlation/t" in a and len(a["correlation/t"]) > 0:
-            t, re, ree = a["correlation/t"], a["correlation/r_E"], a["correlation/r_E_error"]
-            he, hee = np.abs(a["correlation/h_E"]), a["correlation/h_E_error"]
+        # With several boxes of one quench the combined record (small box below its r_max).
+        pre = "combined/" if "combined/correlation/t" in a else ""
+        if pre + "correlation/t" in a and len(a[pre + "correlation/t"]) > 0:
+            t, re, ree = a[pre + "correlation/t"], a[pre + "correlation/r_E"], a[pre + "correlation/r_E_error"]
+            he, hee = np.abs(a[pre + "correlation/h_E"]), a[pre + "correlation/h_E_error"]
             x = t * r.a_f * r.omega
-            axes[0].errorbar(x, re, yerr=ree, fmt="o", ms=3, color=c, label=r.label)
-            axes[1].errorbar(re, he, yerr=hee, fmt="o", ms=3, color=c, label=r.label)
+            lab = r.label + (" (boxes combined)" if pre else "")
+            mk = markers[k % len(markers)]
+            axes[0].errorbar(x, re, yerr=ree, fmt=mk, ms=3, color=c, label=lab)
+            axes[1].errorbar(re, he, yerr=hee, fmt=mk, ms=3, color=c, label=lab)
             drawn = True
         if "brownian/t" in a and len(a["brownian/t"]) > 0:
             bt, rd, hd = a["brownian/t"], a["brownian/r_d"], np.abs(a["brownian/h_d_at_r_d"])
@@ -269,12 +322,13 @@ def collapse(runs, stem):
     for k, r in enumerate(runs):
         ax = axes[k // cols][k % cols]
         a = r.analysis_arrays
-        if "collapse/x" in a and a["collapse/x"].size > 0:
+        pre = "combined/" if "combined/collapse/x" in a else ""
+        if pre + "collapse/x" in a and a[pre + "collapse/x"].size > 0:
             cmap = plt.get_cmap("viridis")
-            nt = len(a["collapse/t"])
+            nt = len(a[pre + "collapse/t"])
             for i in range(nt):
-                ax.plot(a["collapse/x"][i], a["collapse/y"][i], lw=0.8, color=cmap(i / max(1, nt - 1)),
-                        label="t = %.3g" % a["collapse/t"][i])
+                ax.plot(a[pre + "collapse/x"][i], a[pre + "collapse/y"][i], lw=0.8,
+                        color=cmap(i / max(1, nt - 1)), label="t = %.3g" % a[pre + "collapse/t"][i])
             ax.set_xlim(0, 3)
             ax.set_ylim(-1.5, 1.5)
             ax.legend(fontsize=6)
@@ -495,3 +549,68 @@ def slit_quench_te(groups, stem):
     else:
         note(ax, "no significant extremum of ΔP_wall")
     return save(fig, stem)
+
+
+# ---------------------------------------------------------------- slit stress profiles
+def _stress_profile(path):
+    """The stress profile of one run file (docs/analysis.md, stress profile), or None."""
+    with h5py.File(path, "r") as f:
+        if "observables/stress_profile/x" not in f:
+            return None
+        g = f["observables/stress_profile"]
+        p = {k: g[k][()] for k in g if isinstance(g[k], h5py.Dataset)}
+        p["balance"] = {k: float(g["balance"][k][()]) for k in g["balance"]} if "balance" in g else {}
+        return p
+
+
+def slit_stress_profiles(runs, stem):
+    """P_xx(x) and P_yy(x) across the slit, kinetic, collisional and total, for every Lx at
+    each amplitude, with P_wall as a line (momentum balance: the total P_xx(x) is uniform and
+    equals P_wall). One figure per amplitude, STEM_A1.png/.pdf, ...; returns the files."""
+    groups = {}
+    for r in runs:
+        if r.geometry == "slit" and not r.quench:
+            groups.setdefault(r.a_i, []).append(r)
+    out = []
+    styles = (("kinetic", "--", "C0"), ("collisional", ":", "C1"), ("total", "-", "C3"))
+    for a, group in sorted(groups.items()):
+        group = sorted(group, key=lambda r: r.lx)
+        n = len(group)
+        fig, axes = plt.subplots(2, n, figsize=(3.3 * n + 0.6, 6.2), sharey="row", squeeze=False)
+        for col, r in enumerate(group):
+            p = _stress_profile(r.path)
+            for row, comp in enumerate(("xx", "yy")):
+                ax = axes[row][col]
+                if p is None:
+                    note(ax, "no stress profile")
+                    continue
+                x = p["x"]
+                if "pressure_wall" in p:
+                    pw, pe = float(p["pressure_wall"]), float(p["pressure_wall_error"])
+                    ax.axhspan(pw - pe, pw + pe, color="0.85", lw=0)
+                    ax.axhline(pw, color="k", lw=0.8, label="P_wall")
+                for part, ls, c in styles:
+                    v, e = p["%s_%s" % (comp, part)], p["%s_%s_error" % (comp, part)]
+                    ax.plot(x, v, ls, color=c, lw=1.0, label=part)
+                    if part == "total":
+                        ax.fill_between(x, v - e, v + e, color=c, alpha=0.25, lw=0)
+                ax.set_xlim(0, r.lx)
+                ax.set_ylim(bottom=0)
+                if row == 1:
+                    ax.set_xlabel("x / σ")
+                if col == 0:
+                    ax.set_ylabel("P_%s(x)  (m / τ0²)" % comp)
+            title = "Lx = %gσ" % r.lx
+            if p is not None and p["balance"]:
+                b = p["balance"]
+                title += "\n⟨P_xx⟩ − P_wall = %.2g ± %.1g" % (b["residual"], b["residual_error"])
+            axes[0][col].set_title(title, fontsize=9)
+        fig.tight_layout(rect=(0, 0, 1, 0.9))
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="center", ncol=len(labels), fontsize=9,
+                       bbox_to_anchor=(0.5, 0.925), frameon=False)
+        fig.suptitle("Pressure tensor across the slit at %s (total = kinetic + collisional; band: "
+                     "±1 s.e.)" % amp_label(a), y=0.975)
+        out += save(fig, "%s_%s" % (stem, amp_label(a)))
+    return out

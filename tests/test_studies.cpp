@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "core/study/quench_plan.hpp"
 #include "core/study/studies.hpp"
 
 namespace fs = std::filesystem;
@@ -70,9 +71,29 @@ TEST(Studies, PlanAndCostEstimate) {
     EXPECT_GT(paper.estimated_events, 100 * tiny.estimated_events) << to_string(kind);
     EXPECT_NE(describe_cost(tiny).find("estimated"), std::string::npos);
   }
-  // The reference study's sizes at the paper budget.
+  // The reference study's sizes at the paper budget: fronts in L = 100 and L = 400 for every
+  // quench, spent by expected significance; relaxation runs at L = 400.
   const StudyPlan p = plan_study(StudyKind::bulk_quench, Budget::paper, "/tmp/x", 1);
-  EXPECT_EQ(p.runs.front().scene.N, 80000u);
+  int small = 0, large = 0, relax = 0;
+  for (const auto& r : p.runs) {
+    if (r.purpose == "fronts") {
+      (r.scene.N == 5000u ? small : large) += r.scene.N == 5000u || r.scene.N == 80000u;
+      EXPECT_GT(r.scene.protocol.branch_interval, 0.0) << r.name;
+      EXPECT_EQ(r.scene.observers.correlation_grid, shaker::CorrelationGrid::fronts) << r.name;
+      if (shaker::study::is_type_one(
+              int(std::find(amplitudes, amplitudes + 3, r.scene.driving.amplitude) - amplitudes),
+              int(std::find(amplitudes, amplitudes + 3, r.scene.amplitude_at(0.0)) - amplitudes)))
+        EXPECT_GE(r.expected_significance, 9.9) << r.name;
+    }
+    if (r.purpose == "relaxation") {
+      ++relax;
+      EXPECT_EQ(r.scene.N, 80000u);
+    }
+  }
+  EXPECT_EQ(small, 6);
+  EXPECT_EQ(large, 6);
+  EXPECT_EQ(relax, 6);
+  EXPECT_NE(describe_cost(p).find("expected front significance"), std::string::npos);
   EXPECT_EQ(plan_study(StudyKind::slit_steady, Budget::paper, "/tmp/x", 1).runs.back().scene.Ly,
             400.0);
   EXPECT_THROW(parse_budget("huge"), std::invalid_argument);
@@ -106,12 +127,19 @@ TEST(Studies, BulkQuench) {
 }
 
 TEST(Studies, SlitSteady) {
-  const auto h =
-      run_study("slit-steady", {"slit_steady_vs_inverse_Lx", "slit_steady_rho_z", "slit_snapshot"});
+  const auto h = run_study("slit-steady",
+                           {"slit_steady_vs_inverse_Lx", "slit_steady_rho_z", "slit_snapshot",
+                            "slit_stress_profile_A1", "slit_stress_profile_A2",
+                            "slit_stress_profile_A3"});
   ASSERT_EQ(h["amplitudes"].size(), 3u);
-  for (const auto& a : h["amplitudes"])
-    for (const char* key : {"a_T", "a_Pint", "a_Pwall"})
+  for (const auto& a : h["amplitudes"]) {
+    for (const char* key : {"a_T", "a_Pint", "a_Pwall", "a_P", "a_Pxx"})
       EXPECT_TRUE(measured(a[key])) << key << ": " << a.dump();
+    // Momentum balance at every Lx: P_xx - P_wall with an error.
+    ASSERT_EQ(a["momentum_balance"].size(), 3u) << a.dump();
+    for (const auto& b : a["momentum_balance"]) EXPECT_TRUE(measured(b["P_xx_minus_P_wall"]));
+    EXPECT_TRUE(a["T_not_stationary_lx"].is_array());
+  }
 }
 
 TEST(Studies, SlitQuench) {

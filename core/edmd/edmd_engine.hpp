@@ -63,6 +63,7 @@ class EventDrivenEngine final : public Engine {
   void set_amplitude(double amplitude) override;
   double plate_phase() const override { return k_.drive.omega * now_ + k_.drive.phase; }
   double max_overlap() const override;
+  void collect_collisional_stress(CollisionalStressBins* bins) override { stress_ = bins; }
   int domains() const override { return static_cast<int>(queues_.size()); }
   std::vector<std::pair<std::string, double>> extra_stats() const override;
 
@@ -124,6 +125,7 @@ class EventDrivenEngine final : public Engine {
   std::vector<Queue> queues_;
   Tally tally_, totals_;
   std::uint64_t stale_ = 0;
+  CollisionalStressBins* stress_ = nullptr;  ///< the attached stress profile deposit, if any
 };
 
 extern template class EventDrivenEngine<CalendarQueue>;

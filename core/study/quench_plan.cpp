@@ -27,6 +27,18 @@ constexpr double significance_per_realization[3][3] = {
 
 constexpr double h_seconds_per_sphere = 0.55e-6;  // one h(r) snapshot (bench_observers)
 
+/// Branch interval per initial amplitude (tau0): the lag at which the correlation between
+/// branches of one chain of the baseline h over [5, 15] sigma has fallen below 0.1 at L = 100
+/// (it is 0.45 after 10 tau0 at A1, 0.11 after 5 tau0 at A2, 0.16 after 1.3 tau0 at A3;
+/// `shaker bulk --L 100 --amplitude A --quench-to ... --set protocol.branch_interval=2 ...
+/// --realizations 400`, lag correlations of /ensemble/pair_correlation/wide/realization_summary
+/// along each chain). The slowest structure of these gases is that of their density field at
+/// the box scale, much slower than their collisions (30 tau0 at A1 are 32 collision times).
+constexpr double branch_interval_table[3] = {30.0, 10.0, 2.5};
+/// Chain equilibration relative to the budget's: the temperature at A1 reaches its steady
+/// value within its noise only after ~200 tau0 from the lattice start, A2 within ~50, A3 ~10.
+constexpr double equilibration_factor[3] = {1.5, 0.75, 0.25};
+
 std::string num(double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.17g", v);
@@ -34,6 +46,12 @@ std::string num(double v) {
 }
 
 }  // namespace
+
+double branch_interval(int from) { return branch_interval_table[from]; }
+
+double chain_equilibration(const FrontBudget& b, int from) {
+  return b.chain_equilibrate * equilibration_factor[from];
+}
 
 bool is_type_one(int from, int to) { return to > from || (from == 1 && to == 0); }
 
@@ -73,7 +91,7 @@ std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, do
         {"geometry.L=" + num(p.L), "driving.omega=" + num(omega),
          "restitution.pair=" + num(restitution), "driving.amplitude=" + num(amplitudes[p.from]),
          "driving.quench_to=" + num(amplitudes[p.to]),
-         "protocol.equilibrate=" + num(b.chain_equilibrate), "protocol.time=" + num(p.time),
+         "protocol.equilibrate=" + num(chain_equilibration(b, p.from)), "protocol.time=" + num(p.time),
          "protocol.realizations=" + std::to_string(K),
          "protocol.branch_interval=" + num(p.branch_interval),
          "protocol.branch_chains=" + std::to_string(b.chains),
@@ -87,9 +105,10 @@ std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, do
     p.time = 1.0;
     p.branch_interval = 1.0;
     const Scene probe = scene_of(p, 1);
-    // Consecutive branches 20 collision times apart at A_I (checked on every run by the
-    // lag-1 correlation of the branches' baselines, branch_independence in the output).
-    p.branch_interval = 20.0 / estimate_steady_state(probe, amplitudes[from]).collision_rate;
+    // Branches further apart than the steady state's slowest correlation time at A_I (checked
+    // on every run by the lag-1 correlation of the branches' baselines, branch_independence in
+    // the output).
+    p.branch_interval = branch_interval(from);
     p.time = b.tail * observe::front_exit_time(probe);
     // cost(K) = chains x equilibration + K x (branch interval + production + snapshots)
     // for K >= chains.

@@ -30,7 +30,7 @@ double front_significance_per_realization(int from, int to, double L);
 
 struct FrontBudget {
   double L = 100.0;              ///< box side (sigma)
-  double chain_equilibrate = 200.0;  ///< equilibration of each chain (tau0)
+  double chain_equilibrate = 200.0;  ///< equilibration of each chain (tau0), x 1.5 / 0.75 / 0.25 at A1 / A2 / A3
   int chains = 16;
   double cpu_seconds = 0.0;      ///< simulation budget of the fronts runs (thread-seconds)
   double z_target = 8.0;         ///< aimed significance at r = L/4
@@ -48,6 +48,12 @@ struct FrontRunPlan {
   double expected_significance = 0.0;  ///< at r = L/4 with these realizations
   double cpu_seconds = 0.0;      ///< estimated thread-seconds
 };
+
+/// Tau0 between the branch points of a chain at the reference amplitude `from` (measured:
+/// consecutive branches' baselines correlated below 0.1).
+double branch_interval(int from);
+/// Equilibration of a chain at the reference amplitude `from` under budget `b`.
+double chain_equilibration(const FrontBudget& b, int from);
 
 /// Fronts runs for every quench pair in a box of side b.L (see the file comment).
 std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, double restitution);
