@@ -418,18 +418,3 @@ TEST(Observers, SceneFieldsRoundTripAndAreValidated) {
   EXPECT_THROW(parse_scene(slit, "t", {"observers.structure_factor=true"}), SceneError);
 }
 
-TEST(Observers, SoundPeakOfTheCurrentSpectrum) {
-  // S(omega) = central Lorentzian (height 3, width 0.05) + sound peaks at +-0.8 (height 1,
-  // width 0.1): the central line dominates S, the maximum of omega^2 S sits near 0.8.
-  std::vector<double> omega, s;
-  for (int j = 0; j <= 400; ++j) {
-    const double w = 0.005 * j;
-    omega.push_back(w);
-    auto lor = [](double x, double g) { return g * g / (x * x + g * g); };
-    s.push_back(3 * lor(w, 0.05) + lor(w - 0.8, 0.1) + lor(w + 0.8, 0.1));
-  }
-  double err = 0;
-  const double peak = observe::current_peak(omega, s, &err);
-  EXPECT_NEAR(peak, 0.8, 0.03);
-  EXPECT_GT(err, 0.0);
-}

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/analysis/brillouin_peak.hpp"
 #include "core/io/h5md_writer.hpp"
 
 namespace shaker::observe {
@@ -88,31 +89,6 @@ std::vector<WaveVector> smallest_shells(double lx, double ly, std::size_t shells
     out.push_back(all[i]);
   }
   return out;
-}
-
-double current_peak(const std::vector<double>& omega, const std::vector<double>& s, double* error) {
-  const std::size_t n = omega.size();
-  if (n < 4) return 0.0;
-  // C_L = omega^2 S(k, omega) (up to 1/k^2): the central (Rayleigh) line is suppressed and the
-  // sound peak remains; running mean over +-m bins, m = n/100, before the search.
-  std::vector<double> c(n), sm(n);
-  for (std::size_t j = 0; j < n; ++j) c[j] = omega[j] * omega[j] * s[j];
-  const std::size_t m = std::max<std::size_t>(1, n / 100);
-  for (std::size_t j = 0; j < n; ++j) {
-    const std::size_t lo = j >= m ? j - m : 0, hi = std::min(n - 1, j + m);
-    double sum = 0;
-    for (std::size_t i = lo; i <= hi; ++i) sum += c[i];
-    sm[j] = sum / double(hi - lo + 1);
-  }
-  std::size_t best = 1;
-  for (std::size_t j = 1; j + 1 < n; ++j)
-    if (sm[j] > sm[best]) best = j;
-  if (best == 0 || best + 1 >= n || !(sm[best] > 0)) return 0.0;
-  const double y0 = sm[best - 1], y1 = sm[best], y2 = sm[best + 1], den = y0 - 2 * y1 + y2;
-  const double shift = den < 0 ? std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5) : 0.0;
-  const double d_omega = omega[1] - omega[0];
-  if (error) *error = double(2 * m + 1) * d_omega / std::sqrt(12.0);
-  return (double(best) + shift) * d_omega + omega[0];
 }
 
 DynamicStructureFactorObserver::DynamicStructureFactorObserver(const Scene& scene)
@@ -239,58 +215,82 @@ void DynamicStructureFactorObserver::write(const ensemble::EnsembleData& data, i
   const auto& rows = data.at("dynamic_structure_factor/rho_k").data;
   const std::size_t nm = modes_.size(), nt = samples_;
   const std::size_t shells = modes_.empty() ? 0 : modes_.back().shell + 1;
-  std::vector<double> k(shells), peak(shells), peak_s(shells), found(shells), cs(shells), omega,
+  std::vector<double> k(shells), vectors(shells), peak(shells), peak_error(shells),
+      peak_jackknife(shells), peak_s(shells), found(shells), c(shells), c_error(shells), omega,
       value;
-  double num = 0, den = 0, resolution = 0;
   for (std::size_t sh = 0; sh < shells; ++sh) {
+    // Every (realization, wave vector) series of the shell is an independent sample of it.
     std::vector<std::complex<double>> series;
     for (int r = 0; r < K; ++r)
       for (std::size_t m = 0; m < nm; ++m) {
         if (modes_[m].shell != sh) continue;
         k[sh] = modes_[m].k;
+        if (r == 0) vectors[sh] += 1;
         const double* p = rows.data() + (static_cast<std::size_t>(r) * nm + m) * nt * 2;
         for (std::size_t j = 0; j < nt; ++j) series.emplace_back(p[2 * j], p[2 * j + 1]);
       }
+    analysis::BrillouinPeakOptions bo;
+    bo.dt = scene_.observers.dynamic_interval;
+    bo.k = k[sh];
+    bo.n_particles = scene_.N;
+    const analysis::BrillouinPeak b = analysis::brillouin_peak(series, nt, bo);
+    if (sh == 0) omega = b.omega_grid;
+    value.insert(value.end(), b.s.begin(), b.s.end());
+    found[sh] = b.found ? 1.0 : 0.0;
+    peak[sh] = b.omega;
+    peak_error[sh] = b.omega_error;
+    peak_jackknife[sh] = b.jackknife_error;
+    c[sh] = b.c;
+    c_error[sh] = b.c_error;
+    // The largest local maximum of S itself (no smoothing, only omega = 0 excluded: in small
+    // boxes it sits a few bins from omega = 0).
     analysis::DynamicStructureFactorOptions o;
-    o.dt = scene_.observers.dynamic_interval;
+    o.dt = bo.dt;
     o.k = k[sh];
     o.n_particles = scene_.N;
-    // No smoothing and only the omega = 0 bin excluded: in small boxes the Brillouin peak
-    // sits a few bins from omega = 0, and smoothing over them would erase it.
-    o.smooth_bins = 1;
     o.omega_min = 0.5 * 2 * std::numbers::pi / (nt * o.dt);
     const analysis::DynamicStructureFactor d = analysis::dynamic_structure_factor(series, nt, o);
-    if (sh == 0) omega = d.omega;
-    value.insert(value.end(), d.s.begin(), d.s.end());
     peak_s[sh] = d.found ? d.omega_peak : 0.0;
-    double err = 0.0;
-    const double w = current_peak(d.omega, d.s, &err);
-    resolution = std::max(resolution, err);
-    found[sh] = w > 0 ? 1.0 : 0.0;
-    peak[sh] = w;
-    cs[sh] = w / k[sh];
-    if (w > 0) {
-      num += k[sh] * w;
-      den += k[sh] * k[sh];
-    }
   }
-  const double c_s = den > 0 ? num / den : 0.0;
-  const double c_s_error = den > 0 ? resolution / std::sqrt(den) : 0.0;
+  // The through-origin fit omega_B = c k over the three lowest shells with a peak (weights
+  // 1/sigma_omega^2), kept for comparison only: sound is dispersive here, so this number
+  // depends on the box (docs/analysis.md "S(k, omega), c(k)").
+  double num = 0, den = 0;
+  for (std::size_t sh = 0, used = 0; sh < shells && used < 3; ++sh) {
+    if (!(found[sh] > 0) || !(peak_error[sh] > 0)) continue;
+    const double wgt = 1.0 / (peak_error[sh] * peak_error[sh]);
+    num += wgt * k[sh] * peak[sh];
+    den += wgt * k[sh] * k[sh];
+    ++used;
+  }
+  const double c_origin = den > 0 ? num / den : 0.0;
+  const double c_origin_error = den > 0 ? 1.0 / std::sqrt(den) : 0.0;
   const std::string g = "/observables/dynamic_structure_factor/";
   w.write_array(g + "k", k, {shells}, "1 / sigma");
+  w.write_array(g + "vectors", vectors, {shells}, "1");
   w.write_array(g + "omega_peak", peak, {shells}, "1 / tau0");
+  w.write_array(g + "omega_peak_error", peak_error, {shells}, "1 / tau0");
+  w.write_array(g + "omega_peak_error_jackknife", peak_jackknife, {shells}, "1 / tau0");
   w.write_array(g + "omega_peak_s", peak_s, {shells}, "1 / tau0");
   w.write_array(g + "found", found, {shells}, "1");
-  w.write_array(g + "c_s_shell", cs, {shells}, "sigma / tau0");
+  w.write_array(g + "c_shell", c, {shells}, "sigma / tau0");
+  w.write_array(g + "c_shell_error", c_error, {shells}, "sigma / tau0");
   w.write_array(g + "omega", omega, {omega.size()}, "1 / tau0");
   w.write_array(g + "value", value, {shells, omega.size()}, "tau0");
-  w.write_array(g + "c_s", std::vector<double>{c_s}, {}, "sigma / tau0");
-  w.write_array(g + "c_s_error", std::vector<double>{c_s_error}, {}, "sigma / tau0");
+  w.write_array(g + "c_origin_fit", std::vector<double>{c_origin}, {}, "sigma / tau0");
+  w.write_array(g + "c_origin_fit_error", std::vector<double>{c_origin_error}, {}, "sigma / tau0");
   w.set_attribute(g + "value", "definition",
                   "S(k, omega) folded, Hann window over the whole series, per |k| shell");
-  summary["speed_of_sound"] = {
-      {"mean", den > 0 ? json_number(c_s) : nlohmann::json(nullptr)},
-      {"stderr", den > 0 ? json_number(c_s_error) : nlohmann::json(nullptr)}};
+  w.set_attribute(g + "c_shell", "definition",
+                  "phase velocity omega_B(k) / k, omega_B the maximum of omega^2 S(k, omega)");
+  w.set_attribute(g + "c_shell_error", "definition",
+                  "grouped jackknife over the shell's series (+) frequency bin / sqrt(12)");
+  w.set_attribute(g + "c_origin_fit", "definition",
+                  "omega_B = c k through the origin over the 3 lowest shells: depends on the "
+                  "box (dispersive sound); c_s is the k -> 0 limit of shaker analyze");
+  summary["sound_c_origin_fit"] = {
+      {"mean", den > 0 ? json_number(c_origin) : nlohmann::json(nullptr)},
+      {"stderr", den > 0 ? json_number(c_origin_error) : nlohmann::json(nullptr)}};
 }
 
 }  // namespace shaker::observe

@@ -12,14 +12,18 @@
 /// Dynamic structure factor: rho_k(t) every observers.dynamic_interval for the wave vectors of
 /// the observers.dynamic_shells smallest |k| (direct sums), stored per realization (rows
 /// [modes][samples][re, im]); S(k, omega) per shell from all its series (Hann window, whole
-/// series, mean removed; core/analysis). The Brillouin (sound) frequency omega_B(k) is the
-/// maximum of the longitudinal current spectrum C_L = omega^2 S(k, omega) (current_peak):
-/// multiplying by omega^2 removes the central Rayleigh line, which in these driven gases is
-/// as high as the sound peaks and hides them in S itself. The speed of sound is the fit
-/// omega_B = c_s k through the origin over the shells (error: the smoothing window / sqrt(12)
-/// over sqrt(sum k^2)). The largest local maximum of S itself at omega > 0 is kept as
-/// omega_peak_s. Output: /observables/dynamic_structure_factor/{k, omega_peak, omega_peak_s,
-/// found, c_s_shell, omega, value [shells][omega], c_s, c_s_error}; summary speed_of_sound.
+/// series, mean removed; core/analysis). Per shell the sound frequency omega_B(k), the maximum
+/// of the longitudinal current spectrum omega^2 S(k, omega), its error (grouped jackknife over
+/// the shell's realization x wave-vector series, plus the frequency bin / sqrt(12)) and the
+/// phase velocity c(k) = omega_B / k (core/analysis/brillouin_peak.hpp). Sound is dispersive
+/// in a driven gas, so no single number is fitted here: the k -> 0 limit c_s needs the
+/// temperature relaxation rate and is made by `shaker analyze` (core/study/sound_analysis).
+/// The old through-origin fit omega_B = c k over the three lowest shells is kept, labelled,
+/// as c_origin_fit. The largest local maximum of S itself at omega > 0 is kept as
+/// omega_peak_s. Output: /observables/dynamic_structure_factor/{k, vectors, omega_peak,
+/// omega_peak_error, omega_peak_error_jackknife, omega_peak_s, found, c_shell, c_shell_error,
+/// omega, value [shells][omega], c_origin_fit, c_origin_fit_error}; summary
+/// sound_c_origin_fit.
 
 #include <array>
 #include <complex>
@@ -57,10 +61,6 @@ struct WaveVector {
 };
 /// The wave vectors of the `shells` smallest |k| shells (half plane: nx > 0, or nx = 0, ny > 0).
 std::vector<WaveVector> smallest_shells(double lx, double ly, std::size_t shells);
-
-/// Frequency of the maximum of omega^2 s(omega) smoothed over +-max(1, n/100) bins (parabolic
-/// refinement); 0 if none. `error` receives the smoothing window / sqrt(12).
-double current_peak(const std::vector<double>& omega, const std::vector<double>& s, double* error);
 
 class DynamicStructureFactorObserver final : public Observer {
  public:

@@ -94,6 +94,11 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
     out.add_sum(name + "/sum", x, unit);
     out.add_sum(name + "/sum_squares", x2, unit + " squared");
   }
+  // T(t) of each realization as well: the relaxation rate after a small amplitude step is
+  // fitted to the difference of paired up and down steps and its error is a jackknife over
+  // realizations (core/analysis/step_relaxation.hpp); the bins of one realization are
+  // correlated over the relaxation time, so the per-bin errors alone would understate it.
+  if (bins_ > 0) out.append_row("temperature/realizations", temperature_, "m sigma^2 / tau0^2");
 }
 
 void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,

@@ -323,8 +323,10 @@ Scene build(FieldReader& in) {
           "observers.dynamic_interval",
           ob.dynamic_interval, "(0, protocol.time / 8] (at least 8 samples)");
   ob.dynamic_shells = static_cast<int>(in.integer("observers.dynamic_shells", 3));
-  require(ob.dynamic_shells >= 1 && ob.dynamic_shells <= 20, "observers.dynamic_shells",
-          ob.dynamic_shells, "[1, 20]");
+  // Up to 400 shells: c(k) over a useful k range in the large boxes (L = 200: k <= 0.4 is
+  // about 100 shells); each costs a few complex products per sphere and sample.
+  require(ob.dynamic_shells >= 1 && ob.dynamic_shells <= 400, "observers.dynamic_shells",
+          ob.dynamic_shells, "[1, 400]");
   ob.msd = in.boolean("observers.msd", false);
   ob.msd_interval = in.number("observers.msd_interval", 0.5);
   require(ob.msd_interval > 0 && (!ob.msd || ob.msd_interval <= pr.time / 4), "observers.msd_interval",

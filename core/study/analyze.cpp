@@ -6,6 +6,7 @@
 
 #include "core/io/h5md_writer.hpp"
 #include "core/observe/observer.hpp"
+#include "core/study/sound_analysis.hpp"
 
 namespace shaker::study {
 
@@ -104,10 +105,18 @@ nlohmann::json steady_headline(const RunData& run) {
   j["s"] = measured(run.contact_distance);
   j["D"] = measured(run.diffusion);
   j["S_k0"] = measured(run.s0);
-  j["c_s"] = measured(run.speed_of_sound);
-  if (run.speed_of_sound && aw > 0)
-    j["c_s_over_A_omega"] =
-        measured(run.speed_of_sound->value / aw, run.speed_of_sound->error / aw);
+  // Sound: the per-shell phase velocities and the (box-dependent) through-origin fit; c_s,
+  // the k -> 0 limit, needs the step and density runs ("sound", sound_analysis.hpp).
+  if (!run.sound.empty()) {
+    j["c_shells"] = {{"k", run.sound.k},
+                     {"c", run.sound.c},
+                     {"c_error", run.sound.c_error},
+                     {"found", run.sound.found}};
+    j["c_origin_fit"] = measured(run.sound.c_origin_fit);
+    if (run.sound.c_origin_fit && aw > 0)
+      j["c_origin_fit_over_A_omega"] =
+          measured(run.sound.c_origin_fit->value / aw, run.sound.c_origin_fit->error / aw);
+  }
   return j;
 }
 
@@ -180,6 +189,39 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
       }
     }
     per_file[run->path] = j;
+  }
+
+  // Sound at each steady bulk run with S(k, omega): c(k), gamma from amplitude steps, c_0 from
+  // the relaxation model and from dP/drho (sound_analysis.hpp).
+  {
+    std::vector<const RunData*> all;
+    for (const auto& r : runs) all.push_back(r.get());
+    for (const auto& r : pool) all.push_back(r.get());
+    for (const auto& run : runs) {
+      if (run->is_quench() || run->scene.geometry != Geometry::bulk || run->sound.empty()) continue;
+      const SoundRuns sr = find_sound_runs(*run, all);
+      const SoundResult res = analyse_sound(sr);
+      per_file[run->path]["sound"] = to_json(res, sr);
+      Arrays& a = arrays[run->path];
+      a.add("sound/k", res.k, "1 / sigma");
+      a.add("sound/c", res.c, "sigma / tau0");
+      a.add("sound/c_error", res.c_error, "sigma / tau0");
+      if (!res.model_k.empty()) {
+        a.add("sound/model_k", res.model_k, "1 / sigma");
+        a.add("sound/model_c", res.model_c, "sigma / tau0");
+      }
+      if (res.relaxation && !res.relaxation->signal.empty()) {
+        const auto& f = *res.relaxation;
+        a.add("sound/step_t", f.t, "tau0");
+        a.add("sound/step_signal", f.signal, "m sigma^2 / tau0^2");
+        if (!f.signal_error.empty()) a.add("sound/step_signal_error", f.signal_error, "m sigma^2 / tau0^2");
+        if (f.ok) {
+          std::vector<double> curve;
+          for (double t : f.t) curve.push_back(analysis::relaxation_value(f.fit, t));
+          a.add("sound/step_fit", curve, "m sigma^2 / tau0^2");
+        }
+      }
+    }
   }
 
   // Slit groups.

@@ -5,7 +5,10 @@
 /// replaced; the whole JSON of a file's analyses is the string attribute /analysis@json, and
 /// the curves the figures need are datasets below it):
 ///  - each file: steady state -> headline numbers (v_T = sqrt(T/m), T_z, r_c, s, D, S(k->0),
-///    c_s, velocities also divided by A omega); quench -> relaxation of T and P_int and, with
+///    the per-shell sound speeds c(k) and their through-origin fit, velocities also divided
+///    by A omega) and, for a bulk run with S(k, omega), the sound analysis (sound_analysis.hpp:
+///    gamma from amplitude steps among the files, c_0 from the relaxation model = c_s, c_0
+///    from dP/drho of density neighbours, c_inf); quench -> relaxation of T and P_int and, with
 ///    h(r, t), the extremum track r_E(t), h_E(t), v_E, alpha/beta regimes, the collapse and,
 ///    when steady bulk references at A_I and A_F are among the files or --reference files,
 ///    the Brownian reference (S_I, S_F from S(k->0), D_F from the MSD).
@@ -13,7 +16,8 @@
 ///    bulk steady run of the same amplitude and density when given);
 ///  - slit quenches of one (A_I, A_F) with >= 2 Lx: extrapolation, Delta T, Delta P_wall,
 ///    scaling collapse, a_t, a_Y, t_E.
-/// Layout: /analysis/{steady, relaxation/<name>/{t, exponential, haff}, correlation/{t, r_E,
+/// Layout: /analysis/{steady, sound/{k, c, c_error, model_k, model_c, step_t, step_signal,
+/// step_signal_error, step_fit}, relaxation/<name>/{t, exponential, haff}, correlation/{t, r_E,
 /// r_E_error, h_E, h_E_error}, collapse/{t, x, y}, brownian/{t, r_d, h_d_at_r_d, h},
 /// slit_steady/<quantity>/{lx, value, error}, slit_quench/{lx, t, <Y>_inf, <Y>_inf_error,
 /// delta_<Y> [Lx][t], delta_<Y>_error}}.

@@ -61,12 +61,26 @@ RunData load_run(const std::string& path) {
   d.s0 =
       read_scalar(r, "/observables/structure_factor/s0", "/observables/structure_factor/s0_error");
   d.diffusion = read_scalar(r, "/observables/msd/d", "/observables/msd/d_error");
-  d.speed_of_sound = read_scalar(r, "/observables/dynamic_structure_factor/c_s",
-                                 "/observables/dynamic_structure_factor/c_s_error");
-  if (d.speed_of_sound && r.exists("/observables/dynamic_structure_factor/found")) {
+  const std::string dsf = "/observables/dynamic_structure_factor/";
+  if (r.exists(dsf + "c_shell")) {
+    SoundShells& s = d.sound;
+    s.k = r.read_doubles(dsf + "k");
+    s.omega = r.read_doubles(dsf + "omega_peak");
+    s.omega_error = r.read_doubles(dsf + "omega_peak_error");
+    s.c = r.read_doubles(dsf + "c_shell");
+    s.c_error = r.read_doubles(dsf + "c_shell_error");
+    s.found = r.read_doubles(dsf + "found");
     double found = 0;
-    for (double x : r.read_doubles("/observables/dynamic_structure_factor/found")) found += x;
-    if (found == 0) d.speed_of_sound.reset();
+    for (double x : s.found) found += x;
+    if (found > 0) s.c_origin_fit = read_scalar(r, dsf + "c_origin_fit", dsf + "c_origin_fit_error");
+  }
+  if (r.exists("/ensemble/temperature/realizations")) {
+    const auto v = r.read_doubles("/ensemble/temperature/realizations");
+    const std::size_t nb = d.temperature.t.size();
+    for (std::size_t i = 0; nb > 0 && i + nb <= v.size(); i += nb)
+      d.temperature_rows.emplace_back(v.begin() + long(i), v.begin() + long(i + nb));
+    if (r.exists("/ensemble/realizations/stream"))
+      d.streams = r.read_doubles("/ensemble/realizations/stream");
   }
   d.collision_rate =
       read_scalar(r, "/observables/collisions/rate", "/observables/collisions/rate_error");

@@ -31,6 +31,16 @@ struct CorrelationData {
   bool empty() const { return t.empty(); }
 };
 
+/// Per |k| shell results of the dynamic structure factor observer (sound).
+struct SoundShells {
+  std::vector<double> k;                   ///< 1/sigma
+  std::vector<double> omega, omega_error;  ///< current-peak frequency omega_B (1/tau0)
+  std::vector<double> c, c_error;          ///< phase velocity omega_B / k (sigma/tau0)
+  std::vector<double> found;               ///< 1 where a peak was found
+  std::optional<Measured> c_origin_fit;    ///< omega_B = c k over the 3 lowest shells (labelled)
+  bool empty() const { return k.empty(); }
+};
+
 struct RunData {
   std::string path;
   Scene scene;
@@ -38,7 +48,12 @@ struct RunData {
   nlohmann::json summary;  ///< root attribute summary_json
   Series temperature, temperature_z, pressure_internal, pressure_wall;
   CorrelationData correlation;
-  std::optional<Measured> s0, diffusion, speed_of_sound, collision_rate, contact_distance;
+  std::optional<Measured> s0, diffusion, collision_rate, contact_distance;
+  SoundShells sound;
+  /// T(t) of every realization on the bins of `temperature` ([realization][bin]) and the
+  /// seed stream of each realization (/ensemble): paired amplitude steps, jackknife errors.
+  std::vector<std::vector<double>> temperature_rows;
+  std::vector<double> streams;
   std::vector<double> rho_z_z, rho_z;
 
   bool is_quench() const { return scene.driving.quench_amplitude.has_value(); }
