@@ -42,6 +42,11 @@ std::function<int()> add_analyze_command(CLI::App& app) {
   sub->add_option("--te-n-sigma", f->o.slit.te_n_sigma,
                   "Significance of an extremum of Delta P_wall")
       ->capture_default_str();
+  sub->add_option("--sound-kl-max", f->o.sound.kl_max,
+                  "Sound: the relaxation-model fit uses the shells with k l <= this (l the mean "
+                  "free path)")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-3, 10.0));
   sub->add_flag("--no-write", f->no_write, "Do not write /analysis into the files");
   return [f]() {
     if (f->ve_window.size() == 2) {

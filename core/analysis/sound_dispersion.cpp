@@ -40,13 +40,20 @@ namespace {
 using Vec2 = Eigen::Vector2d;
 using Mat2 = Eigen::Matrix2d;
 
+/// Parameters p = (c_0, u) with c_inf^2 = c_0^2 + u^2: c_inf >= c_0, the stability of the
+/// steady state (c_inf < c_0 would make Im c^2 > 0, a growing wave).
+double c_inf_of(const Vec2& p) { return std::hypot(p(0), p(1)); }
+
 struct Problem {
   std::span<const double> k, c, s;
   double gamma;
+  double model(double kk, const Vec2& p) const {
+    return relaxation_phase_velocity(kk, p(0), c_inf_of(p), gamma);
+  }
   double chi2(const Vec2& p) const {
     double sum = 0;
     for (std::size_t i = 0; i < k.size(); ++i) {
-      const double r = (c[i] - relaxation_phase_velocity(k[i], p(0), p(1), gamma)) / s[i];
+      const double r = (c[i] - model(k[i], p)) / s[i];
       sum += r * r;
     }
     return sum;
@@ -62,12 +69,10 @@ struct Problem {
         Vec2 pp = p, pm = p;
         pp(j) += h;
         pm(j) -= h;
-        g(j) = (relaxation_phase_velocity(k[i], pp(0), pp(1), gamma) -
-                relaxation_phase_velocity(k[i], pm(0), pm(1), gamma)) /
-               (2 * h);
+        g(j) = (model(k[i], pp) - model(k[i], pm)) / (2 * h);
       }
       const double w = 1.0 / (s[i] * s[i]);
-      const double r = c[i] - relaxation_phase_velocity(k[i], p(0), p(1), gamma);
+      const double r = c[i] - model(k[i], p);
       a.noalias() += w * g * g.transpose();
       b += w * r * g;
     }
@@ -93,7 +98,7 @@ Solution levenberg_marquardt(const Problem& pr, Vec2 p) {
       Mat2 damped = a;
       damped.diagonal() *= 1.0 + lambda;
       const Vec2 step = damped.ldlt().solve(b);
-      const Vec2 trial = (p + step).cwiseAbs();  // c_0 and c_inf enter squared
+      const Vec2 trial = (p + step).cwiseAbs();  // c_0 and u enter squared
       const double c = trial.allFinite() ? pr.chi2(trial) : std::numeric_limits<double>::infinity();
       if (c <= chi2) {
         converged = chi2 - c <= 1e-12 * (chi2 + 1e-300) ||
@@ -126,7 +131,8 @@ Solution best_fit(const Problem& pr) {
   best.chi2 = std::numeric_limits<double>::infinity();
   for (double f0 : {0.8, 0.5, 0.95, 0.3})
     for (double fi : {1.0, 1.2}) {
-      const Solution s = levenberg_marquardt(pr, Vec2(f0 * top, fi * top));
+      const double ci = fi * top, c0 = f0 * top;
+      const Solution s = levenberg_marquardt(pr, Vec2(c0, std::sqrt(ci * ci - c0 * c0)));
       if (s.converged && s.chi2 < best.chi2) best = s;
     }
   return best;
@@ -150,19 +156,22 @@ SoundDispersionFit fit_sound_dispersion(std::span<const double> k, std::span<con
   const Solution s = best_fit({k, c, c_error, gamma});
   if (!s.converged) return out;
   out.c_0 = s.p(0);
-  out.c_inf = s.p(1);
+  out.c_inf = c_inf_of(s.p);
   out.chi2 = s.chi2;
   out.dof = k.size() - 2;
-  const double scale = std::max(1.0, out.chi2_per_dof());
-  out.c_0_error_fit = std::sqrt(std::max(0.0, s.cov(0, 0) * scale));
-  out.c_inf_error_fit = std::sqrt(std::max(0.0, s.cov(1, 1) * scale));
-  out.covariance = s.cov(0, 1) * scale;
+  // Covariance of (c_0, c_inf) from that of (c_0, u): J = [[1, 0], [c_0/c_inf, u/c_inf]].
+  Mat2 jac;
+  jac << 1.0, 0.0, out.c_0 / out.c_inf, s.p(1) / out.c_inf;
+  const Mat2 cov = jac * s.cov * jac.transpose() * std::max(1.0, out.chi2_per_dof());
+  out.c_0_error_fit = std::sqrt(std::max(0.0, cov(0, 0)));
+  out.c_inf_error_fit = std::sqrt(std::max(0.0, cov(1, 1)));
+  out.covariance = cov(0, 1);
   if (gamma_error > 0 && gamma_error < gamma) {
     const Solution hi = levenberg_marquardt({k, c, c_error, gamma + gamma_error}, s.p);
     const Solution lo = levenberg_marquardt({k, c, c_error, gamma - gamma_error}, s.p);
     if (hi.converged && lo.converged) {
       out.c_0_error_gamma = 0.5 * std::abs(hi.p(0) - lo.p(0));
-      out.c_inf_error_gamma = 0.5 * std::abs(hi.p(1) - lo.p(1));
+      out.c_inf_error_gamma = 0.5 * std::abs(c_inf_of(hi.p) - c_inf_of(lo.p));
     }
   }
   out.c_0_error = std::hypot(out.c_0_error_fit, out.c_0_error_gamma);

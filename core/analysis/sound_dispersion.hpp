@@ -27,7 +27,8 @@
 /// one variable with T.
 ///
 /// Fit. c_0 and c_inf by Levenberg-Marquardt on the shells' c(k) with their errors, gamma held
-/// at its measured value. Errors: the covariance (J^T W J)^-1, scaled by sqrt(chi2/dof) when
+/// at its measured value, with c_inf >= c_0 (parameters c_0 and u, c_inf^2 = c_0^2 + u^2):
+/// c_inf < c_0 would give Im c^2 > 0, a wave that grows, which a stable steady state has not. Errors: the covariance (J^T W J)^-1, scaled by sqrt(chi2/dof) when
 /// that exceeds 1 (the model does not describe the data to within their errors); the error of
 /// gamma is propagated by refitting at gamma +- sigma_gamma (half the spread, in quadrature).
 

@@ -200,7 +200,7 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
     for (const auto& run : runs) {
       if (run->is_quench() || run->scene.geometry != Geometry::bulk || run->sound.empty()) continue;
       const SoundRuns sr = find_sound_runs(*run, all);
-      const SoundResult res = analyse_sound(sr);
+      const SoundResult res = analyse_sound(sr, o.sound);
       per_file[run->path]["sound"] = to_json(res, sr);
       Arrays& a = arrays[run->path];
       a.add("sound/k", res.k, "1 / sigma");

@@ -28,6 +28,7 @@
 
 #include "core/study/bulk_analysis.hpp"
 #include "core/study/slit_analysis.hpp"
+#include "core/study/sound_analysis.hpp"
 
 namespace shaker::study {
 
@@ -36,6 +37,7 @@ struct AnalyzeOptions {
   double ve_t_min = 0.0, ve_t_max = 1e300;  ///< v_E fit window (tau0)
   double crossover = 0.0;                   ///< alpha/beta regime split (tau0); 0 = automatic
   SlitQuenchOptions slit;
+  SoundOptions sound;
   std::vector<std::string> references;  ///< extra steady runs (Brownian S_I, S_F, D_F; bulk limit)
   bool write = true;                    ///< write /analysis back into each analysed file
 };

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <numbers>
 #include <numeric>
 
 #include "core/observe/observer.hpp"
@@ -94,11 +96,19 @@ SoundRuns find_sound_runs(const RunData& steady, const std::vector<const RunData
   return out;
 }
 
-SoundResult analyse_sound(const SoundRuns& runs) {
+SoundResult analyse_sound(const SoundRuns& runs, const SoundOptions& options) {
   SoundResult out;
   const RunData& s = *runs.steady;
   out.amplitude = s.scene.driving.amplitude;
   out.a_omega = out.amplitude * s.scene.driving.omega;
+  out.k_fit_max = std::numeric_limits<double>::infinity();
+  if (s.collision_rate && s.collision_rate->value > 0 && !s.temperature.empty()) {
+    // Mean speed of the projected motion of a 2-D Maxwellian: sqrt(pi T / (2 m)).
+    const double t = steady_mean(s.temperature).value;
+    out.mean_free_path =
+        std::sqrt(std::numbers::pi * std::max(0.0, t) / (2 * s.scene.mass)) / s.collision_rate->value;
+    if (out.mean_free_path > 0) out.k_fit_max = options.kl_max / out.mean_free_path;
+  }
   for (std::size_t i = 0; i < s.sound.k.size(); ++i)
     if (s.sound.found[i] > 0 && s.sound.c_error[i] > 0) {
       out.k.push_back(s.sound.k[i]);
@@ -115,8 +125,15 @@ SoundResult analyse_sound(const SoundRuns& runs) {
     out.step = runs.step_up->final_amplitude() / out.amplitude - 1.0;
     if (pairs > 0) out.relaxation = analysis::fit_step_relaxation(runs.step_up->temperature.t, up, down);
   }
-  if (out.relaxation && out.relaxation->ok && out.k.size() >= 3) {
-    out.model = analysis::fit_sound_dispersion(out.k, out.c, out.c_error, out.relaxation->rate,
+  std::vector<double> fk, fc, fe;
+  for (std::size_t i = 0; i < out.k.size(); ++i)
+    if (out.k[i] <= out.k_fit_max) {
+      fk.push_back(out.k[i]);
+      fc.push_back(out.c[i]);
+      fe.push_back(out.c_error[i]);
+    }
+  if (out.relaxation && out.relaxation->ok && fk.size() >= 3) {
+    out.model = analysis::fit_sound_dispersion(fk, fc, fe, out.relaxation->rate,
                                                out.relaxation->rate_error);
     if (out.model->ok) {
       const double k_max = 1.1 * *std::max_element(out.k.begin(), out.k.end());
@@ -179,8 +196,11 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
              {"c_inf_error_fit", json_number(m.c_inf_error_fit)},
              {"c_inf_error_gamma", json_number(m.c_inf_error_gamma)},
              {"covariance", json_number(m.covariance)},
+             {"shells", m.dof + 2},
              {"k_min", r.k.empty() ? 0.0 : r.k.front()},
-             {"k_max", r.k.empty() ? 0.0 : r.k.back()}};
+             {"k_max", json_number(r.k_fit_max)},
+             {"kl_max", json_number(r.k_fit_max * r.mean_free_path)},
+             {"mean_free_path", json_number(r.mean_free_path)}};
     if (m.ok) {
       j["c_0_model"] = measured(m.c_0, m.c_0_error);
       j["c_0_model_over_A_omega"] = scaled(m.c_0, m.c_0_error, aw);

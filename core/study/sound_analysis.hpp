@@ -38,9 +38,18 @@ struct SoundRuns {
 /// The runs of `pool` that the sound analysis of `steady` uses (steady itself may be in pool).
 SoundRuns find_sound_runs(const RunData& steady, const std::vector<const RunData*>& pool);
 
+struct SoundOptions {
+  /// The model fit uses the shells with k l <= kl_max, l = <|v_xy|> / r_c the mean free path
+  /// of the projected motion (sqrt(pi T / (2 m)) / r_c): the model has no viscosity or heat
+  /// conduction, whose rates grow as k^2 (docs/analysis.md "Sound").
+  double kl_max = 0.15;
+};
+
 struct SoundResult {
   double amplitude = 0.0, a_omega = 0.0;
-  std::vector<double> k, c, c_error;  ///< the shells with a peak (used by the model fit)
+  std::vector<double> k, c, c_error;  ///< the shells with a peak
+  double mean_free_path = 0.0;        ///< l (sigma); 0 when unknown (no cut)
+  double k_fit_max = 0.0;             ///< kl_max / l: the model fit uses k <= k_fit_max
   std::optional<Measured> c_origin_fit;
   std::optional<analysis::StepRelaxationFit> relaxation;
   double step = 0.0;  ///< relative amplitude step a
@@ -51,7 +60,7 @@ struct SoundResult {
   Measured p_minus, p_plus;  ///< P = n T + P_int at n_-, n_+
 };
 
-SoundResult analyse_sound(const SoundRuns& runs);
+SoundResult analyse_sound(const SoundRuns& runs, const SoundOptions& options = {});
 
 /// JSON with every number and its error (c's also over A omega) and which one is c_s.
 nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs);
