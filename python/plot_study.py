@@ -31,6 +31,7 @@ def main(directory):
     if kind == "bulk-steady":
         out += sf.steady_profiles(main_runs, stem("steady_rho_z_and_h"))
         out += sf.steady_dynamics(main_runs, stem("steady_structure_msd"))
+        out += sf.sound_dispersion(main_runs, stem("sound_dispersion"))
         for r in main_runs:
             out += sf.snapshots(r, stem("snapshot_" + name(r)))
     elif kind == "bulk-quench":

@@ -495,3 +495,93 @@ def slit_quench_te(groups, stem):
     else:
         note(ax, "no significant extremum of ΔP_wall")
     return save(fig, stem)
+
+
+# ---------------------------------------------------------------- sound (bulk steady)
+
+def _measured(d, key):
+    """(value, error) of a measured JSON entry, or None."""
+    m = d.get(key)
+    if not isinstance(m, dict) or m.get("value") is None:
+        return None
+    return float(m["value"]), float(m.get("error") or 0.0)
+
+
+def sound_dispersion(runs, stem):
+    """Per amplitude: the phase velocity c(k) = omega_B/k of every |k| shell with its error, the
+    relaxation-model fit (gamma fixed from the amplitude steps), c_0 from the model (= c_s) and
+    from dP/drho, c_inf; right axis in units of A omega. Bottom row: the half difference of the
+    paired +-5 % amplitude steps, D(t) = (T_up - T_down)/2, and its exponential fit (gamma)."""
+    n = max(1, len(runs))
+    fig, axes = plt.subplots(2, n, figsize=(4.8 * n, 7.6), squeeze=False)
+    for col, r in enumerate(runs):
+        ax, bx = axes[0][col], axes[1][col]
+        snd = r.analysis.get("sound", {})
+        arr = r.analysis_arrays
+        aw = r.a_i * r.omega
+        k = arr.get("sound/k")
+        title = "%s (Aω = %g σ/τ0)" % (r.label, aw)
+        if k is None or len(k) == 0:
+            note(ax, "no sound peak found")
+        else:
+            c, ce = arr["sound/c"], arr["sound/c_error"]
+            fit = snd.get("model_fit") or {}
+            k_fit = snd.get("k_fit_max")
+            inside = k <= k_fit if k_fit is not None else np.ones_like(k, dtype=bool)
+            kl = k_fit * snd["mean_free_path"] if k_fit is not None else None
+            ax.errorbar(k[inside], c[inside], yerr=ce[inside], fmt="o", ms=3.5, color="C0",
+                        label="c(k) = ω_B/k, fitted shells")
+            if (~inside).any():
+                ax.errorbar(k[~inside], c[~inside], yerr=ce[~inside], fmt="o", ms=3.5, mfc="white",
+                            color="C0", label="shells beyond kℓ = %.2g" % (kl or 0))
+            if "sound/model_k" in arr:
+                ax.plot(arr["sound/model_k"], arr["sound/model_c"], "-", color="C1", lw=1.2,
+                        label="relaxation model (χ²/ν = %.2g)" % fit.get("chi2_per_dof", 0))
+            else:
+                ax.text(0.03, 0.97, "no model fit: needs γ and ≥ 3 shells with kℓ ≤ %.2g" % (kl or 0),
+                        transform=ax.transAxes, ha="left", va="top", fontsize=7, color="0.4")
+            x_left = -0.06 * float(k.max())
+            c0 = _measured(snd, "c_0_model")
+            if c0:
+                ax.errorbar([0.0], [c0[0]], yerr=[c0[1]], fmt="s", ms=5, color="C1", capsize=3,
+                            label="c₀ model = c_s: %.3g ± %.2g" % c0)
+            elif _measured(snd, "c_0_squared_model"):
+                ax.text(0.03, 0.97, "c₀ not determined in this box (every shell has ωτ ≫ 1):\n"
+                        "model c₀² = %.3g ± %.2g (σ/τ0)²" % _measured(snd, "c_0_squared_model"),
+                        transform=ax.transAxes, ha="left", va="top", fontsize=7, color="0.3")
+            ct = _measured(snd, "c_0_thermo")
+            if ct:
+                ax.errorbar([x_left / 2], [ct[0]], yerr=[ct[1]], fmt="D", ms=5, color="C3", capsize=3,
+                            label="c₀ = √(dP/dρ): %.3g ± %.2g" % ct)
+                ax.axhline(ct[0], color="C3", ls="--", lw=0.7)
+            ci = _measured(snd, "c_inf")
+            if ci:
+                ax.axhline(ci[0], color="C2", ls=":", lw=1.0, label="c_∞ = %.3g ± %.2g" % ci)
+            ax.set_xlim(x_left, 1.08 * float(k.max()))
+            if aw > 0:
+                sec = ax.secondary_yaxis("right", functions=(lambda v, a=aw: v / a, lambda u, a=aw: u * a))
+                sec.set_ylabel("c / (Aω)")
+            ax.legend(fontsize=7, loc="lower right")
+        g = _measured(snd, "gamma")
+        if g:
+            title += "\nγ = %.3g ± %.2g τ0⁻¹ (1/γ = %.3g τ0)" % (g[0], g[1], 1 / g[0])
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("k σ")
+        ax.set_ylabel("c (σ/τ0)")
+        t = arr.get("sound/step_t")
+        if t is None:
+            note(bx, "no amplitude-step runs")
+        else:
+            d = arr["sound/step_signal"]
+            de = arr.get("sound/step_signal_error")
+            if de is not None and len(de) == len(d):
+                bx.fill_between(t, d - de, d + de, color="C0", alpha=0.3, lw=0)
+            bx.plot(t, d, "-", color="C0", lw=0.8, label="(T_up − T_down)/2")
+            if "sound/step_fit" in arr:
+                bx.plot(t, arr["sound/step_fit"], "-", color="C1", lw=1.2, label="exponential fit")
+            bx.legend(fontsize=7, loc="lower right")
+        bx.set_xlabel("t / τ0 after the step A → A(1 ± 5 %)")
+        bx.set_ylabel("D(t) (m σ²/τ0²)")
+    fig.suptitle("Sound in the driven gas: dispersion c(k) and its k → 0 limit")
+    fig.tight_layout()
+    return save(fig, stem)

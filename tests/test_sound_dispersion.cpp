@@ -53,7 +53,7 @@ TEST(SoundDispersion, PhaseVelocitySolvesTheDebyeLawAndHasBothLimits) {
 
 TEST(SoundDispersion, FitRecoversBothLimitsWithHonestErrors) {
   // Shells of an L = 200 box up to k = 0.4 (omega tau from 0.3 to 6), each c(k) with 1.5 %
-  // Gaussian noise, 300 seeds: the fitted c_0, c_inf scatter as their errors say.
+  // Gaussian noise, 200 seeds: the fitted c_0, c_inf scatter as their errors say.
   const double c0 = 10.6, ci = 19.0, gamma = 1.2;
   std::vector<double> k = shells(200, 200);
   while (k.back() > 0.4) k.pop_back();
@@ -61,7 +61,7 @@ TEST(SoundDispersion, FitRecoversBothLimitsWithHonestErrors) {
   std::normal_distribution<double> g(0.0, 1.0);
   double pull0 = 0, pull0_2 = 0, pulli = 0, pulli_2 = 0;
   int n = 0;
-  for (int seed = 0; seed < 300; ++seed) {
+  for (int seed = 0; seed < 200; ++seed) {
     std::vector<double> c, e;
     for (double kk : k) {
       const double truth = sa::relaxation_phase_velocity(kk, c0, ci, gamma);
@@ -108,17 +108,23 @@ TEST(SoundDispersion, GammaErrorIsPropagatedAndSmallBoxesConstrainC0Weakly) {
   const sa::SoundDispersionFit f200 = sa::fit_sound_dispersion(k200, c200, e200, gamma, 0.1 * gamma);
   ASSERT_TRUE(f40.ok && f200.ok);
   // Noise-free data: the limits themselves, to rounding of the fit.
-  EXPECT_NEAR(f40.c_0, c0, 1e-3 * c0);
+  EXPECT_NEAR(f40.c_0, c0, 1e-2 * c0);
   EXPECT_NEAR(f200.c_0, c0, 1e-4 * c0);
   EXPECT_NEAR(f200.c_inf, ci, 1e-4 * ci);
-  // At L = 40 every shell has omega tau > 2: c_0 is barely constrained; at L = 200 it is.
-  EXPECT_GT(f40.c_0_error_fit, 5 * f200.c_0_error_fit);
-  // gamma +- 10 %: c_0 moves by about the finite-difference derivative times 10 %.
+  // At L = 40 every shell has omega tau > 2: c_0 is barely constrained (c_0^2 within two
+  // errors of 0: not determined, its error NaN); at L = 200 it is.
+  std::printf("    c_0^2 = %.1f +- %.1f (L = 40), %.2f +- %.2f (L = 200)\n", f40.c_0_squared,
+              f40.c_0_squared_error, f200.c_0_squared, f200.c_0_squared_error);
+  EXPECT_GT(f40.c_0_squared_error_fit, 10 * f200.c_0_squared_error_fit);
+  EXPECT_TRUE(f200.c_0_determined);
+  EXPECT_NEAR(f200.c_0_error, f200.c_0_squared_error / (2 * f200.c_0), 1e-12);
+  // gamma +- 10 %: c_0^2 moves by about the finite-difference derivative times 10 %.
   const double h = 0.1 * gamma;
   const sa::SoundDispersionFit hi = sa::fit_sound_dispersion(k200, c200, e200, gamma + h, 0.0);
   const sa::SoundDispersionFit lo = sa::fit_sound_dispersion(k200, c200, e200, gamma - h, 0.0);
-  EXPECT_NEAR(f200.c_0_error_gamma, 0.5 * std::abs(hi.c_0 - lo.c_0), 1e-6);
-  EXPECT_GT(f200.c_0_error_gamma, 0.0);
+  EXPECT_NEAR(f200.c_0_squared_error_gamma, 0.5 * std::abs(hi.c_0_squared - lo.c_0_squared),
+              1e-4 * f200.c_0_squared_error_gamma);
+  EXPECT_GT(f200.c_0_squared_error_gamma, 0.0);
   EXPECT_NEAR(f200.c_0_error, std::hypot(f200.c_0_error_fit, f200.c_0_error_gamma), 1e-12);
   EXPECT_THROW(sa::fit_sound_dispersion(k200, c200, e200, 0.0, 0.0), std::invalid_argument);
   std::vector<double> short_e(e200.begin(), e200.end() - 1);

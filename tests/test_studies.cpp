@@ -78,16 +78,65 @@ TEST(Studies, PlanAndCostEstimate) {
   EXPECT_THROW(parse_budget("huge"), std::invalid_argument);
 }
 
+TEST(Studies, BulkSteadyPlansTheSoundRuns) {
+  // At each amplitude: paired +-5 % amplitude steps of one seed (common initial states) and
+  // steady runs at rho (1 +- 10 %); the main runs sample every shell up to |k| = 0.75.
+  using namespace shaker::study;
+  for (Budget b : {Budget::tiny, Budget::small, Budget::medium, Budget::paper}) {
+    const StudyPlan plan = plan_study(StudyKind::bulk_steady, b, "/tmp/x", 2);
+    auto find = [&](const std::string& name) -> const StudyRun& {
+      for (const auto& r : plan.runs)
+        if (r.name == name) return r;
+      throw std::runtime_error("no run " + name);
+    };
+    for (int a = 0; a < 3; ++a) {
+      const std::string A = "A" + std::to_string(a + 1);
+      const double amp = amplitudes[a];
+      const StudyRun& up = find("step_" + A + "_up");
+      const StudyRun& down = find("step_" + A + "_down");
+      EXPECT_EQ(up.role, "amplitude_step");
+      EXPECT_NEAR(*up.scene.driving.quench_amplitude, 1.05 * amp, 1e-12);
+      EXPECT_NEAR(*down.scene.driving.quench_amplitude, 0.95 * amp, 1e-12);
+      EXPECT_EQ(up.scene.seed, down.scene.seed);
+      EXPECT_EQ(up.scene.protocol.realizations, down.scene.protocol.realizations);
+      EXPECT_GE(up.scene.protocol.realizations, 4);  // a jackknife needs a few pairs
+      const StudyRun& dilute = find("density_" + A + "_dilute");
+      const StudyRun& dense = find("density_" + A + "_dense");
+      EXPECT_EQ(dense.role, "density_step");
+      EXPECT_NEAR(dilute.scene.density(), 0.45, 0.01);
+      EXPECT_NEAR(dense.scene.density(), 0.55, 0.01);
+      EXPECT_FALSE(dense.scene.driving.quench_amplitude.has_value());
+      EXPECT_EQ(dense.scene.driving.amplitude, amp);
+      const StudyRun& main = find("bulk_" + A);
+      EXPECT_TRUE(main.scene.observers.dynamic_structure_factor);
+      EXPECT_GE(main.scene.observers.dynamic_shells, 4);
+    }
+  }
+  // The small budget's L = 40 box: the 12 shells with |k| <= 0.75 (n^2 = 1 ... 20).
+  const StudyPlan small = plan_study(StudyKind::bulk_steady, Budget::small, "/tmp/x", 2);
+  EXPECT_EQ(small.runs.front().scene.observers.dynamic_shells, 12);
+  EXPECT_EQ(small.runs.size(), 15u);
+}
+
 TEST(Studies, BulkSteady) {
   const auto h = run_study("bulk-steady", {"steady_rho_z_and_h", "steady_structure_msd",
-                                           "snapshot_A1", "snapshot_A2", "snapshot_A3"});
+                                           "sound_dispersion", "snapshot_A1", "snapshot_A2",
+                                           "snapshot_A3"});
   ASSERT_EQ(h["amplitudes"].size(), 3u);
   for (const auto& a : h["amplitudes"]) {
     for (const char* key : {"v_T", "v_T_over_A_omega", "T_z", "r_c", "s", "D", "S_k0"})
       EXPECT_TRUE(measured(a[key])) << key << ": " << a.dump();
-    EXPECT_TRUE(a.contains("c_s"));
+    for (const char* key :
+         {"gamma", "c_0_model", "c_0_thermo", "c_inf", "c_s", "c_s_is", "c_k_shells"})
+      EXPECT_TRUE(a.contains(key)) << key << ": " << a.dump();
     EXPECT_GT(a["v_T"]["value"].get<double>(), 0.0);
   }
+  // Even the tiny budget measures gamma and dP/drho at A3 (the tiny box has too few shells
+  // with k l <= 0.15 for the model fit).
+  const auto& a3 = h["amplitudes"][2];
+  EXPECT_TRUE(measured(a3["gamma"])) << a3.dump();
+  EXPECT_TRUE(measured(a3["c_0_thermo"])) << a3.dump();
+  EXPECT_GT(a3["c_k_shells"]["k"].size(), 2u);
 }
 
 TEST(Studies, BulkQuench) {

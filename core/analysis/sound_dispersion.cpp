@@ -40,15 +40,19 @@ namespace {
 using Vec2 = Eigen::Vector2d;
 using Mat2 = Eigen::Matrix2d;
 
-/// Parameters p = (c_0, u) with c_inf^2 = c_0^2 + u^2: c_inf >= c_0, the stability of the
+/// Parameters p = (c_0^2, delta), c_inf^2 = c_0^2 + delta, both >= 0. In these the model is
+/// nearly linear (Re c^2 is linear in them at fixed omega tau) and its derivatives stay finite
+/// at c_0 = 0, so an unconstrained c_0 (a small box, all shells at omega tau >> 1) shows as a
+/// large error of c_0^2 instead of a singular covariance. delta >= 0 is the stability of the
 /// steady state (c_inf < c_0 would make Im c^2 > 0, a growing wave).
-double c_inf_of(const Vec2& p) { return std::hypot(p(0), p(1)); }
+double c_0_of(const Vec2& p) { return std::sqrt(p(0)); }
+double c_inf_of(const Vec2& p) { return std::sqrt(p(0) + p(1)); }
 
 struct Problem {
   std::span<const double> k, c, s;
   double gamma;
   double model(double kk, const Vec2& p) const {
-    return relaxation_phase_velocity(kk, p(0), c_inf_of(p), gamma);
+    return relaxation_phase_velocity(kk, c_0_of(p), c_inf_of(p), gamma);
   }
   double chi2(const Vec2& p) const {
     double sum = 0;
@@ -65,11 +69,12 @@ struct Problem {
     for (std::size_t i = 0; i < k.size(); ++i) {
       Vec2 g;
       for (int j = 0; j < 2; ++j) {
-        const double h = 1e-6 * std::max(std::abs(p(j)), 1e-3);
+        // One-sided at the boundary p_j = 0 (the model is not defined below it).
+        const double h = 1e-6 * std::max(std::abs(p(j)), 1e-3 * (p(0) + p(1)) + 1e-12);
         Vec2 pp = p, pm = p;
         pp(j) += h;
-        pm(j) -= h;
-        g(j) = (model(k[i], pp) - model(k[i], pm)) / (2 * h);
+        pm(j) = std::max(0.0, pm(j) - h);
+        g(j) = (model(k[i], pp) - model(k[i], pm)) / (pp(j) - pm(j));
       }
       const double w = 1.0 / (s[i] * s[i]);
       const double r = c[i] - model(k[i], p);
@@ -98,7 +103,7 @@ Solution levenberg_marquardt(const Problem& pr, Vec2 p) {
       Mat2 damped = a;
       damped.diagonal() *= 1.0 + lambda;
       const Vec2 step = damped.ldlt().solve(b);
-      const Vec2 trial = (p + step).cwiseAbs();  // c_0 and u enter squared
+      const Vec2 trial = (p + step).cwiseMax(0.0);  // c_0^2 >= 0, delta >= 0
       const double c = trial.allFinite() ? pr.chi2(trial) : std::numeric_limits<double>::infinity();
       if (c <= chi2) {
         converged = chi2 - c <= 1e-12 * (chi2 + 1e-300) ||
@@ -132,7 +137,7 @@ Solution best_fit(const Problem& pr) {
   for (double f0 : {0.8, 0.5, 0.95, 0.3})
     for (double fi : {1.0, 1.2}) {
       const double ci = fi * top, c0 = f0 * top;
-      const Solution s = levenberg_marquardt(pr, Vec2(c0, std::sqrt(ci * ci - c0 * c0)));
+      const Solution s = levenberg_marquardt(pr, Vec2(c0 * c0, ci * ci - c0 * c0));
       if (s.converged && s.chi2 < best.chi2) best = s;
     }
   return best;
@@ -155,28 +160,41 @@ SoundDispersionFit fit_sound_dispersion(std::span<const double> k, std::span<con
   if (k.size() < 3) return out;
   const Solution s = best_fit({k, c, c_error, gamma});
   if (!s.converged) return out;
-  out.c_0 = s.p(0);
-  out.c_inf = c_inf_of(s.p);
   out.chi2 = s.chi2;
   out.dof = k.size() - 2;
-  // Covariance of (c_0, c_inf) from that of (c_0, u): J = [[1, 0], [c_0/c_inf, u/c_inf]].
+  // Covariance of (c_0^2, c_inf^2) = (p0, p0 + p1), scaled when chi2/dof > 1.
   Mat2 jac;
-  jac << 1.0, 0.0, out.c_0 / out.c_inf, s.p(1) / out.c_inf;
+  jac << 1.0, 0.0, 1.0, 1.0;
   const Mat2 cov = jac * s.cov * jac.transpose() * std::max(1.0, out.chi2_per_dof());
-  out.c_0_error_fit = std::sqrt(std::max(0.0, cov(0, 0)));
-  out.c_inf_error_fit = std::sqrt(std::max(0.0, cov(1, 1)));
-  out.covariance = cov(0, 1);
+  const double c0_2 = s.p(0), ci_2 = s.p(0) + s.p(1);
+  out.c_0_squared = c0_2;
+  out.c_0_squared_error_fit = std::sqrt(std::max(0.0, cov(0, 0)));
+  const double ci_2_error_fit = std::sqrt(std::max(0.0, cov(1, 1)));
+  double c0_2_error_gamma = 0, ci_2_error_gamma = 0;
   if (gamma_error > 0 && gamma_error < gamma) {
     const Solution hi = levenberg_marquardt({k, c, c_error, gamma + gamma_error}, s.p);
     const Solution lo = levenberg_marquardt({k, c, c_error, gamma - gamma_error}, s.p);
     if (hi.converged && lo.converged) {
-      out.c_0_error_gamma = 0.5 * std::abs(hi.p(0) - lo.p(0));
-      out.c_inf_error_gamma = 0.5 * std::abs(c_inf_of(hi.p) - c_inf_of(lo.p));
+      c0_2_error_gamma = 0.5 * std::abs(hi.p(0) - lo.p(0));
+      ci_2_error_gamma = 0.5 * std::abs(hi.p(0) + hi.p(1) - lo.p(0) - lo.p(1));
     }
   }
-  out.c_0_error = std::hypot(out.c_0_error_fit, out.c_0_error_gamma);
+  out.c_0_squared_error_gamma = c0_2_error_gamma;
+  out.c_0_squared_error = std::hypot(out.c_0_squared_error_fit, c0_2_error_gamma);
+  // c = sqrt(c^2), sigma_c = sigma_{c^2} / (2 c): meaningful while c^2 is well away from 0.
+  out.c_0 = std::sqrt(c0_2);
+  out.c_inf = std::sqrt(ci_2);
+  out.c_0_determined = c0_2 > 2 * out.c_0_squared_error;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  auto half = [](double e, double c) { return c > 0 ? e / (2 * c) : std::numeric_limits<double>::infinity(); };
+  out.c_0_error_fit = out.c_0_determined ? half(out.c_0_squared_error_fit, out.c_0) : nan;
+  out.c_0_error_gamma = out.c_0_determined ? half(c0_2_error_gamma, out.c_0) : nan;
+  out.c_0_error = out.c_0_determined ? half(out.c_0_squared_error, out.c_0) : nan;
+  out.c_inf_error_fit = half(ci_2_error_fit, out.c_inf);
+  out.c_inf_error_gamma = half(ci_2_error_gamma, out.c_inf);
   out.c_inf_error = std::hypot(out.c_inf_error_fit, out.c_inf_error_gamma);
-  out.ok = std::isfinite(out.c_0_error) && std::isfinite(out.c_inf_error);
+  out.covariance = cov(0, 1);
+  out.ok = std::isfinite(out.c_0_squared_error) && std::isfinite(out.c_inf_error);
   return out;
 }
 

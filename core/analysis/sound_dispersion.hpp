@@ -27,10 +27,12 @@
 /// one variable with T.
 ///
 /// Fit. c_0 and c_inf by Levenberg-Marquardt on the shells' c(k) with their errors, gamma held
-/// at its measured value, with c_inf >= c_0 (parameters c_0 and u, c_inf^2 = c_0^2 + u^2):
-/// c_inf < c_0 would give Im c^2 > 0, a wave that grows, which a stable steady state has not. Errors: the covariance (J^T W J)^-1, scaled by sqrt(chi2/dof) when
-/// that exceeds 1 (the model does not describe the data to within their errors); the error of
-/// gamma is propagated by refitting at gamma +- sigma_gamma (half the spread, in quadrature).
+/// at its measured value. Parameters c_0^2 >= 0 and c_inf^2 - c_0^2 >= 0: c_inf < c_0 would
+/// give Im c^2 > 0, a wave that grows, which a stable steady state has not; and c_0^2 is what
+/// the thermodynamic dP/d(m n) measures (steady_sound_speed.hpp). Errors: the covariance
+/// (J^T W J)^-1, scaled by sqrt(chi2/dof) when that exceeds 1 (the model does not describe
+/// the data to within their errors); the error of gamma is propagated by refitting at
+/// gamma +- sigma_gamma (half the spread, in quadrature).
 
 #include <cstddef>
 #include <span>
@@ -43,11 +45,19 @@ double relaxation_phase_velocity(double k, double c_0, double c_inf, double gamm
 
 struct SoundDispersionFit {
   bool ok = false;  ///< converged with >= 3 shells, finite errors
+  /// c_0^2 (the model's dP/d(m n), (sigma/tau0)^2): the fit parameter, with its total error
+  /// and the parts from the fit covariance and from sigma_gamma.
+  double c_0_squared = 0.0, c_0_squared_error = 0.0;
+  double c_0_squared_error_fit = 0.0, c_0_squared_error_gamma = 0.0;
+  /// c_0^2 > 2 sigma(c_0^2): then c_0 = sqrt(c_0^2) with sigma = sigma(c_0^2)/(2 c_0); else the
+  /// shells do not reach the dispersive range (omega tau >> 1 everywhere) and c_0's errors
+  /// are NaN (c_0^2 and its error still hold).
+  bool c_0_determined = false;
   double c_0 = 0.0, c_0_error = 0.0;      ///< k -> 0 limit (sigma/tau0), total error
   double c_inf = 0.0, c_inf_error = 0.0;  ///< adiabatic limit, total error
   double c_0_error_fit = 0.0, c_inf_error_fit = 0.0;      ///< from the fit covariance
   double c_0_error_gamma = 0.0, c_inf_error_gamma = 0.0;  ///< from sigma_gamma
-  double covariance = 0.0;                                ///< cov(c_0, c_inf) of the fit
+  double covariance = 0.0;  ///< cov(c_0^2, c_inf^2) of the fit ((sigma/tau0)^4)
   double chi2 = 0.0;
   std::size_t dof = 0;
   double gamma = 0.0, gamma_error = 0.0;  ///< the rate used (1/tau0)

@@ -166,6 +166,8 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
   j["A_omega"] = aw;
   j["L"] = runs.steady->scene.Lx;
   j["shells"] = {{"k", r.k}, {"c", r.c}, {"c_error", r.c_error}};
+  j["mean_free_path"] = json_number(r.mean_free_path);
+  j["k_fit_max"] = json_number(r.k_fit_max);  // null: no cut (no collision rate)
   j["c_origin_fit"] = r.c_origin_fit ? measured(r.c_origin_fit->value, r.c_origin_fit->error)
                                      : nlohmann::json(nullptr);
   j["c_origin_fit_is"] =
@@ -185,31 +187,42 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
     if (f.ok) j["gamma"] = measured(f.rate, f.rate_error);
   }
   j["gamma_fit"] = g;
-  j["c_0_model"] = j["c_inf"] = j["c_s"] = nullptr;
+  j["c_0_model"] = j["c_0_squared_model"] = j["c_inf"] = j["c_s"] = nullptr;
   if (r.model) {
     const auto& m = *r.model;
     model = {{"ok", m.ok},
              {"chi2_per_dof", json_number(m.chi2_per_dof())},
              {"dof", m.dof},
-             {"c_0_error_fit", json_number(m.c_0_error_fit)},
-             {"c_0_error_gamma", json_number(m.c_0_error_gamma)},
+             {"c_0_determined", m.c_0_determined},
+             {"c_0_squared_error_fit", json_number(m.c_0_squared_error_fit)},
+             {"c_0_squared_error_gamma", json_number(m.c_0_squared_error_gamma)},
              {"c_inf_error_fit", json_number(m.c_inf_error_fit)},
              {"c_inf_error_gamma", json_number(m.c_inf_error_gamma)},
-             {"covariance", json_number(m.covariance)},
+             {"covariance_c0sq_cinfsq", json_number(m.covariance)},
              {"shells", m.dof + 2},
              {"k_min", r.k.empty() ? 0.0 : r.k.front()},
              {"k_max", json_number(r.k_fit_max)},
-             {"kl_max", json_number(r.k_fit_max * r.mean_free_path)},
-             {"mean_free_path", json_number(r.mean_free_path)}};
+             {"kl_max", json_number(r.k_fit_max * r.mean_free_path)}};
     if (m.ok) {
-      j["c_0_model"] = measured(m.c_0, m.c_0_error);
-      j["c_0_model_over_A_omega"] = scaled(m.c_0, m.c_0_error, aw);
+      // c_0^2 always (comparable with dP/drho); c_0 and c_s only where the shells reach the
+      // dispersive range, c_0^2 > 2 sigma (else sqrt and its linear error mean nothing).
+      j["c_0_squared_model"] = measured(m.c_0_squared, m.c_0_squared_error);
+      if (m.c_0_determined) {
+        j["c_0_model"] = measured(m.c_0, m.c_0_error);
+        j["c_0_model_over_A_omega"] = scaled(m.c_0, m.c_0_error, aw);
+        j["c_s"] = j["c_0_model"];
+        j["c_s_over_A_omega"] = j["c_0_model_over_A_omega"];
+      } else {
+        j["c_s_note"] = "not determined in this box: every fitted shell has omega tau >> 1, so "
+                        "c(k) stays near c_inf; see c_0_squared_model and c_0_thermo";
+      }
       j["c_inf"] = measured(m.c_inf, m.c_inf_error);
       j["c_inf_over_A_omega"] = scaled(m.c_inf, m.c_inf_error, aw);
-      j["c_s"] = j["c_0_model"];
-      j["c_s_over_A_omega"] = j["c_0_model_over_A_omega"];
     }
   }
+  if (!r.model)
+    j["c_s_note"] = "no model fit: needs gamma (paired amplitude-step runs) and >= 3 shells with "
+                    "k l <= kl_max";
   j["model_fit"] = model;
   j["c_s_is"] = "c_0_model: the k -> 0 limit of the relaxation model fitted to c(k) with gamma "
                 "fixed (box-independent)";

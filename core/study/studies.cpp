@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/observe/structure_factor_observer.hpp"
 #include "core/run/protocol.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "core/study/analyze.hpp"
@@ -136,6 +137,51 @@ std::vector<double> even_times(double t_end, int n) {
   return t;
 }
 
+// ---------------------------------------------------------------- bulk-steady: sound
+// The runs the sound analysis adds at each amplitude of the bulk-steady study
+// (core/study/sound_analysis.hpp, docs/analysis.md "Sound"), kept apart from the Params table:
+// paired amplitude steps A -> A(1 +- 5 %) for the temperature relaxation rate gamma, and
+// steady runs at densities rho (1 +- 10 %) for dP/drho. Both are k = 0 properties, so the
+// medium and paper budgets run them in an L = 100 box (N = 5000): the O(1/N) finite-size
+// effects on gamma and P are far below their errors, and larger boxes would cost hours.
+struct SoundParams {
+  double k_max;        // S(k, omega) shells up to |k| = k_max (1/sigma) in the main runs
+  double box;          // L of the step and density runs (0: the main runs' L)
+  int step_k;          // realization pairs of the amplitude steps
+  double step_relax;   // step production time in relaxation times 1/gamma
+  int density_k;       // realizations of each density run
+  double density_time; // production time of the density runs (tau0)
+};
+
+SoundParams sound_params(Budget b) {
+  switch (b) {
+    case Budget::tiny:
+      return {0.75, 0, 4, 4, 1, 16};
+    case Budget::small:
+      return {0.75, 0, 32, 6, 2, 100};
+    case Budget::medium:
+      return {0.5, 100, 8, 6, 2, 100};
+    case Budget::paper:
+      return {0.2, 100, 8, 6, 2, 100};
+  }
+  throw std::logic_error("budget");
+}
+
+/// 1/gamma at A1, A2, A3 (rho = 0.5): measured from +-5 % steps at L = 40, K = 16-32
+/// (24, 9.3, 0.82 tau0; docs/analysis.md). Sets the steps' duration and sampling.
+constexpr double relaxation_times[3] = {24.0, 9.3, 0.82};
+constexpr double amplitude_step = 0.05;  // relative step a of A -> A(1 +- a)
+constexpr double density_step = 0.10;    // relative density step of rho (1 +- d)
+
+/// The number of |k| shells of an L x L box with |k| <= k_max (at least 3, at most 400).
+int shells_up_to(double L, double k_max) {
+  const auto all = observe::smallest_shells(L, L, 400);
+  std::size_t n = 0;
+  for (const auto& w : all)
+    if (w.k <= k_max * (1 + 1e-9)) n = std::max(n, w.shell + 1);
+  return static_cast<int>(std::clamp<std::size_t>(n, 3, 400));
+}
+
 }  // namespace
 
 StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads) {
@@ -188,10 +234,40 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
          "observers.voronoi=true"});
   };
   switch (kind) {
-    case StudyKind::bulk_steady:
-      for (int a = 0; a < 3; ++a)
+    case StudyKind::bulk_steady: {
+      // Sound (sound_params above): c(k) over |k| <= k_max in the main runs; at each
+      // amplitude the paired steps (role "amplitude_step", one seed for both: common initial
+      // states) and the density neighbours (role "density_step").
+      const SoundParams q = sound_params(budget);
+      const double box = q.box > 0 ? q.box : p.L;
+      for (int a = 0; a < 3; ++a) {
         bulk_steady(a, "bulk_" + label(a), "main", p.steady_time, p.k_steady);
+        plan.runs.back().scene.observers.dynamic_shells = shells_up_to(p.L, q.k_max);
+      }
+      for (int a = 0; a < 3; ++a) {
+        const double amp = amplitudes[a], relax = relaxation_times[a];
+        const double t_step = q.step_relax * relax;
+        const double eq = std::min(p.equilibrate, 15 * relax);
+        for (const int sign : {+1, -1}) {
+          add("step_" + label(a) + (sign > 0 ? "_up" : "_down"), "amplitude_step",
+              {"geometry.kind=bulk", "geometry.L=" + num(box), "driving.amplitude=" + num(amp),
+               "driving.quench_to=" + num(amp * (1 + sign * amplitude_step)),
+               "protocol.equilibrate=" + num(eq), "protocol.time=" + num(t_step),
+               "protocol.sample_interval=" + num(t_step / 120),
+               "protocol.realizations=" + std::to_string(q.step_k)});
+        }
+        plan.runs.back().scene.seed = plan.runs[plan.runs.size() - 2].scene.seed;
+        for (const int sign : {-1, +1}) {
+          add("density_" + label(a) + (sign > 0 ? "_dense" : "_dilute"), "density_step",
+              {"geometry.kind=bulk", "geometry.L=" + num(box), "driving.amplitude=" + num(amp),
+               "particles.density=" + num(0.5 * (1 + sign * density_step)),
+               "protocol.equilibrate=" + num(p.equilibrate),
+               "protocol.time=" + num(q.density_time), "protocol.sample_interval=0.5",
+               "protocol.realizations=" + std::to_string(q.density_k)});
+        }
+      }
       break;
+    }
     case StudyKind::bulk_quench: {
       const std::vector<std::pair<int, int>> every = {{0, 1}, {0, 2}, {1, 0},
                                                       {1, 2}, {2, 0}, {2, 1}};
@@ -310,6 +386,15 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
         if (r.role == "main") {
           nlohmann::json s = file(r).at("steady");
           s["run"] = r.name;
+          // Sound (sound_analysis.hpp): c(k) shells, gamma, c_0 from the model and from
+          // dP/drho, c_inf, and c_s = the model's c_0.
+          const nlohmann::json snd = file(r).value("sound", nlohmann::json::object());
+          for (const char* key :
+               {"gamma", "c_0_model", "c_0_model_over_A_omega", "c_0_squared_model",
+                "c_0_thermo", "c_0_thermo_over_A_omega", "c_inf", "c_inf_over_A_omega", "c_s",
+                "c_s_over_A_omega", "c_s_is", "c_s_note"})
+            s[key] = snd.value(key, nlohmann::json(nullptr));
+          s["c_k_shells"] = snd.value("shells", nlohmann::json(nullptr));
           list.push_back(s);
         }
       h["amplitudes"] = list;
