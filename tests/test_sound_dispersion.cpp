@@ -46,6 +46,9 @@ TEST(SoundDispersion, PhaseVelocitySolvesTheDebyeLawAndHasBothLimits) {
     EXPECT_GT(c, last);  // c_inf > c_0: the phase velocity rises with k
     last = c;
   }
+  // c_0 = 0: not the trivial root c = 0 but the sound branch c^2 = c_inf^2 - (gamma/k)^2.
+  EXPECT_NEAR(sa::relaxation_phase_velocity(0.1, 0.0, ci, gamma), std::sqrt(ci * ci - 144.0), 1e-9);
+  EXPECT_NEAR(sa::relaxation_phase_velocity(0.1, 1e-9, ci, gamma), std::sqrt(ci * ci - 144.0), 1e-6);
   // omega tau = 1 at the midpoint of c^2 (x = 1 exactly when c^2 is halfway).
   const double c_mid = std::sqrt(0.5 * (c0 * c0 + ci * ci));
   EXPECT_NEAR(sa::relaxation_phase_velocity(gamma / c_mid, c0, ci, gamma), c_mid, 1e-9);

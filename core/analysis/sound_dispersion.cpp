@@ -20,6 +20,9 @@ double relaxation_phase_velocity(double k, double c_0, double c_inf, double gamm
   };
   double lo = std::min(c_0, c_inf), hi = std::max(c_0, c_inf);
   if (hi - lo <= 1e-15 * hi) return hi;
+  // c_0 = 0: c = 0 solves (D) trivially; the sound branch is c^2 (1 + x^2) = delta x^2, i.e.
+  // c^2 = c_inf^2 - (gamma/k)^2 (no propagating root where that is negative).
+  if (c_0 == 0) return k > 0 ? std::sqrt(std::max(0.0, delta - gamma * gamma / (k * k))) : 0.0;
   double f_lo = f(lo);
   if (f_lo == 0) return lo;
   if (f(hi) == 0) return hi;
@@ -102,12 +105,22 @@ Solution levenberg_marquardt(const Problem& pr, Vec2 p) {
     while (lambda < 1e16) {
       Mat2 damped = a;
       damped.diagonal() *= 1.0 + lambda;
-      const Vec2 step = damped.ldlt().solve(b);
+      Vec2 step = damped.ldlt().solve(b);
+      // Active set: a parameter at its bound (0) that the step would push below it stays
+      // there, and the other one takes the one-dimensional step.
+      for (int j = 0; j < 2; ++j)
+        if (p(j) == 0 && step(j) < 0) {
+          const int o = 1 - j;
+          step(j) = 0;
+          step(o) = b(o) / damped(o, o);
+        }
       const Vec2 trial = (p + step).cwiseMax(0.0);  // c_0^2 >= 0, delta >= 0
       const double c = trial.allFinite() ? pr.chi2(trial) : std::numeric_limits<double>::infinity();
       if (c <= chi2) {
+        // The move actually made (a step into c_0^2 < 0 is cut at the bound, where a best
+        // fit with c_0^2 = 0 then stays).
         converged = chi2 - c <= 1e-12 * (chi2 + 1e-300) ||
-                    step.cwiseAbs().maxCoeff() <= 1e-10 * p.cwiseAbs().maxCoeff();
+                    (trial - p).cwiseAbs().maxCoeff() <= 1e-10 * p.cwiseAbs().maxCoeff();
         p = trial;
         chi2 = c;
         lambda = std::max(lambda * 0.1, 1e-12);

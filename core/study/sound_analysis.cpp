@@ -223,6 +223,8 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
   if (!r.model)
     j["c_s_note"] = "no model fit: needs gamma (paired amplitude-step runs) and >= 3 shells with "
                     "k l <= kl_max";
+  else if (!r.model->ok)
+    j["c_s_note"] = "the relaxation-model fit did not converge";
   j["model_fit"] = model;
   j["c_s_is"] = "c_0_model: the k -> 0 limit of the relaxation model fitted to c(k) with gamma "
                 "fixed (box-independent)";
@@ -242,6 +244,12 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
     }
   }
   j["thermo"] = thermo;
+  // The cross-check: (c_s - c_0_thermo) / combined error (a one-rate relaxation that misses
+  // part of the dispersion shows as a large pull, docs/analysis.md "Sound").
+  j["c_s_vs_thermo_pull"] = nullptr;
+  if (r.model && r.model->ok && r.model->c_0_determined && r.thermo && r.thermo->ok)
+    j["c_s_vs_thermo_pull"] = json_number((r.model->c_0 - r.thermo->c) /
+                                          std::hypot(r.model->c_0_error, r.thermo->c_error));
   return j;
 }
 

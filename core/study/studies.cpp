@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -12,7 +13,6 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "core/observe/structure_factor_observer.hpp"
 #include "core/run/protocol.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "core/study/analyze.hpp"
@@ -173,13 +173,16 @@ constexpr double relaxation_times[3] = {24.0, 9.3, 0.82};
 constexpr double amplitude_step = 0.05;  // relative step a of A -> A(1 +- a)
 constexpr double density_step = 0.10;    // relative density step of rho (1 +- d)
 
-/// The number of |k| shells of an L x L box with |k| <= k_max (at least 3, at most 400).
+/// The number of |k| shells of an L x L box with |k| <= k_max (at least 3, at most 400): the
+/// distinct n_x^2 + n_y^2 <= (k_max L / 2 pi)^2, as observe::smallest_shells orders them.
 int shells_up_to(double L, double k_max) {
-  const auto all = observe::smallest_shells(L, L, 400);
-  std::size_t n = 0;
-  for (const auto& w : all)
-    if (w.k <= k_max * (1 + 1e-9)) n = std::max(n, w.shell + 1);
-  return static_cast<int>(std::clamp<std::size_t>(n, 3, 400));
+  const double r = k_max * L / (2 * std::acos(-1.0));
+  const long r2 = static_cast<long>(std::floor(r * r * (1 + 1e-9)));
+  std::vector<bool> seen(static_cast<std::size_t>(r2) + 1, false);
+  for (long nx = 0; nx * nx <= r2; ++nx)
+    for (long ny = 0; nx * nx + ny * ny <= r2; ++ny) seen[std::size_t(nx * nx + ny * ny)] = true;
+  const long n = std::count(seen.begin() + 1, seen.end(), true);
+  return static_cast<int>(std::clamp<long>(n, 3, 400));
 }
 
 }  // namespace
@@ -392,7 +395,7 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
           for (const char* key :
                {"gamma", "c_0_model", "c_0_model_over_A_omega", "c_0_squared_model",
                 "c_0_thermo", "c_0_thermo_over_A_omega", "c_inf", "c_inf_over_A_omega", "c_s",
-                "c_s_over_A_omega", "c_s_is", "c_s_note"})
+                "c_s_over_A_omega", "c_s_is", "c_s_note", "c_s_vs_thermo_pull"})
             s[key] = snd.value(key, nlohmann::json(nullptr));
           s["c_k_shells"] = snd.value("shells", nlohmann::json(nullptr));
           list.push_back(s);
