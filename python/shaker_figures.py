@@ -513,7 +513,9 @@ def sound_dispersion(runs, stem):
     from dP/drho, c_inf; right axis in units of A omega. Bottom row: the half difference of the
     paired +-5 % amplitude steps, D(t) = (T_up - T_down)/2, and its exponential fit (gamma)."""
     n = max(1, len(runs))
-    fig, axes = plt.subplots(2, n, figsize=(4.8 * n, 7.6), squeeze=False)
+    # The legends go below the c(k) panels, where they cover no data.
+    fig, axes = plt.subplots(2, n, figsize=(4.8 * n, 10.0), squeeze=False, layout="constrained",
+                             gridspec_kw={"height_ratios": [1.0, 0.75]})
     for col, r in enumerate(runs):
         ax, bx = axes[0][col], axes[1][col]
         snd = r.analysis.get("sound", {})
@@ -534,21 +536,24 @@ def sound_dispersion(runs, stem):
             if (~inside).any():
                 ax.errorbar(k[~inside], c[~inside], yerr=ce[~inside], fmt="o", ms=3.5, mfc="white",
                             color="C0", label="shells beyond kℓ = %.2g" % (kl or 0))
+            c0 = _measured(snd, "c_0_model")
             if "sound/model_k" in arr:
-                ax.plot(arr["sound/model_k"], arr["sound/model_c"], "-", color="C1", lw=1.2,
+                # Where c_0 is not determined the curve is drawn only over the measured shells:
+                # its k -> 0 end means nothing there.
+                mk, mc = arr["sound/model_k"], arr["sound/model_c"]
+                keep = mk >= (0 if c0 else float(k.min()))
+                ax.plot(mk[keep], mc[keep], "-", color="C1", lw=1.2,
                         label="relaxation model (χ²/ν = %.2g)" % fit.get("chi2_per_dof", 0))
             else:
                 ax.text(0.03, 0.97, "no model fit: needs γ and ≥ 3 shells with kℓ ≤ %.2g" % (kl or 0),
                         transform=ax.transAxes, ha="left", va="top", fontsize=7, color="0.4")
             x_left = -0.06 * float(k.max())
-            c0 = _measured(snd, "c_0_model")
             if c0:
                 ax.errorbar([0.0], [c0[0]], yerr=[c0[1]], fmt="s", ms=5, color="C1", capsize=3,
                             label="c₀ model = c_s: %.3g ± %.2g" % c0)
             elif _measured(snd, "c_0_squared_model"):
-                ax.text(0.03, 0.97, "c₀ not determined in this box (every shell has ωτ ≫ 1):\n"
-                        "model c₀² = %.3g ± %.2g (σ/τ0)²" % _measured(snd, "c_0_squared_model"),
-                        transform=ax.transAxes, ha="left", va="top", fontsize=7, color="0.3")
+                ax.plot([], [], " ", label="c₀ model not determined here (ωτ ≫ 1 at every\n"
+                        "shell): c₀² = %.2g ± %.2g (σ/τ0)²" % _measured(snd, "c_0_squared_model"))
             ct = _measured(snd, "c_0_thermo")
             if ct:
                 ax.errorbar([x_left / 2], [ct[0]], yerr=[ct[1]], fmt="D", ms=5, color="C3", capsize=3,
@@ -561,7 +566,7 @@ def sound_dispersion(runs, stem):
             if aw > 0:
                 sec = ax.secondary_yaxis("right", functions=(lambda v, a=aw: v / a, lambda u, a=aw: u * a))
                 sec.set_ylabel("c / (Aω)")
-            ax.legend(fontsize=7, loc="lower right")
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
         g = _measured(snd, "gamma")
         if g:
             title += "\nγ = %.3g ± %.2g τ0⁻¹ (1/γ = %.3g τ0)" % (g[0], g[1], 1 / g[0])
@@ -583,5 +588,4 @@ def sound_dispersion(runs, stem):
         bx.set_xlabel("t / τ0 after the step A → A(1 ± 5 %)")
         bx.set_ylabel("D(t) (m σ²/τ0²)")
     fig.suptitle("Sound in the driven gas: dispersion c(k) and its k → 0 limit")
-    fig.tight_layout()
     return save(fig, stem)

@@ -15,12 +15,14 @@ NAMES = {0.002: "A1", 0.005: "A2", 0.05: "A3"}
 
 
 def fmt(m, aw=None, digits=3):
+    """value ± error [± systematic] [(value / aw)], to two significant digits of the error."""
     if not isinstance(m, dict) or m.get("value") is None:
         return "—"
     v, e = m["value"], m["error"] or 0.0
-    # Two significant digits of the error, the value to the same decimal.
     d = max(0, 1 - int(math.floor(math.log10(e)))) if e > 0 else digits
     s = "%.*f ± %.*f" % (d, v, d, e)
+    if m.get("systematic"):
+        s += " ± %.*f" % (d, m["systematic"])
     if aw:
         da = max(0, 1 - int(math.floor(math.log10(e / aw)))) if e > 0 else digits
         s += " (%.*f)" % (da, v / aw)
@@ -60,12 +62,13 @@ def main(paths):
         if best:
             g, th, c0 = best.get("gamma"), best.get("c_0_thermo"), best.get("c_0_model")
             pull = "—"
-            if th and c0 and th.get("value") is not None and c0.get("value") is not None:
-                pull = "%.1f" % ((c0["value"] - th["value"]) / math.hypot(c0["error"], th["error"]))
-            pairs = (best.get("gamma_fit") or {}).get("realization_pairs", 0)
-            summary.append("| %s | %s, %d | %s | %s | %s |" % (
-                NAMES.get(best["amplitude"], "?"), fmt(g), pairs, fmt(th, best["A_omega"]),
-                fmt(c0, best["A_omega"]), pull))
+            if best.get("c_s_vs_thermo_pull") is not None:
+                pull = "%.1f" % best["c_s_vs_thermo_pull"]
+            gf = best.get("gamma_fit") or {}
+            summary.append("| %s | %s, %d (%.2f) | %.3g (%.2f) | %s | %s | %s |" % (
+                NAMES.get(best["amplitude"], "?"), fmt(g), gf.get("realization_pairs", 0),
+                gf.get("chi2_per_dof") or 0, gf.get("rate_late") or 0, gf.get("chi2_per_dof_late") or 0,
+                fmt(th, best["A_omega"]), fmt(c0, best["A_omega"]), pull))
     print("\n".join(rows))
     print()
     print("\n".join(summary))

@@ -140,6 +140,13 @@ TEST(BrillouinPeak, OneSeriesHasNoJackknifeAndBadInputIsRefused) {
   EXPECT_EQ(p.jackknife_error, 0.0);
   EXPECT_NEAR(p.omega_error, p.resolution_error, 1e-15);
   EXPECT_THROW(sa::brillouin_peak(one, 2999, o), std::invalid_argument);
+  // The same oscillator sampled for 1.5 of its periods only: not resolved, not found.
+  Synthetic slow = syn;
+  slow.omega0 = 0.03;
+  slow.damping = 0.01;
+  slow.heat_power = 0.0;
+  const sa::BrillouinPeak q = sa::brillouin_peak(slow.series(4, 3000, rng), 3000, o);
+  EXPECT_FALSE(q.found);
   o.k = 0;
   EXPECT_THROW(sa::brillouin_peak(one, 3000, o), std::invalid_argument);
 }

@@ -49,7 +49,7 @@ TEST(StepRelaxation, RecoversTheRateWithAnHonestError) {
   const double gamma = 1.2, jump = 4.6, noise = 2.0;
   const std::size_t seeds = 120;
   std::mt19937_64 rng(11);
-  double sum = 0, sum2 = 0, err2 = 0, fit_err2 = 0;
+  double sum = 0, sum2 = 0, err2 = 0, fit_err2 = 0, late = 0;
   std::size_t ok = 0;
   for (std::size_t s = 0; s < seeds; ++s) {
     const Pairs p = make_pairs(32, gamma, jump, noise, rng);
@@ -62,6 +62,7 @@ TEST(StepRelaxation, RecoversTheRateWithAnHonestError) {
     sum2 += f.rate * f.rate;
     err2 += f.rate_error * f.rate_error;
     fit_err2 += f.rate_error_fit * f.rate_error_fit;
+    late += f.rate_late;
   }
   ASSERT_GE(ok, seeds - 2);
   const double mean = sum / ok, sd = std::sqrt((sum2 / ok - mean * mean) * ok / (ok - 1));
@@ -73,6 +74,8 @@ TEST(StepRelaxation, RecoversTheRateWithAnHonestError) {
   EXPECT_LT(rms / sd, 1.3);
   // Why the jackknife: bins correlated over 1/gamma = 17 bins make the fit's own error too small.
   EXPECT_LT(rms_fit, 0.7 * sd);
+  // A true exponential has no onset: the late fit finds the same rate (it uses 3/4 of the data).
+  EXPECT_NEAR(late / ok, gamma, 3 * 1.5 * sd / std::sqrt(double(ok)) + 0.01 * gamma);
 }
 
 TEST(StepRelaxation, SingleStepAndBadInput) {

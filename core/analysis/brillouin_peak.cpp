@@ -11,6 +11,8 @@
 namespace shaker::analysis {
 namespace {
 
+constexpr double kMinPeakBins = 4.0;  ///< a resolved peak lies >= 4 frequency bins above 0
+
 /// Running mean of c over +-m bins (shorter at the ends).
 std::vector<double> running_mean(const std::vector<double>& c, std::size_t m) {
   const std::size_t n = c.size();
@@ -175,7 +177,9 @@ BrillouinPeak brillouin_peak(std::span<const std::complex<double>> rho_k, std::s
   const double width = double(hi - lo) * d_omega;
   const Eigen::Vector3d start(sm[top] * width * width, coarse, width);
   const OscillatorFit full = fit_oscillator(out.omega_grid, c, lo, hi, start);
-  if (!full.ok) return out;
+  // A peak fewer than 4 bins from omega = 0 (fewer than 4 sound periods in the series) is not
+  // resolved: the Hann window spreads each line over +-2 bins.
+  if (!full.ok || full.p(1) < kMinPeakBins * d_omega) return out;
   out.found = true;
   out.omega = full.p(1);
   out.width = full.p(2);

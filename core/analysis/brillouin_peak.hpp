@@ -54,7 +54,9 @@ struct BrillouinPeakOptions {
 };
 
 struct BrillouinPeak {
-  bool found = false;  ///< a fitted peak in the full spectrum and every leave-one-group-out one
+  /// a fitted peak in the full spectrum and every leave-one-group-out one, at least 4 bins
+  /// (4 sound periods in the series) above omega = 0
+  bool found = false;
   double omega = 0.0;  ///< omega_B = omega_0 of the fit (1/tau0)
   double width = 0.0;  ///< Gamma of the fit (1/tau0)
   double omega_error = 0.0;       ///< sqrt(jackknife^2 + resolution^2) (1/tau0)

@@ -88,6 +88,21 @@ StepRelaxationFit fit_step_relaxation(std::span<const double> t,
   out.rate_error = std::sqrt(f * vr);
   out.jump_error = std::sqrt(f * vj);
   out.ok = std::isfinite(out.rate_error) && out.rate_error > 0;
+  // The late rate: the same fit after the onset (t >= t_0 + 0.25/gamma).
+  std::vector<double> tl, yl, sl;
+  for (std::size_t j = 0; j < nb; ++j)
+    if (t[j] >= t.front() + 0.25 * tau) {
+      tl.push_back(t[j]);
+      yl.push_back(out.signal[j]);
+      sl.push_back(sigma[j]);
+    }
+  if (tl.size() >= 6) {
+    const RelaxationFit late = fit_exponential(tl, yl, sl);
+    if (usable(late, window)) {
+      out.rate_late = 1.0 / late.p[2];
+      out.chi2_per_dof_late = late.chi2_per_dof();
+    }
+  }
   return out;
 }
 

@@ -16,6 +16,12 @@
 /// Those errors treat the bins as independent, but the noise of one realization is correlated
 /// over 1/gamma, so the error of gamma is a delete-a-group jackknife over the realization
 /// pairs (the fit repeated without each group).
+///
+/// The response is not exactly one exponential: T_xy follows the plates through T_z, so D(t)
+/// starts with a short onset (chi2/dof 1.7-7 over the whole window with 128 pairs). The same
+/// law fitted only after t_0 + 0.25/gamma describes the rest to within the errors and gives
+/// the late (slowest) rate `rate_late`, 15-30 % higher; the difference is a systematic of any
+/// one-rate description (sound_analysis.hpp propagates it into c_0).
 
 #include <cstddef>
 #include <span>
@@ -31,6 +37,8 @@ struct StepRelaxationFit {
   double rate_error_fit = 0.0;  ///< error from the fit covariance (bins taken as independent)
   double jump = 0.0, jump_error = 0.0;  ///< D_inf: half the difference of the final T
   double chi2_per_dof = 0.0;
+  double rate_late = 0.0;  ///< the fit after t_0 + 0.25/gamma (0 if it failed)
+  double chi2_per_dof_late = 0.0;
   std::size_t realizations = 0, groups = 0;
   RelaxationFit fit;                           ///< of the ensemble-mean D(t)
   std::vector<double> t, signal, signal_error;  ///< mean D(t) and its standard error

@@ -135,6 +135,13 @@ SoundResult analyse_sound(const SoundRuns& runs, const SoundOptions& options) {
   if (out.relaxation && out.relaxation->ok && fk.size() >= 3) {
     out.model = analysis::fit_sound_dispersion(fk, fc, fe, out.relaxation->rate,
                                                out.relaxation->rate_error);
+    if (out.model->ok && out.relaxation->rate_late > 0) {
+      out.model_late = analysis::fit_sound_dispersion(fk, fc, fe, out.relaxation->rate_late, 0.0);
+      if (out.model_late->ok) {
+        out.c_0_systematic = std::abs(out.model_late->c_0 - out.model->c_0);
+        out.c_inf_systematic = std::abs(out.model_late->c_inf - out.model->c_inf);
+      }
+    }
     if (out.model->ok) {
       const double k_max = 1.1 * *std::max_element(out.k.begin(), out.k.end());
       for (int i = 0; i <= 200; ++i) {
@@ -183,6 +190,8 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
          {"rate_error_fit_independent_bins", json_number(f.rate_error_fit)},
          {"jump", measured(f.jump, f.jump_error)},
          {"chi2_per_dof", json_number(f.chi2_per_dof)},
+         {"rate_late", json_number(f.rate_late)},
+         {"chi2_per_dof_late", json_number(f.chi2_per_dof_late)},
          {"runs", {runs.step_up->path, runs.step_down->path}}};
     if (f.ok) j["gamma"] = measured(f.rate, f.rate_error);
   }
@@ -208,8 +217,11 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
       // dispersive range, c_0^2 > 2 sigma (else sqrt and its linear error mean nothing).
       j["c_0_squared_model"] = measured(m.c_0_squared, m.c_0_squared_error);
       if (m.c_0_determined) {
+        // error: statistical (fit and sigma_gamma); systematic: the shift with the late rate.
         j["c_0_model"] = measured(m.c_0, m.c_0_error);
+        j["c_0_model"]["systematic"] = json_number(r.c_0_systematic);
         j["c_0_model_over_A_omega"] = scaled(m.c_0, m.c_0_error, aw);
+        if (aw > 0) j["c_0_model_over_A_omega"]["systematic"] = json_number(r.c_0_systematic / aw);
         j["c_s"] = j["c_0_model"];
         j["c_s_over_A_omega"] = j["c_0_model_over_A_omega"];
       } else {
@@ -217,6 +229,7 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
                         "c(k) stays near c_inf; see c_0_squared_model and c_0_thermo";
       }
       j["c_inf"] = measured(m.c_inf, m.c_inf_error);
+      j["c_inf"]["systematic"] = json_number(r.c_inf_systematic);
       j["c_inf_over_A_omega"] = scaled(m.c_inf, m.c_inf_error, aw);
     }
   }
@@ -248,8 +261,9 @@ nlohmann::json to_json(const SoundResult& r, const SoundRuns& runs) {
   // part of the dispersion shows as a large pull, docs/analysis.md "Sound").
   j["c_s_vs_thermo_pull"] = nullptr;
   if (r.model && r.model->ok && r.model->c_0_determined && r.thermo && r.thermo->ok)
-    j["c_s_vs_thermo_pull"] = json_number((r.model->c_0 - r.thermo->c) /
-                                          std::hypot(r.model->c_0_error, r.thermo->c_error));
+    j["c_s_vs_thermo_pull"] =
+        json_number((r.model->c_0 - r.thermo->c) /
+                    std::hypot(std::hypot(r.model->c_0_error, r.c_0_systematic), r.thermo->c_error));
   return j;
 }
 

@@ -54,6 +54,10 @@ struct SoundResult {
   std::optional<analysis::StepRelaxationFit> relaxation;
   double step = 0.0;  ///< relative amplitude step a
   std::optional<analysis::SoundDispersionFit> model;
+  /// The model refitted with the late step rate (step_relaxation.hpp): |c_0(late) - c_0| is the
+  /// systematic error of the one-rate model's c_0 (and likewise for c_inf).
+  std::optional<analysis::SoundDispersionFit> model_late;
+  double c_0_systematic = 0.0, c_inf_systematic = 0.0;
   std::vector<double> model_k, model_c;  ///< the fitted curve c(k), k from 0 to 1.1 k_max
   std::optional<analysis::SteadySoundSpeed> thermo;
   double n_minus = 0.0, n_plus = 0.0;

@@ -162,14 +162,17 @@ SoundParams sound_params(Budget b) {
     case Budget::medium:
       return {0.5, 100, 8, 6, 2, 100};
     case Budget::paper:
-      return {0.2, 100, 8, 6, 2, 100};
+      // k <= 0.15 at L = 400: 40 shells, ~140 modes, about 13 % of the engine (the cost of a
+      // sample grows with modes x N, the engine's with N); the crossover is at k ~ 0.05-0.1.
+      return {0.15, 100, 8, 6, 2, 100};
   }
   throw std::logic_error("budget");
 }
 
-/// 1/gamma at A1, A2, A3 (rho = 0.5): measured from +-5 % steps at L = 40, K = 16-32
-/// (24, 9.3, 0.82 tau0; docs/analysis.md). Sets the steps' duration and sampling.
-constexpr double relaxation_times[3] = {24.0, 9.3, 0.82};
+/// 1/gamma at A1, A2, A3 (rho = 0.5): measured from +-5 % steps at L = 40 with 128 pairs
+/// (gamma = 0.0386, 0.122, 1.41 per tau0; docs/analysis.md "Sound"). Sets the steps' duration
+/// and sampling.
+constexpr double relaxation_times[3] = {26.0, 8.2, 0.71};
 constexpr double amplitude_step = 0.05;  // relative step a of A -> A(1 +- a)
 constexpr double density_step = 0.10;    // relative density step of rho (1 +- d)
 
