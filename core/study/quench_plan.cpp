@@ -27,14 +27,15 @@ constexpr double significance_per_realization[3][3] = {
 
 constexpr double h_seconds_per_sphere = 0.55e-6;  // one h(r) snapshot (bench_observers)
 
-/// Branch interval per initial amplitude (tau0): the lag at which the correlation between
-/// branches of one chain of the baseline h over [5, 15] sigma has fallen below 0.1 at L = 100
-/// (it is 0.45 after 10 tau0 at A1, 0.11 after 5 tau0 at A2, 0.16 after 1.3 tau0 at A3;
+/// Branch interval per initial amplitude (tau0): about twice the lag at which the correlation
+/// between branches of one chain of the baseline h over [5, 15] sigma has fallen below 0.1 at
+/// L = 100 (it is 0.45 after 10 tau0 at A1, 0.11 after 5 tau0 at A2, 0.16 after 1.3 tau0 at
+/// A3, and still 0.13 +- 0.03 after 10 tau0 at A2 over 1600 branches;
 /// `shaker bulk --L 100 --amplitude A --quench-to ... --set protocol.branch_interval=2 ...
 /// --realizations 400`, lag correlations of /ensemble/pair_correlation/wide/realization_summary
 /// along each chain). The slowest structure of these gases is that of their density field at
 /// the box scale, much slower than their collisions (30 tau0 at A1 are 32 collision times).
-constexpr double branch_interval_table[3] = {30.0, 10.0, 2.5};
+constexpr double branch_interval_table[3] = {40.0, 20.0, 4.0};
 /// Chain equilibration relative to the budget's: the temperature at A1 reaches its steady
 /// value within its noise only after ~200 tau0 from the lattice start, A2 within ~50, A3 ~10.
 constexpr double equilibration_factor[3] = {1.5, 0.75, 0.25};

@@ -121,8 +121,8 @@ std::vector<FrontBudget> front_budgets(Budget b) {
       return {{.L = 40, .chain_equilibrate = 50, .chains = 8, .cpu_seconds = 150, .z_target = 8,
                .k_min = 16, .k_max = 2000, .k_type_two = 16}};
     case Budget::medium:
-      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 2000,
-               .z_target = 8, .k_min = 32, .k_max = 4000, .k_type_two = 64}};
+      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 2400,
+               .z_target = 8, .k_min = 32, .k_max = 4000, .k_type_two = 48}};
     case Budget::paper:
       return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 4000,
                .z_target = 10, .k_min = 64, .k_max = 8000, .k_type_two = 128},
@@ -318,7 +318,9 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
                "protocol.branch_interval=" + num(f.branch_interval),
                "protocol.branch_chains=" + std::to_string(fb.chains),
                "observers.correlation_grid=\"fronts\"",
-               "observers.correlation_samples=" + std::to_string(p.corr_samples)});
+               // Two snapshots per time bin: the second, up to 0.05 t later, is partly
+               // decorrelated and costs far less than a realization.
+               "observers.correlation_samples=" + std::to_string(budget == Budget::tiny ? 1 : 2)});
           plan.runs.back().purpose = "fronts";
           plan.runs.back().expected_significance = f.expected_significance;
         }
@@ -333,8 +335,8 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
         add("relax_" + label(i) + "_" + label(f), "main",
             {"geometry.kind=bulk", "geometry.L=" + num(p.L),
              "driving.amplitude=" + num(amplitudes[i]), "driving.quench_to=" + num(amplitudes[f]),
-             "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(t),
-             "protocol.sample_interval=" + num(t / 200),
+             "protocol.equilibrate=" + num(chain_equilibration(front_budgets(budget).front(), i)),
+             "protocol.time=" + num(t), "protocol.sample_interval=" + num(t / 200),
              "protocol.realizations=" + std::to_string(p.k_quench),
              "protocol.branch_interval=" + num(branch_interval(i)),
              "protocol.branch_chains=4", "protocol.snapshots=" + array({0.0, 0.1 * t, t}),
