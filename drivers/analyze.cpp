@@ -14,7 +14,7 @@ std::function<int()> add_analyze_command(CLI::App& app) {
     std::vector<std::string> files;
     study::AnalyzeOptions o;
     std::vector<double> ve_window;
-    bool no_write = false, keep_offset = false;
+    bool no_write = false, keep_offset = false, json = false;
   };
   auto f = std::make_shared<Flags>();
   CLI::App* sub =
@@ -28,15 +28,34 @@ std::function<int()> add_analyze_command(CLI::App& app) {
   sub->add_option("--ve-window", f->ve_window, "Time window t1 t2 of the v_E fit (tau0)")
       ->expected(2);
   sub->add_option("--crossover", f->o.crossover,
-                  "Split of the short/long-time regimes (tau0; default automatic)");
+                  "Split of the short/long-time regimes (tau0; default: the temperature's "
+                  "relaxation time when its fit is good, else the split of least chi^2)")
+      ->check(CLI::Range(0.0, 1e9));
   sub->add_option("--r-min", f->o.extremum.r_min, "Extremum search beyond this r (sigma)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1e6));
+  sub->add_option("--n-sigma", f->o.extremum.n_sigma,
+                  "Significance of an extremum: |h_E| / its error from the realizations' scatter")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
+  sub->add_option("--curvature-sigma", f->o.extremum.curvature_sigma,
+                  "Significance of the fitted curvature's sign at an extremum")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
+  sub->add_option("--width-factor", f->o.extremum.width_factor,
+                  "Quadratic fit half window / the extremum's half width at half height")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 10.0));
   sub->add_option("--half-width", f->o.extremum.half_width,
-                  "Half width of the local quadratic fit (sigma)")
-      ->capture_default_str();
-  sub->add_option("--n-sigma", f->o.extremum.n_sigma, "Significance of an extremum")
-      ->capture_default_str();
-  sub->add_flag("--keep-offset", f->keep_offset, "Do not subtract the O(1/N) offset of h(r)");
+                  "Files without Delta h (no baseline): half width of the smoothing and "
+                  "quadratic fit (sigma)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.01, 1e6));
+  sub->add_flag("--keep-offset", f->keep_offset,
+                "Files without Delta h: do not subtract the O(1/N) offset of h(r)");
+  sub->add_flag("--json", f->json,
+                "The JSON is always printed on stdout (accepted for symmetry with the other "
+                "commands)");
   sub->add_option("--te-half-width", f->o.slit.te_half_width,
                   "Half width for the extrema of Delta P_wall (tau0)");
   sub->add_option("--te-n-sigma", f->o.slit.te_n_sigma,

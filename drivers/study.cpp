@@ -12,7 +12,7 @@ std::function<int()> add_study_command(CLI::App& app) {
   struct Flags {
     std::string kind, budget = "small", out, python = "/usr/bin/python3", scripts;
     int threads = 1;
-    bool json = false, quiet = false, no_figures = false, dry_run = false;
+    bool json = false, quiet = false, no_figures = false, dry_run = false, analyze_only = false;
   };
   auto f = std::make_shared<Flags>();
   CLI::App* sub =
@@ -31,6 +31,9 @@ std::function<int()> add_study_command(CLI::App& app) {
   sub->add_flag("--quiet,-q", f->quiet, "No progress messages");
   sub->add_flag("--no-figures", f->no_figures, "Skip the plot scripts");
   sub->add_flag("--dry-run", f->dry_run, "Print the plan and its estimated cost, run nothing");
+  sub->add_flag("--analyze-only", f->analyze_only,
+                "Run nothing: analyse the study's existing runs/*.h5 again (e.g. after `shaker "
+                "merge` added realizations), rewrite the headline and redraw the figures");
   sub->add_option("--python", f->python, "Python with matplotlib and h5py")->capture_default_str();
   sub->add_option("--scripts", f->scripts,
                   "Directory of plot_study.py (default: found from the executable)");
@@ -44,6 +47,7 @@ std::function<int()> add_study_command(CLI::App& app) {
     o.quiet = f->quiet;
     o.python = f->python;
     o.script_dir = f->scripts;
+    o.analyze_only = f->analyze_only;
     const nlohmann::json h = study::run_study(plan, o);
     if (f->json)
       std::cout << h.dump(2) << std::endl;

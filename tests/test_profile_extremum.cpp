@@ -194,3 +194,61 @@ TEST(ProfileExtremum, CorrelatedNoiseWidensTheErrors) {
   EXPECT_NEAR(xd.front().r, xc.front().r, 1e-9);  // same weights, same fit
   EXPECT_GT(xc.front().h_error, 1.5 * xd.front().h_error);
 }
+
+TEST(ProfileExtremum, BoxesCombineAcrossTheSmallBoxsRange) {
+  // A front planted in a small box (r <= 50, many realizations) and a large one (r <= 200,
+  // few): the combined record follows it past the small box's r_max at the speed planted.
+  PlantedFront f;
+  f.r0 = 4.0;
+  f.v = 5.0;
+  f.a = 2e-3;
+  auto box = [&](double r_max, const std::vector<double>& times, int K, double sigma0,
+                 std::uint64_t seed) {
+    const sa::WideBins w = sa::make_wide_bins(0.1, static_cast<std::size_t>(r_max / 0.1), 4.0, 0.05);
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g;
+    ss::CorrelationData c;
+    for (std::size_t j = 0; j < w.size(); ++j) {
+      c.wide_lower.push_back(w.lower(j));
+      c.wide_upper.push_back(w.upper(j));
+      c.wide_r.push_back(0.5 * (w.lower(j) + w.upper(j)));
+    }
+    const std::size_t n = w.size();
+    for (double t : times) {
+      std::vector<double> mean(n), err(n), cov(n * n, 0.0);
+      for (std::size_t j = 0; j < n; ++j) {
+        const double s = sigma0 / std::sqrt(c.wide_r[j] * (w.upper(j) - w.lower(j))) / std::sqrt(K);
+        mean[j] = f.value(c.wide_r[j], t) + s * g(rng);
+        err[j] = s;
+        cov[j * n + j] = s * s;
+      }
+      c.t.push_back(t);
+      c.delta.push_back(mean);
+      c.delta_error.push_back(err);
+      c.delta_covariance.push_back(cov);
+    }
+    return c;
+  };
+  std::vector<double> t_small, t_large;
+  for (int i = 0; i < 24; ++i) t_large.push_back(1.0 * std::pow(10.0, i / 20.0) * 2.0);  // 2..30
+  for (double t : t_large)
+    if (f.r_e(t) < 45) t_small.push_back(t);
+  const ss::CorrelationData small = box(50, t_small, 2000, 0.003, 3);
+  const ss::CorrelationData large = box(200, t_large, 60, 0.003 / 4, 4);  // 16x the pairs per bin
+  const ss::CorrelationData c = ss::combine_boxes(small, 50.0, large);
+  ASSERT_EQ(c.t, large.t);
+  ASSERT_FALSE(c.wide_r.empty());
+  // The seam: small-box bins up to a shared edge at most 50, large-box bins from there on.
+  double seam = 0;
+  for (std::size_t j = 0; j + 1 < c.wide_r.size(); ++j) {
+    EXPECT_EQ(c.wide_upper[j], c.wide_lower[j + 1]) << "contiguous bins";
+    if (c.wide_upper[j] <= 50.0) seam = c.wide_upper[j];
+  }
+  EXPECT_GT(seam, 40.0);
+  EXPECT_GT(c.wide_upper.back(), 150.0);
+  const ss::ExtremumTrack e = ss::track_front(c, {}, true);
+  ASSERT_GE(e.size(), 18u);
+  EXPECT_GT(e.r.back(), 100.0) << "followed beyond the small box";
+  const ss::PropagationResult p = ss::analyse_propagation(e);
+  EXPECT_NEAR(p.v_e, f.v, 3 * p.v_e_error + 0.03 * f.v) << p.v_e << " +- " << p.v_e_error;
+}

@@ -106,8 +106,12 @@ std::optional<Measured> window_mean(const Series& s, double t0, double t1) {
 /// check, the collapse and the Brownian reference; arrays under `prefix` in /analysis.
 nlohmann::json analyse_correlation(const RunData& run, const CorrelationData& corr,
                                    const AnalyzeOptions& o, const RunData* ri, const RunData* rf,
-                                   Arrays& arr, const std::string& prefix) {
-  const RelaxationResult t_rel = analyse_relaxation(run.temperature);
+                                   const RunData& relaxation_run, Arrays& arr,
+                                   const std::string& prefix) {
+  // The regimes split where the temperature has relaxed: its 1/e time from the longest run of
+  // this quench among the files (a fronts run stops soon after the front's exit, often before
+  // T has relaxed; the study's relaxation run follows it for several relaxation times).
+  const RelaxationResult t_rel = analyse_relaxation(relaxation_run.temperature);
   const double crossover_from_t = t_rel.ok ? t_rel.time : 0.0;
   // The rightmost significant extremum of either sign (r_E of the definition, kept as
   // "rightmost"), and the fronts of maxima and of minima (track_front): the front analysed
@@ -139,6 +143,7 @@ nlohmann::json analyse_correlation(const RunData& run, const CorrelationData& co
   c["fronts"]["maximum"]["propagation"] = propagation(maxima);
   c["fronts"]["minimum"]["propagation"] = propagation(minima);
   c["crossover_from_temperature"] = t_rel.ok ? json_number(t_rel.time) : nlohmann::json(nullptr);
+  c["crossover_from_run"] = relaxation_run.path;
   const std::string g0 = prefix + "correlation/";
   arr.add(g0 + "t", e.t, "tau0");
   arr.add(g0 + "r_E", e.r, "sigma");
@@ -261,6 +266,17 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
   std::map<std::string, nlohmann::json> per_file;
   std::map<std::string, Arrays> arrays;
 
+  // The run of the same quench (amplitudes, density, geometry) with the longest production.
+  auto longest_run = [&](const RunData& r) -> const RunData& {
+    const RunData* best = &r;
+    for (const auto& x : runs)
+      if (x->is_quench() && x->scene.geometry == r.scene.geometry && same_density(x->scene, r.scene) &&
+          x->scene.driving.amplitude == r.scene.driving.amplitude &&
+          x->final_amplitude() == r.final_amplitude() && !x->temperature.empty() &&
+          x->scene.protocol.time > best->scene.protocol.time)
+        best = x.get();
+    return *best;
+  };
   auto reference = [&](double a, const Scene& scene, bool s0, bool d) -> const RunData* {
     if (const RunData* r = find_reference(runs, a, scene, s0, d)) return r;
     return find_reference(pool, a, scene, s0, d);
@@ -289,7 +305,8 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
       if (!run->correlation.empty() && run->scene.geometry == Geometry::bulk) {
         const RunData* ri = reference(run->scene.driving.amplitude, run->scene, true, false);
         const RunData* rf = reference(run->final_amplitude(), run->scene, true, true);
-        j["correlation"] = analyse_correlation(*run, run->correlation, o, ri, rf, arr, "");
+        j["correlation"] =
+            analyse_correlation(*run, run->correlation, o, ri, rf, longest_run(*run), arr, "");
       }
     }
     per_file[run->path] = j;
@@ -316,7 +333,8 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
                         {"A_F", key.second},
                         {"files", {small.path, large.path}},
                         {"r_split", r_split}};
-    j["correlation"] = analyse_correlation(large, c, o, ri, rf, arrays[large.path], "combined/");
+    j["correlation"] =
+        analyse_correlation(large, c, o, ri, rf, longest_run(large), arrays[large.path], "combined/");
     per_file[large.path]["combined_fronts"] = j;
     out["combined_fronts"].push_back(j);
   }

@@ -671,16 +671,22 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
                                 {"quench", s.driving.quench_amplitude.has_value()},
                                 {"realizations", s.protocol.realizations}});
   }
-  std::ofstream(dir / "study.json") << manifest.dump(2) << "\n";
+  if (!options.analyze_only) std::ofstream(dir / "study.json") << manifest.dump(2) << "\n";
 
   std::vector<std::string> main, refs;
   for (std::size_t i = 0; i < plan.runs.size(); ++i) {
     const StudyRun& r = plan.runs[i];
     if (!options.quiet)
       std::fprintf(stderr, "shaker study: [%zu/%zu] %s\n", i + 1, plan.runs.size(), r.name.c_str());
-    RunOptions ro;
-    ro.overwrite = true;
-    run_scene(r.scene, ro);
+    if (options.analyze_only) {
+      if (!fs::exists(r.scene.output))
+        throw std::runtime_error("--analyze-only: run output '" + r.scene.output +
+                                 "' is missing (run the study without --analyze-only first)");
+    } else {
+      RunOptions ro;
+      ro.overwrite = true;
+      run_scene(r.scene, ro);
+    }
     (r.role == "main" ? main : refs).push_back(r.scene.output);
   }
   AnalyzeOptions ao;

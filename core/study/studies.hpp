@@ -70,6 +70,7 @@ std::string describe_cost(const StudyPlan& plan);
 struct StudyOptions {
   bool figures = true;
   bool quiet = false;
+  bool analyze_only = false;  ///< run nothing; every run's output must exist already
   std::string python = "/usr/bin/python3";
   std::string script_dir;  ///< holds plot_study.py; empty: found from the executable
 };
