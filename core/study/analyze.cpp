@@ -111,8 +111,10 @@ nlohmann::json analyse_correlation(const RunData& run, const CorrelationData& co
   // The regimes split where the temperature has relaxed: its 1/e time from the longest run of
   // this quench among the files (a fronts run stops soon after the front's exit, often before
   // T has relaxed; the study's relaxation run follows it for several relaxation times).
-  const RelaxationResult t_rel = analyse_relaxation(relaxation_run.temperature);
-  const double crossover_from_t = t_rel.ok ? t_rel.time : 0.0;
+  // The data's 1/e time, not a fitted law's: after a heating quench T(t) is sigmoidal and
+  // neither law fits it well (their chi^2/nu reach 10^2-10^3), while the time by which T has
+  // covered 1 - 1/e of its jump is what "while T relaxes" means.
+  const double crossover_from_t = relaxation_time_from_data(relaxation_run.temperature);
   // The rightmost significant extremum of either sign (r_E of the definition, kept as
   // "rightmost"), and the fronts of maxima and of minima (track_front): the front analysed
   // is the one seen at more times (ties: the more significant).
@@ -142,7 +144,8 @@ nlohmann::json analyse_correlation(const RunData& run, const CorrelationData& co
   c["fronts"] = {{"maximum", to_json(maxima)}, {"minimum", to_json(minima)}};
   c["fronts"]["maximum"]["propagation"] = propagation(maxima);
   c["fronts"]["minimum"]["propagation"] = propagation(minima);
-  c["crossover_from_temperature"] = t_rel.ok ? json_number(t_rel.time) : nlohmann::json(nullptr);
+  c["crossover_from_temperature"] =
+      crossover_from_t > 0 ? json_number(crossover_from_t) : nlohmann::json(nullptr);
   c["crossover_from_run"] = relaxation_run.path;
   const std::string g0 = prefix + "correlation/";
   arr.add(g0 + "t", e.t, "tau0");

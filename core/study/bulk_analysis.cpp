@@ -20,8 +20,27 @@ double relaxation_time(const analysis::RelaxationFit& fit, double* error) {
   return f * fit.p[2];
 }
 
+double relaxation_time_from_data(const Series& s) {
+  const std::size_t n = s.t.size();
+  if (n < 10) return 0.0;
+  const std::size_t tail = std::max<std::size_t>(2, n / 5);
+  double end = 0, first_half = 0, second_half = 0;
+  for (std::size_t i = n - tail; i < n; ++i) {
+    end += s.value[i] / tail;
+    (i < n - tail / 2 ? first_half : second_half) += s.value[i];
+  }
+  first_half /= double(tail - tail / 2);
+  second_half /= double(tail / 2);
+  const double jump = s.value.front() - end;
+  if (!(std::abs(jump) > 0) || std::abs(second_half - first_half) > 0.1 * std::abs(jump)) return 0.0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (std::abs(s.value[i] - end) <= std::abs(jump) / std::exp(1.0)) return s.t[i];
+  return 0.0;
+}
+
 RelaxationResult analyse_relaxation(const Series& s, double t_min) {
   RelaxationResult out;
+  out.time_from_data = relaxation_time_from_data(s);
   std::vector<double> t, y, e;
   const bool has_err = s.error.size() == s.t.size();
   for (std::size_t i = 0; i < s.t.size(); ++i) {
@@ -445,6 +464,8 @@ nlohmann::json to_json(const RelaxationResult& r) {
   j["model"] = r.model;
   j["relaxation_time"] = {{"value", json_number(r.time)}, {"error", json_number(r.time_error)}};
   j["error_scale"] = json_number(r.error_scale);
+  j["relaxation_time_from_data"] =
+      r.time_from_data > 0 ? json_number(r.time_from_data) : nlohmann::json(nullptr);
   j["final_value"] = {{"value", json_number(r.y_inf)}, {"error", json_number(r.y_inf_error)}};
   j["delta_aic"] = json_number(r.choice.delta_aic);
   auto fit = [](const analysis::RelaxationFit& f) {

@@ -29,7 +29,13 @@ struct RelaxationResult {
   double time = 0.0, time_error = 0.0;    ///< t_rel (tau0)
   double y_inf = 0.0, y_inf_error = 0.0;  ///< fitted final value
   double error_scale = 1.0;  ///< max(1, sqrt(chi^2/nu)) applied to the errors above
+  /// The data's own 1/e time, free of any law: the first time |Y - Y_end| <= |Y_0 - Y_end| / e,
+  /// Y_0 the first point and Y_end the mean of the last fifth (0 when the series has not
+  /// settled: its last fifth still drifts by more than a tenth of the jump).
+  double time_from_data = 0.0;
 };
+/// The data's 1/e time of a relaxing series (see RelaxationResult::time_from_data).
+double relaxation_time_from_data(const Series& s);
 /// 1/e time of a fitted relaxation law and its error.
 double relaxation_time(const analysis::RelaxationFit& fit, double* error = nullptr);
 /// Fits both laws to s over t >= t_min; `ok` false when there are fewer than 6 points, the
@@ -92,7 +98,8 @@ struct PropagationResult {
   std::vector<Regime> regimes;
 };
 /// v_E over [ve_t_min, ve_t_max] (all points when the window holds fewer than 2); regimes
-/// split at `crossover` (> 0), else at `relaxation_time` (> 0: the temperature's 1/e time,
+/// split at `crossover` (> 0), else at `relaxation_time` (> 0: the temperature's 1/e time from
+/// the data,
 /// the short regime while T relaxes, the long one at constant T), else at the split of least
 /// chi^2 (>= 6 points). A split that leaves fewer than 3 points on a side gives the single
 /// regime "all". Each regime has its own v_E, alpha and beta.

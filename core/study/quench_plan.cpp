@@ -16,14 +16,21 @@ namespace {
 /// fronts grid with wide bins (significance at K realizations / sqrt(K); 400 realizations of
 /// each quench, `shaker bulk --L 100 --amplitude A_I --quench-to A_F --set
 /// observers.correlation_grid=fronts --set protocol.branch_interval=10 --realizations 400`):
-/// A1 -> A3 11.6 / 20, A2 -> A3 10.9 / 20 at r_E ~ 22; the moderate quenches A1 <-> A2 carry
-/// a front of 1/3 of that (1600 realizations: see docs/analysis.md); the strong coolings from
-/// A3 develop box-scale density changes rather than a front (type II).
+/// A1 -> A3 11.6 / 20, A2 -> A3 10.9 / 20 at r_E ~ 22; the medium study (two snapshots per
+/// time bin): A1 -> A2 12.7 / sqrt(1583) at r_E = 24.6, A2 -> A1 10.0 / sqrt(1583) at 26,
+/// A2 -> A3 7.6 / sqrt(189) at 23; the strong coolings from A3 develop box-scale density
+/// changes rather than a front (type II, a guess).
 constexpr double significance_per_realization[3][3] = {
     // to:  A1     A2     A3
-    {0.0, 0.19, 0.58},   // from A1
-    {0.19, 0.0, 0.55},   // from A2
+    {0.0, 0.32, 0.58},   // from A1
+    {0.25, 0.0, 0.55},   // from A2
     {0.30, 0.30, 0.0}};  // from A3
+
+/// The temperature's 1/e time after each quench at L = 100 (relaxation_time_from_data of the
+/// medium study's relaxation runs, `shaker study bulk-quench --budget medium`): a heating
+/// front is watched for both its regimes only if the box holds it for about twice this.
+constexpr double temperature_relaxation[3][3] = {
+    {0.0, 13.1, 2.34}, {11.8, 0.0, 2.14}, {1.75, 1.23, 0.0}};
 
 constexpr double h_seconds_per_sphere = 0.55e-6;  // one h(r) snapshot (bench_observers)
 
@@ -103,6 +110,16 @@ std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, do
     p.from = from;
     p.to = to;
     p.L = b.L;
+    // A heating front should stay in the box until T has relaxed (both regimes): where it
+    // would leave before 1.8 x the temperature's 1/e time, a box twice as large (budgets with
+    // one box; the paper budget's L = 400 box holds every front).
+    if (b.grow_for_heating && to > from) {
+      FrontRunPlan q = p;
+      q.time = 1.0;
+      q.branch_interval = 1.0;
+      if (observe::front_exit_time(scene_of(q, 1)) < 1.8 * temperature_relaxation[from][to])
+        p.L = 2 * b.L;
+    }
     p.time = 1.0;
     p.branch_interval = 1.0;
     const Scene probe = scene_of(p, 1);

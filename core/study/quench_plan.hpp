@@ -37,6 +37,8 @@ struct FrontBudget {
   int k_min = 8, k_max = 4000;   ///< realizations per fronts run
   int k_type_two = 0;            ///< realizations of a type II fronts run (0: k_min)
   double tail = 1.1;             ///< production = tail x the front's exit time
+  /// Twice the box for a heating quench whose front would leave before T has relaxed.
+  bool grow_for_heating = true;
 };
 
 struct FrontRunPlan {

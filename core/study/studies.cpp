@@ -122,12 +122,15 @@ std::vector<FrontBudget> front_budgets(Budget b) {
                .k_min = 16, .k_max = 2000, .k_type_two = 16}};
     case Budget::medium:
       return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 2400,
-               .z_target = 8, .k_min = 32, .k_max = 4000, .k_type_two = 48}};
+               .z_target = 10, .k_min = 32, .k_max = 4000, .k_type_two = 48}};
     case Budget::paper:
       return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 4000,
-               .z_target = 10, .k_min = 64, .k_max = 8000, .k_type_two = 128},
+               .z_target = 10, .k_min = 64, .k_max = 8000, .k_type_two = 128,
+               .grow_for_heating = false},
               {.L = 400, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 60000,
-               .z_target = 10, .k_min = 16, .k_max = 2000, .k_type_two = 16}};
+               .z_target = 10, .k_min = 16, .k_max = 2000, .k_type_two = 16,
+               .grow_for_heating = false}};
+      // (both boxes at their own size: L = 400 holds the long regime of every heating front)
   }
   throw std::logic_error("budget");
 }
