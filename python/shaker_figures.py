@@ -13,6 +13,7 @@ import json
 import os
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import h5py  # noqa: E402
@@ -203,6 +204,17 @@ def snapshots(run, stem, max_points=200000):
     return save(fig, stem)
 
 
+def _log_r_axis(ax, r):
+    """A log r axis labelled at 5, 10, 20, 50, ... sigma (plain numbers, not powers of ten)."""
+    ax.set_xscale("log")
+    ticks = [x for x in (2, 5, 10, 20, 50, 100, 200, 500, 1000)
+             if len(r) and r.min() * 0.95 <= x <= r.max() * 1.05]
+    if ticks:
+        ax.set_xticks(ticks)
+        ax.set_xticklabels([str(x) for x in ticks])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+
+
 def _front_marks(run):
     """(t, r_E) of the front the analysis followed, by time."""
     a = run.analysis_arrays
@@ -245,30 +257,44 @@ def correlation_series(run, stem, r_min=1.0, curves=8):
         w = run.wide
         times = w["t"]
         n = len(times)
-        pick = sorted(set(np.unique(np.round(np.geomspace(1, n, min(curves, n))).astype(int) - 1)))
         marks = _front_marks(run)
+        # The front's own times where it has them (spread in log t), else any times.
+        on_front = [i for i in range(n) if float(times[i]) in marks]
+        pool = on_front if len(on_front) >= 3 else list(range(n))
+        k = min(curves, len(pool))
+        pick = sorted(set(pool[int(round(j))] for j in np.linspace(0, len(pool) - 1, k))) if k else []
+        sel = w["r"] >= 5.0
+        lo, hi = 0.0, 0.0
         for j, i in enumerate(pick):
             c = cmap(j / max(1, len(pick) - 1))
-            d, e = w["delta"][i], w["error"][i]
-            axes[1].plot(w["r"], d, color=c, lw=0.9, label="t = %.3g τ0" % times[i])
-            axes[1].fill_between(w["r"], d - e, d + e, color=c, alpha=0.18, lw=0)
+            d, e = w["delta"][i][sel], w["error"][i][sel]
+            axes[1].plot(w["r"][sel], d, color=c, lw=0.9, label="t = %.3g τ0" % times[i])
+            axes[1].fill_between(w["r"][sel], d - e, d + e, color=c, alpha=0.18, lw=0)
+            far = w["r"][sel] >= 8.0
+            if far.any():
+                lo, hi = min(lo, (d - e)[far].min()), max(hi, (d + e)[far].max())
             m = marks.get(float(times[i]))
             if m:
                 axes[1].plot([m[0]], [m[1]], "o", color=c, ms=5, mec="k", mew=0.5)
+        if hi > lo:
+            pad = 0.15 * (hi - lo)
+            axes[1].set_ylim(lo - pad, hi + pad)
         axes[1].axhline(0, color="0.5", lw=0.5)
-        axes[1].set_xscale("log")
-        axes[1].set_ylabel("Δh(r, t) = h(r, t) − h_I(r)  (dots: front r_E)")
+        _log_r_axis(axes[1], w["r"][sel])
+        axes[1].set_ylabel("Δh(r, t) = h(r, t) − h_I(r)")
         front = run.analysis.get("correlation", {}).get("front")
         if not marks:
             axes[1].text(0.02, 0.95, "no significant front extremum", transform=axes[1].transAxes,
                          fontsize=8, va="top", color="0.3")
         elif front:
-            axes[1].text(0.02, 0.95, "front followed: %s of Δh" % front, transform=axes[1].transAxes,
-                         fontsize=8, va="top", color="0.3")
+            axes[1].text(0.02, 0.95, "dots: r_E of the front (%s of Δh); y range set by r ≥ 8σ" % front,
+                         transform=axes[1].transAxes, fontsize=8, va="top", color="0.3")
     for ax in axes:
         ax.set_xlabel("r / σ")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="lower right" if ax is axes[1] else "upper right")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7, loc="upper right")
+    if axes[1].get_legend_handles_labels()[0]:
+        axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.suptitle("Pair correlations after the quench %s (L = %g σ, %d realizations)" %
                  (run.label, run.lx, run.analysis.get("realizations", 0) or 0), fontsize=10)
     return save(fig, stem)
@@ -295,7 +321,7 @@ def extremum_scaling(runs, stem):
             drawn = True
         if "brownian/t" in a and len(a["brownian/t"]) > 0:
             bt, rd, hd = a["brownian/t"], a["brownian/r_d"], np.abs(a["brownian/h_d_at_r_d"])
-            ok = (rd > 0) & (hd > 0)
+            ok = (rd >= 2.0) & (hd > 0)  # the diffusive law means nothing below a couple of σ
             axes[0].plot(bt[ok] * r.a_f * r.omega, rd[ok], "--", color=c, lw=0.8, label=r.label + " (Brownian)")
             axes[1].plot(rd[ok], hd[ok], "--", color=c, lw=0.8, label=r.label + " (Brownian)")
     for ax in axes:

@@ -101,6 +101,27 @@ std::optional<Measured> window_mean(const Series& s, double t0, double t1) {
   return Measured{sum / n, std::sqrt(sum_e2) / n};
 }
 
+/// Whether the front of maxima leads that of minima: at the times both are seen, the one
+/// further out more often; with no common time the one further out on average. A front seen
+/// at fewer than 3 times leads only if the other is seen less still. The leading front is
+/// the one the rightmost extremum follows while both are in the box (after a heating quench
+/// a bump at ~v_T + s r_c ahead of a dip at about the speed of sound; after cooling the
+/// reverse); the trailing one, often seen at more times, is reported beside it.
+bool maxima_lead(const ExtremumTrack& maxima, const ExtremumTrack& minima) {
+  const bool max_ok = maxima.size() >= 3, min_ok = minima.size() >= 3;
+  if (max_ok != min_ok) return max_ok;
+  if (!max_ok) return maxima.size() >= minima.size();
+  int ahead = 0, behind = 0;
+  for (std::size_t i = 0; i < maxima.size(); ++i)
+    for (std::size_t j = 0; j < minima.size(); ++j)
+      if (maxima.t[i] == minima.t[j]) (maxima.r[i] > minima.r[j] ? ahead : behind)++;
+  if (ahead != behind) return ahead > behind;
+  double rmax = 0, rmin = 0;
+  for (double r : maxima.r) rmax += r / maxima.size();
+  for (double r : minima.r) rmin += r / minima.size();
+  return rmax >= rmin;
+}
+
 /// The front analysis of one h(r, t) record (one run's, or several boxes' combined): the
 /// rightmost extremum, the fronts of maxima and minima, propagation, regimes, the mechanism
 /// check, the collapse and the Brownian reference; arrays under `prefix` in /analysis.
@@ -117,16 +138,11 @@ nlohmann::json analyse_correlation(const RunData& run, const CorrelationData& co
   const double crossover_from_t = relaxation_time_from_data(relaxation_run.temperature);
   // The rightmost significant extremum of either sign (r_E of the definition, kept as
   // "rightmost"), and the fronts of maxima and of minima (track_front): the front analysed
-  // is the one seen at more times (ties: the more significant).
+  // is the leading one (maxima_lead).
   const ExtremumTrack any = track_extremum(corr, o.extremum);
   const ExtremumTrack maxima = track_front(corr, o.extremum, true);
   const ExtremumTrack minima = track_front(corr, o.extremum, false);
-  auto weight = [](const ExtremumTrack& x) {
-    double s = 0;
-    for (double v : x.significance) s += v;
-    return std::make_pair(x.size(), s);
-  };
-  const bool max_leads = weight(maxima) >= weight(minima);
+  const bool max_leads = maxima_lead(maxima, minima);
   const ExtremumTrack& e = max_leads ? maxima : minima;
   auto propagation = [&](const ExtremumTrack& x) {
     const PropagationResult p =

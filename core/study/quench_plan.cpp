@@ -63,8 +63,12 @@ double chain_equilibration(const FrontBudget& b, int from) {
 
 bool is_type_one(int from, int to) { return to > from || (from == 1 && to == 0); }
 
-double front_significance_per_realization(int from, int to, double L) {
-  return significance_per_realization[from][to] * (L / 100.0);
+double front_significance_per_realization(int from, int to, double /*L*/) {
+  // Measured the same at r = L/4 in L = 100 and 200 (A2 -> A3: 0.55 and 0.57): a larger box
+  // has more pairs at a given r, but the front there is further out and weaker, and the
+  // noise of h(r) in a fluid is that of its collective density fluctuations, not of
+  // independent pair counts.
+  return significance_per_realization[from][to];
 }
 
 double estimate_cpu_seconds(const Scene& s) {

@@ -23,9 +23,8 @@ namespace shaker::study {
 bool is_type_one(int from, int to);
 
 /// Expected significance of the front's extremum at r = L/4 for ONE realization of the
-/// quench from -> to (amplitude indices) in a box of side L, from the measured table at
-/// L = 100 scaled as L (pair counts at r = L/4 grow as L^4 and the extremum falls as
-/// 1/r_E: beta ~ -1).
+/// quench from -> to (amplitude indices) in a box of side L: the measured table, the same at
+/// L = 100 and 200.
 double front_significance_per_realization(int from, int to, double L);
 
 struct FrontBudget {

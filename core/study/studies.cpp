@@ -121,7 +121,7 @@ std::vector<FrontBudget> front_budgets(Budget b) {
       return {{.L = 40, .chain_equilibrate = 50, .chains = 8, .cpu_seconds = 150, .z_target = 8,
                .k_min = 16, .k_max = 2000, .k_type_two = 16}};
     case Budget::medium:
-      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 2400,
+      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 3600,
                .z_target = 10, .k_min = 32, .k_max = 4000, .k_type_two = 48}};
     case Budget::paper:
       return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 4000,
