@@ -10,6 +10,11 @@ find_path(VORO_INCLUDE voro++.hh PATH_SUFFIXES voro++ REQUIRED)
 target_include_directories(shaker_core SYSTEM PUBLIC ${VORO_INCLUDE})
 target_link_libraries(shaker_core PUBLIC ${VORO_LIB})
 target_compile_definitions(shaker_core PRIVATE SHAKER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(SHAKER_HAVE_MPI)
+  # Only core/run/ranks.cpp includes <mpi.h>; everything else sees ranks.hpp.
+  target_link_libraries(shaker_core PUBLIC MPI::MPI_C)
+  target_compile_definitions(shaker_core PRIVATE SHAKER_HAVE_MPI=1)
+endif()
 
 # The event-driven engines are built without straight-line (SLP) vectorisation. GCC 12 packs
 # pairs of a record's fields (x and y, vx and vy, the plan's times) into 16-byte vector loads

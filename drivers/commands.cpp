@@ -1,7 +1,10 @@
 #include "drivers/commands.hpp"
 
+#include <cstdio>
 #include <utility>
 #include <vector>
+
+#include "core/run/ranks.hpp"
 
 namespace shaker {
 
@@ -22,8 +25,16 @@ void register_commands(CLI::App& app) {
 }
 
 int run_commands(CLI::App&) {
-  for (auto& [sub, run] : commands)
-    if (sub->parsed()) return run();
+  for (auto& [sub, run] : commands) {
+    if (!sub->parsed()) continue;
+    // In an MPI job a study shares its runs' realizations over the ranks; the other commands
+    // read or write files on one process: rank 0 runs them, the other ranks wait.
+    if (ranks::distributed() && sub->get_name() != "study") {
+      if (!ranks::root()) return 0;
+      std::fprintf(stderr, "shaker %s: runs on MPI rank 0 alone\n", sub->get_name().c_str());
+    }
+    return run();
+  }
   return 0;
 }
 

@@ -2,11 +2,13 @@
 /// physics lives in core/.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <memory>
 #include <iostream>
 #include <unistd.h>
 
 #include "core/io/h5md_reader.hpp"
 #include "core/run/protocol.hpp"
+#include "core/run/ranks.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "drivers/commands.hpp"
 
@@ -27,6 +29,7 @@ struct CommonFlags {
   std::optional<std::int64_t> n;
   std::optional<int> realizations;
   int first_realization = 0;
+  std::string core_check = "load";
 
   void add_to(CLI::App& app) {
     app.add_option("--set", sets, "Override any scene field: key=value (e.g. driving.omega=40)");
@@ -46,6 +49,12 @@ struct CommonFlags {
     app.add_option("--realizations", realizations, "Independent realizations (protocol.realizations)");
     app.add_option("--first-realization", first_realization,
                    "Stream of the first realization (more realizations later, for shaker merge)");
+    app.add_option("--core-check", core_check,
+                   "How a single system's engine threads are capped: load (at the cores other "
+                   "work leaves idle, and the affinity mask and cgroup quota), limits (those two "
+                   "only) or off")
+        ->check(CLI::IsMember({"load", "limits", "off"}))
+        ->capture_default_str();
     app.add_option("--restitution", restitution, "Restitution for pair, plate and wall contacts");
     app.add_option("--density", density, "Area density N/(Lx Ly) (particles.density)");
     app.add_option("--N", n, "Number of spheres (particles.N)");
@@ -88,7 +97,12 @@ int execute(const Scene& scene, const CommonFlags& f) {
   opt.verbose = !f.quiet && !f.json;
   if (f.domains) opt.domains = *f.domains;
   opt.first_realization = f.first_realization;
+  opt.warnings = !f.quiet;
+  opt.core_check = f.core_check == "off"      ? CoreCheck::off
+                   : f.core_check == "limits" ? CoreCheck::limits
+                                              : CoreCheck::load;
   const nlohmann::json summary = run_scene(scene, opt);
+  if (!ranks::root()) return 0;  // rank 0 reports for the whole MPI job
   if (f.json) {
     std::cout << summary.dump(2) << std::endl;
   } else if (!f.quiet) {
@@ -104,6 +118,16 @@ int execute(const Scene& scene, const CommonFlags& f) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // In an MPI job (mpirun -np R shaker run|bulk|slit|study ...) the ranks share the
+  // realizations and rank 0 writes the output and reports (docs/cluster.md).
+  std::unique_ptr<ranks::Session> mpi;
+  try {
+    mpi = std::make_unique<ranks::Session>(&argc, &argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shaker: error: %s\n", e.what());
+    return 1;
+  }
+  const bool root = ranks::root();
   CLI::App app{"shaker: event-driven and soft-sphere simulations of vibrated quasi-2D granular layers"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "shaker 0.1.0");
@@ -128,6 +152,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
+    if (!root) return e.get_exit_code();
     return app.exit(e);
   }
 
@@ -162,10 +187,11 @@ int main(int argc, char** argv) {
     }
     return shaker::run_commands(app);
   } catch (const SceneError& e) {
-    std::fprintf(stderr, "shaker: error: %s\n", e.what());
+    // Every rank fails alike (same input, or rank 0's outcome shared); rank 0 says why.
+    if (root) std::fprintf(stderr, "shaker: error: %s\n", e.what());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "shaker: error: %s\n", e.what());
+    if (root) std::fprintf(stderr, "shaker: error: %s\n", e.what());
     return 1;
   }
 }

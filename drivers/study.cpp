@@ -3,6 +3,7 @@
 #include <iostream>
 #include <memory>
 
+#include "core/run/ranks.hpp"
 #include "core/study/studies.hpp"
 #include "drivers/commands.hpp"
 
@@ -11,7 +12,7 @@ namespace shaker {
 std::function<int()> add_study_command(CLI::App& app) {
   struct Flags {
     std::string kind, budget = "small", out, python = "/usr/bin/python3", scripts;
-    int threads = 1;
+    int threads = 1, ranks = 0;
     bool json = false, quiet = false, no_figures = false, dry_run = false, analyze_only = false;
   };
   auto f = std::make_shared<Flags>();
@@ -26,6 +27,10 @@ std::function<int()> add_study_command(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--threads", f->threads, "Threads (realizations run one per thread)")
       ->capture_default_str();
+  sub->add_option("--ranks", f->ranks,
+                  "MPI ranks to plan for (with --dry-run: the cost on a cluster job; under "
+                  "mpirun the job's own rank count is used)")
+      ->check(CLI::Range(1, 1 << 20));
   sub->add_option("--out,-o", f->out, "Output directory (runs/, figures/, *.json)")->required();
   sub->add_flag("--json", f->json, "Print the headline numbers with errors as JSON on stdout");
   sub->add_flag("--quiet,-q", f->quiet, "No progress messages");
@@ -38,9 +43,15 @@ std::function<int()> add_study_command(CLI::App& app) {
   sub->add_option("--scripts", f->scripts,
                   "Directory of plot_study.py (default: found from the executable)");
   return [f]() {
-    const study::StudyPlan plan = study::plan_study(
-        study::parse_study_kind(f->kind), study::parse_budget(f->budget), f->out, f->threads);
-    std::cerr << study::describe_cost(plan) << std::flush;
+    if (ranks::distributed() && f->ranks > 0 && f->ranks != ranks::size())
+      throw std::invalid_argument("--ranks " + std::to_string(f->ranks) + " under an MPI job of " +
+                                  std::to_string(ranks::size()) + " ranks: leave --ranks out");
+    const int r = ranks::distributed() ? ranks::size() : std::max(1, f->ranks);
+    const study::StudyPlan plan = study::plan_study(study::parse_study_kind(f->kind),
+                                                    study::parse_budget(f->budget), f->out,
+                                                    f->threads, r);
+    const bool root = ranks::root();
+    if (root) std::cerr << study::describe_cost(plan) << std::flush;
     if (f->dry_run) return 0;
     study::StudyOptions o;
     o.figures = !f->no_figures;
@@ -49,6 +60,7 @@ std::function<int()> add_study_command(CLI::App& app) {
     o.script_dir = f->scripts;
     o.analyze_only = f->analyze_only;
     const nlohmann::json h = study::run_study(plan, o);
+    if (!root) return 0;
     if (f->json)
       std::cout << h.dump(2) << std::endl;
     else if (!f->quiet)

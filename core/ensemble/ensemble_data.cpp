@@ -1,5 +1,7 @@
 #include "core/ensemble/ensemble_data.hpp"
 
+#include <cstdint>
+#include <cstring>
 #include <functional>
 #include <numeric>
 #include <stdexcept>
@@ -102,6 +104,94 @@ void EnsembleData::combine(const EnsembleData& other) {
       a.shape[0] += b.shape[0];
     }
   }
+}
+
+namespace {
+
+constexpr char pack_magic[4] = {'S', 'H', 'E', '1'};
+
+template <class T>
+void put(std::vector<char>& out, const T& v) {
+  const std::size_t at = out.size();
+  out.resize(at + sizeof(T));
+  std::memcpy(out.data() + at, &v, sizeof(T));
+}
+
+void put_string(std::vector<char>& out, const std::string& s) {
+  put<std::uint64_t>(out, s.size());
+  out.insert(out.end(), s.begin(), s.end());
+}
+
+struct Reader {
+  std::span<const char> bytes;
+  std::size_t at = 0;
+  void need(std::size_t n) const {
+    if (n > bytes.size() - at)
+      throw std::invalid_argument("packed ensemble record: truncated at byte " + std::to_string(at));
+  }
+  template <class T>
+  T get() {
+    need(sizeof(T));
+    T v;
+    std::memcpy(&v, bytes.data() + at, sizeof(T));
+    at += sizeof(T);
+    return v;
+  }
+  std::string get_string() {
+    const auto n = get<std::uint64_t>();
+    need(n);
+    std::string s(bytes.data() + at, n);
+    at += n;
+    return s;
+  }
+};
+
+}  // namespace
+
+std::vector<char> EnsembleData::pack() const {
+  std::vector<char> out(4);
+  std::memcpy(out.data(), pack_magic, 4);
+  put<std::uint64_t>(out, arrays_.size());
+  for (const auto& [path, a] : arrays_) {
+    put_string(out, path);
+    put<std::uint8_t>(out, a.combine == Combine::sum ? 0 : 1);
+    put_string(out, a.unit);
+    put<std::uint64_t>(out, a.shape.size());
+    for (std::size_t d : a.shape) put<std::uint64_t>(out, d);
+    put<std::uint64_t>(out, a.data.size());
+    const std::size_t at = out.size(), bytes = a.data.size() * sizeof(double);
+    out.resize(at + bytes);
+    if (bytes) std::memcpy(out.data() + at, a.data.data(), bytes);
+  }
+  return out;
+}
+
+EnsembleData EnsembleData::unpack(std::span<const char> bytes) {
+  Reader r{bytes};
+  r.need(4);
+  if (std::memcmp(bytes.data(), pack_magic, 4) != 0)
+    throw std::invalid_argument("packed ensemble record: bad magic");
+  r.at = 4;
+  EnsembleData out;
+  const auto n = r.get<std::uint64_t>();
+  for (std::uint64_t k = 0; k < n; ++k) {
+    const std::string path = r.get_string();
+    EnsembleArray a;
+    a.combine = r.get<std::uint8_t>() == 0 ? Combine::sum : Combine::concatenate;
+    a.unit = r.get_string();
+    const auto rank = r.get<std::uint64_t>();
+    r.need(rank * sizeof(std::uint64_t));
+    for (std::uint64_t d = 0; d < rank; ++d) a.shape.push_back(r.get<std::uint64_t>());
+    const auto count = r.get<std::uint64_t>();
+    if (count > (bytes.size() - r.at) / sizeof(double))
+      throw std::invalid_argument("packed ensemble record: truncated data of '" + path + "'");
+    a.data.resize(count);
+    std::memcpy(a.data.data(), bytes.data() + r.at, count * sizeof(double));
+    r.at += count * sizeof(double);
+    out.arrays_.emplace(path, std::move(a));
+  }
+  if (r.at != bytes.size()) throw std::invalid_argument("packed ensemble record: trailing bytes");
+  return out;
 }
 
 const EnsembleArray& EnsembleData::at(const std::string& path) const {

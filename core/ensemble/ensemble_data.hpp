@@ -62,6 +62,12 @@ class EnsembleData {
   const std::map<std::string, EnsembleArray>& arrays() const { return arrays_; }
   bool empty() const { return arrays_.empty(); }
 
+  /// The arrays as bytes and back (MPI messages between ranks, docs/cluster.md): exact, so
+  /// unpack(pack()) combines bit for bit as the original. unpack throws std::invalid_argument
+  /// on bytes that pack did not write.
+  std::vector<char> pack() const;
+  static EnsembleData unpack(std::span<const char> bytes);
+
   /// Writes every array to /ensemble/<path> with attributes combine and unit.
   void write(io::H5mdWriter& writer) const;
   /// Reads every dataset under /ensemble that carries a combine attribute (files written

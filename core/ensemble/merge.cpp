@@ -1,6 +1,10 @@
 #include "core/ensemble/merge.hpp"
 
+#include <glob.h>
+
+#include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <set>
 
@@ -37,9 +41,77 @@ void check_mergeable(const Scene& a, const Scene& b, const std::string& name_a,
                        "' = " + value + " is set only in '" + name_b + "'");
 }
 
+namespace {
+
+/// (seed, first stream) of a run file, for ordering; files without them sort last (merge_runs
+/// then says what is wrong with them).
+std::pair<double, double> first_realization_of(const std::string& path) {
+  try {
+    io::H5mdReader r(path);
+    if (r.exists("/ensemble/realizations/seed") && r.exists("/ensemble/realizations/stream")) {
+      const auto seed = r.read_doubles("/ensemble/realizations/seed");
+      const auto stream = r.read_doubles("/ensemble/realizations/stream");
+      if (!seed.empty() && !stream.empty()) return {seed.front(), stream.front()};
+    }
+  } catch (const std::exception&) {
+  }
+  return {std::numeric_limits<double>::infinity(), 0.0};
+}
+
+}  // namespace
+
+std::vector<std::string> expand_merge_inputs(const std::vector<std::string>& arguments,
+                                             const std::string& output) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> out;
+  auto is_output = [&](const fs::path& p) {
+    std::error_code ec;
+    return fs::exists(output, ec) && fs::equivalent(p, output, ec);
+  };
+  auto add_sorted = [&](std::vector<std::string> found) {
+    std::vector<std::pair<std::pair<double, double>, std::string>> keyed;
+    for (auto& f : found) keyed.emplace_back(first_realization_of(f), std::move(f));
+    std::stable_sort(keyed.begin(), keyed.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (auto& [key, f] : keyed) out.push_back(std::move(f));
+  };
+  for (const std::string& arg : arguments) {
+    std::error_code ec;
+    if (fs::is_directory(arg, ec)) {
+      std::vector<std::string> found;
+      for (const auto& e : fs::directory_iterator(arg, ec))
+        if (e.is_regular_file(ec) && e.path().extension() == ".h5" && !is_output(e.path()))
+          found.push_back(e.path().string());
+      std::sort(found.begin(), found.end());
+      if (found.empty())
+        throw MergeError("shaker merge: directory '" + arg + "' holds no .h5 file to merge");
+      add_sorted(std::move(found));
+    } else if (arg.find_first_of("*?[") != std::string::npos && !fs::exists(arg, ec)) {
+      glob_t g{};
+      const int rc = ::glob(arg.c_str(), 0, nullptr, &g);
+      std::vector<std::string> found;
+      if (rc == 0)
+        for (std::size_t i = 0; i < g.gl_pathc; ++i) {
+          const std::string f = g.gl_pathv[i];
+          if (f.size() >= 4 && f.compare(f.size() - 4, 4, ".tmp") == 0) continue;
+          if (fs::is_regular_file(f, ec) && !is_output(f)) found.push_back(f);
+        }
+      globfree(&g);
+      if (found.empty()) throw MergeError("shaker merge: no file matches '" + arg + "'");
+      add_sorted(std::move(found));
+    } else {
+      if (!fs::exists(arg, ec)) throw MergeError("shaker merge: input '" + arg + "' does not exist");
+      out.push_back(arg);
+    }
+  }
+  return out;
+}
+
 nlohmann::json merge_runs(const std::vector<std::string>& inputs, const std::string& output,
                           bool overwrite) {
-  if (inputs.size() < 2) throw MergeError("shaker merge needs at least two input files");
+  if (inputs.size() < 2)
+    throw MergeError("shaker merge needs at least two input files (got " +
+                     std::to_string(inputs.size()) + ")");
   namespace fs = std::filesystem;
   for (const auto& in : inputs) {
     std::error_code ec;

@@ -37,6 +37,15 @@ bool merge_may_differ(const std::string& flat_key);
 void check_mergeable(const Scene& a, const Scene& b, const std::string& name_a,
                      const std::string& name_b);
 
+/// The input files of `shaker merge` from its arguments: a file as it is; a directory, its
+/// *.h5 files; a glob pattern (with * ? or [...], as a job array's `parts/part-*.h5`, quoted
+/// against the shell or not), the files it matches. The files a directory or pattern gives
+/// are ordered by (run.seed, first stream) read from each, so parts 1, 2, ..., 10 merge in
+/// stream order whatever their names; `output` and unfinished `.tmp` files are left out.
+/// Throws MergeError naming an argument that is neither a file nor matches any.
+std::vector<std::string> expand_merge_inputs(const std::vector<std::string>& arguments,
+                                             const std::string& output);
+
 /// Merges `inputs` (at least 2) into `output`; returns the summary JSON of the merged ensemble
 /// (also stored as the root attribute summary_json). Refuses an existing output unless
 /// `overwrite`; an output equal to an input is refused.

@@ -1,10 +1,10 @@
 #include "core/pedmd/parallel_engine.hpp"
 
-#include <omp.h>
 #include <time.h>
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -34,11 +34,14 @@ int strips_that_fit(const Scene& s, int wanted, int halo) {
 }  // namespace
 
 struct ParallelEventDrivenEngine::ThreadClock {
-  alignas(64) double run = 0, wait = 0, check = 0, rerun = 0, sync = 0, rebalance = 0;
+  alignas(64) double run = 0, wait = 0, check = 0, rerun = 0, sync = 0, rebalance = 0, renumber = 0;
   double run_cpu = 0;  ///< CPU time of this thread in the run phase (robust on a shared machine)
 };
 
 namespace {
+double wall_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 double thread_cpu_seconds() {
   timespec ts;
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
@@ -69,11 +72,11 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
     domains_[d] = std::make_unique<Domain>(scene, phase, origin_, d, n);
     domains_[d]->set_ids(&id_);
   }
-#pragma omp parallel for num_threads(threads_) schedule(static, 1)
-  for (int d = 0; d < D; ++d) {
+  team_ = std::make_unique<WorkerTeam>(threads_);
+  for_each_domain([&](int d) {
     domains_[d]->load(initial, now_, partition_.column_roles(d));
     domains_[d]->set_event_log(options.event_log);
-  }
+  });
   owner_.resize(n);
   const CellGrid& g = domains_[0]->grid();
   for (std::uint32_t i = 0; i < n; ++i)
@@ -98,12 +101,33 @@ void ParallelEventDrivenEngine::advance_to(double t_abs) {
   advance_within(t_abs);
 }
 
+void ParallelEventDrivenEngine::for_each_domain(const std::function<void(int)>& f) {
+  const int D = static_cast<int>(domains_.size());
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  team_->run([&](int tid, int nt) {
+    for (int d = tid; d < D; d += nt) {
+      try {
+        f(d);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+      }
+    }
+  });
+  if (error) std::rethrow_exception(error);
+}
+
 void ParallelEventDrivenEngine::advance_within(double t_abs) {
+  const double start = wall_seconds();
+  struct AddWall {
+    double& total;
+    double start;
+    ~AddWall() { total += wall_seconds() - start; }
+  } add_wall{wall_s_, start};
   if (now_ > rebase_interval) {
     const double delta = now_;
-    const int D = static_cast<int>(domains_.size());
-#pragma omp parallel for num_threads(threads_) schedule(static, 1)
-    for (int d = 0; d < D; ++d) domains_[d]->rebase(delta);
+    for_each_domain([&](int d) { domains_[d]->rebase(delta); });
     origin_ += delta;
     now_ = 0.0;
   }
@@ -116,9 +140,7 @@ void ParallelEventDrivenEngine::advance_within(double t_abs) {
     std::mutex error_mutex;
     std::atomic<bool> error_flag{false};
     stuck_ = 0;
-#pragma omp parallel num_threads(threads_)
-    {
-      const int tid = omp_get_thread_num(), nt = omp_get_num_threads();
+    team_->run([&](int tid, int nt) {
       auto guarded = [&](auto&& f) {
         try {
           f();
@@ -129,7 +151,7 @@ void ParallelEventDrivenEngine::advance_within(double t_abs) {
         }
       };
       window_loop(tid, nt, t_stop, guarded, error_flag);
-    }
+    });
     if (error) std::rethrow_exception(error);
   }
   now_ = t_stop;
@@ -140,6 +162,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
                                             std::atomic<bool>& error_flag) {
   const int D = static_cast<int>(domains_.size());
   ThreadClock& clk = clocks_[tid];
+  Barrier& barrier = team_->barrier();
   auto mine = [&](auto&& f) {
     for (int d = tid; d < D; d += nt) f(d);
   };
@@ -147,7 +170,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
   // gather) and writing one's own halo (apply).
   for (;;) {
     const double T_end = window_end_;
-    const double w0 = omp_get_wtime(), c0 = thread_cpu_seconds();
+    const double w0 = wall_seconds(), c0 = thread_cpu_seconds();
     mine([&](int d) {
       guarded([&] {
         domains_[d]->begin_window();
@@ -155,11 +178,11 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
         domains_[d]->finish_window();
       });
     });
-    const double w1 = omp_get_wtime();
+    const double w1 = wall_seconds();
     clk.run += w1 - w0;
     clk.run_cpu += thread_cpu_seconds() - c0;
-#pragma omp barrier
-    const double w2 = omp_get_wtime();
+    barrier.arrive_and_wait();
+    const double w2 = wall_seconds();
     clk.wait += w2 - w1;
     if (error_flag) break;
     // Exactness check, boundary d between domain d and its right neighbour. Every thread checks
@@ -170,13 +193,13 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
         t_commit = std::min(t_commit, first_disagreement(domains_[d]->zone_right(),
                                                          domains_[partition_.right(d)]->zone_left()));
     const bool failed = t_commit < T_end;
-    const double w3 = omp_get_wtime();
+    const double w3 = wall_seconds();
     clk.check += w3 - w2;
     if (failed) {
       // Roll back to the window start and re-run to the first disagreement (exact by the
       // argument in docs/parallel.md; deterministic, so the re-run repeats the first run there).
       // The barrier first: other threads may still be reading the zone logs a restore clears.
-#pragma omp barrier
+      barrier.arrive_and_wait();
       mine([&](int d) {
         guarded([&] {
           domains_[d]->restore();
@@ -185,40 +208,42 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
           domains_[d]->finish_window();
         });
       });
-#pragma omp barrier
+      barrier.arrive_and_wait();
       if (error_flag) break;
     }
-    const double w4 = omp_get_wtime();
+    const double w4 = wall_seconds();
     clk.rerun += w4 - w3;
     if (tid == 0) guarded([&] { decide_next_window(t_stop, t_commit, failed); });
     mine([&](int d) { gather_halo(d); });
-#pragma omp barrier
+    barrier.arrive_and_wait();
     mine([&](int d) { apply_halo(d); });
-    const double w5 = omp_get_wtime();
+    const double w5 = wall_seconds();
     clk.sync += w5 - w4;
     if (error_flag) break;
     if (rebalance_due_) {
-#pragma omp barrier
+      barrier.arrive_and_wait();
       mine([&](int d) { gather_columns(d, next_partition_); });
-#pragma omp barrier
+      barrier.arrive_and_wait();
       mine([&](int d) { prune_columns(d, next_partition_); });
-#pragma omp barrier
+      barrier.arrive_and_wait();
       if (tid == 0) {
         partition_ = next_partition_;
         rebalance_due_ = false;
         ++stats_.rebalances;
       }
-#pragma omp barrier
-      clk.rebalance += omp_get_wtime() - w5;
+      barrier.arrive_and_wait();
     }
+    const double w6 = wall_seconds();
+    clk.rebalance += w6 - w5;
     if (renumber_due_) {
-#pragma omp barrier
+      barrier.arrive_and_wait();
       if (tid == 0) plan_renumbering();
-#pragma omp barrier
+      barrier.arrive_and_wait();
       mine([&](int d) { domains_[d]->renumber(order_, new_of_old_); });
-#pragma omp barrier
+      barrier.arrive_and_wait();
       if (tid == 0) renumber_due_ = false;
-#pragma omp barrier
+      barrier.arrive_and_wait();
+      clk.renumber += wall_seconds() - w6;
     }
     if (window_start_ >= t_stop) break;
   }
@@ -466,9 +491,7 @@ void ParallelEventDrivenEngine::collect_collisional_stress(CollisionalStressBins
 }
 
 void ParallelEventDrivenEngine::set_amplitude(double amplitude) {
-  const int D = static_cast<int>(domains_.size());
-#pragma omp parallel for num_threads(threads_) schedule(static, 1)
-  for (int d = 0; d < D; ++d) domains_[d]->set_amplitude(amplitude, now_);
+  for_each_domain([&](int d) { domains_[d]->set_amplitude(amplitude, now_); });
 }
 
 double ParallelEventDrivenEngine::plate_phase() const {
@@ -509,6 +532,7 @@ const ParallelStats& ParallelEventDrivenEngine::stats() const {
     stats_cache_.work.adopted += w.adopted;
     stats_cache_.work.rerun_events += w.rerun_events;
   }
+  stats_cache_.barrier_sleeps = team_->sleeps();
   stats_cache_.thread_run_s.clear();
   stats_cache_.thread_wait_s.clear();
   for (const auto& c : clocks_) {
@@ -521,13 +545,25 @@ const ParallelStats& ParallelEventDrivenEngine::stats() const {
     stats_cache_.rerun_s += c.rerun;
     stats_cache_.sync_s += c.sync;
     stats_cache_.rebalance_s += c.rebalance;
+    stats_cache_.renumber_s += c.renumber;
   }
+  const ParallelStats& s = stats_cache_;
+  const double phases = s.run_s + s.imbalance_wait_s + s.check_s + s.rerun_s + s.sync_s +
+                        s.rebalance_s + s.renumber_s;
+  stats_cache_.wall_s = wall_s_;
+  stats_cache_.other_s = std::max(0.0, wall_s_ - phases / std::max<std::size_t>(1, clocks_.size()));
   return stats_cache_;
+}
+
+double ParallelStats::efficiency() const {
+  const double n = static_cast<double>(std::max<std::size_t>(1, thread_run_s.size()));
+  return wall_s > 0 ? run_cpu_s / (n * wall_s) : 1.0;
 }
 
 std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_stats() const {
   const ParallelStats& s = stats();
   const double ev = std::max<double>(1.0, static_cast<double>(s.work.events));
+  const double nt = static_cast<double>(std::max<std::size_t>(1, clocks_.size()));
   std::uint64_t stale = 0;
   for (const auto& d : domains_) stale += d->stale_events();
   return {{"stale_predictions", static_cast<double>(stale)},
@@ -543,13 +579,22 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
           {"imbalance_event_fraction", s.excess_events * domains() / ev},
           {"halo_refreshes", static_cast<double>(s.work.adopted)},
           {"last_imbalance", last_imbalance_},
-          {"seconds_run", s.run_s},
-          {"cpu_seconds_run", s.run_cpu_s},
-          {"seconds_imbalance_wait", s.imbalance_wait_s},
-          {"seconds_check", s.check_s},
-          {"seconds_rerun", s.rerun_s},
-          {"seconds_sync", s.sync_s},
-          {"seconds_rebalance", s.rebalance_s}};
+          // Wall-clock seconds of the engine and of each phase (means over the threads, which
+          // pass through every phase together): seconds_engine = seconds_run +
+          // seconds_imbalance_wait + seconds_check + seconds_rerun + seconds_sync +
+          // seconds_rebalance + seconds_renumber + seconds_other.
+          {"seconds_engine", s.wall_s},
+          {"seconds_run", s.run_s / nt},
+          {"seconds_imbalance_wait", s.imbalance_wait_s / nt},
+          {"seconds_check", s.check_s / nt},
+          {"seconds_rerun", s.rerun_s / nt},
+          {"seconds_sync", s.sync_s / nt},
+          {"seconds_rebalance", s.rebalance_s / nt},
+          {"seconds_renumber", s.renumber_s / nt},
+          {"seconds_other", s.other_s},
+          {"cpu_seconds_run", s.run_cpu_s},  // summed over threads
+          {"barrier_sleeps", static_cast<double>(s.barrier_sleeps)},
+          {"parallel_efficiency", s.efficiency()}};
 }
 
 std::unique_ptr<Engine> make_parallel_event_driven_engine(const Scene& scene, const ParticleSnapshot& initial,

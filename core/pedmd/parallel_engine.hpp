@@ -18,6 +18,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -26,6 +27,7 @@
 #include "core/engine/engine.hpp"
 #include "core/pedmd/domain.hpp"
 #include "core/pedmd/strip_partition.hpp"
+#include "core/pedmd/worker_team.hpp"
 #include "core/scene/scene.hpp"
 
 namespace shaker::pedmd {
@@ -45,13 +47,25 @@ struct ParallelOptions {
   bool event_log = false;          ///< keep every executed event (tests)
 };
 
-/// Where the time goes (seconds summed over threads) and what the scheme did.
+/// Where the time goes and what the scheme did. The phase times are summed over threads; each
+/// thread passes through every phase of every window (barriers between them), so their means
+/// over threads add up to the time inside the window loop, and with `other_s` (starting and
+/// stopping the team, clock rebases) to `wall_s`, the engine's wall-clock time in advance_to.
 struct ParallelStats {
   std::uint64_t windows = 0, failed_windows = 0, rebalances = 0, renumberings = 0;
+  /// Times a thread stopped spinning at a barrier and slept (its partner was late by more
+  /// than the spin time: imbalance, or a core lost to other work).
+  std::uint64_t barrier_sleeps = 0;
   /// Sum over windows of (events of the busiest strip - mean events per strip): the imbalance
   /// in events that the barrier after each window waits for.
   double excess_events = 0;
-  double run_s = 0, run_cpu_s = 0, imbalance_wait_s = 0, check_s = 0, rerun_s = 0, sync_s = 0, rebalance_s = 0;
+  double run_s = 0, run_cpu_s = 0, imbalance_wait_s = 0, check_s = 0, rerun_s = 0, sync_s = 0,
+         rebalance_s = 0, renumber_s = 0;
+  double wall_s = 0;   ///< wall-clock time in advance_to (not summed over threads)
+  double other_s = 0;  ///< wall_s minus the mean over threads of the phase times above
+  /// run_cpu_s / (threads x wall_s): the share of the threads' time spent executing events on
+  /// a core. Near 1 when the threads have their cores; low when they wait or are descheduled.
+  double efficiency() const;
   DomainWork work;  ///< summed over domains
   std::vector<double> thread_run_s, thread_wait_s;  ///< per thread: run phase, wait after it
 };
@@ -99,6 +113,8 @@ class ParallelEventDrivenEngine final : public Engine {
   void gather_columns(int d, const StripPartition& next);
   void prune_columns(int d, const StripPartition& next);
   void plan_renumbering();
+  /// f(d) for every domain, spread over the team (exceptions rethrown on the caller).
+  void for_each_domain(const std::function<void(int)>& f);
 
   Scene scene_;
   ParallelOptions options_;
@@ -139,6 +155,8 @@ class ParallelEventDrivenEngine final : public Engine {
   ParallelStats stats_;
   mutable ParallelStats stats_cache_;
   std::vector<ThreadClock> clocks_;
+  double wall_s_ = 0;  ///< wall-clock time in advance_within
+  std::unique_ptr<WorkerTeam> team_;
   Tally totals_;
   CollisionalStressBins* stress_ = nullptr;
 };

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <functional>
+#include <memory>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -16,7 +18,9 @@
 #include "core/ensemble/ensemble_data.hpp"
 #include "core/io/h5md_writer.hpp"
 #include "core/observe/observer.hpp"
+#include "core/run/ensemble_tasks.hpp"
 #include "core/run/progress.hpp"
+#include "core/run/ranks.hpp"
 #include "core/run/resources.hpp"
 #include "core/run/statistics.hpp"
 #include "core/scene/scene_toml.hpp"
@@ -26,12 +30,6 @@ namespace shaker {
 namespace {
 
 constexpr double overlap_tolerance = 1e-9;  // sigma; the validator's bound (issue: engine)
-
-struct RealizationResult {
-  ensemble::EnsembleData data;  ///< this realization's observer sums and run-record rows
-  int threads = 1, domains = 1;
-  std::vector<std::pair<std::string, double>> extra;
-};
 
 double plate_offset(const Scene& s, double amplitude, double phase, double t) {
   return amplitude * std::sin(s.driving.omega * t + phase);
@@ -247,9 +245,8 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
 /// run of streams f .. f + K - 1 replays the branch points before f, and merges stay exact.
 constexpr std::uint64_t chain_stream_base = std::uint64_t{1} << 40;
 
-template <class Done>
 void run_chain(const Scene& scene, const RunOptions& options, int chain, int first, int K,
-               io::H5mdWriter* writer, bool progress_on, Done&& done) {
+               io::H5mdWriter* writer, bool progress_on, const EmitResult& done) {
   const int C = scene.protocol.branch_chains;
   std::mt19937_64 rng(stream_seed(scene.seed, chain_stream_base + static_cast<std::uint64_t>(chain)));
   const double phase = scene.driving.phase
@@ -297,57 +294,71 @@ void run_chain(const Scene& scene, const RunOptions& options, int chain, int fir
   }
 }
 
-/// Combines realizations in index order as they finish (thread-count independent sums)
-/// without holding more than the out-of-order ones.
-class OrderedCombiner {
- public:
-  void submit(int k, RealizationResult&& r) {
-#pragma omp critical(shaker_combine)
-    {
-      if (k == 0) {
-        threads_ = r.threads;
-        domains_ = r.domains;
-        extra_ = r.extra;
-      }
-      pending_.emplace(k, std::move(r.data));
-      while (!pending_.empty() && pending_.begin()->first == next_) {
-        data_.combine(pending_.begin()->second);
-        pending_.erase(pending_.begin());
-        ++next_;
-      }
-    }
-  }
-  ensemble::EnsembleData& data() { return data_; }
-  int threads_ = 1, domains_ = 1;
-  std::vector<std::pair<std::string, double>> extra_;
-
- private:
-  std::map<int, ensemble::EnsembleData> pending_;
-  ensemble::EnsembleData data_;
-  int next_ = 0;
-};
-
 }  // namespace
 
-Parallelism choose_parallelism(const Scene& scene) {
+int ensemble_tasks(const Scene& scene) {
+  // Branched realizations run one chain per task: the chains are the parallel tasks.
+  return scene.protocol.branch_interval > 0
+             ? std::min(scene.protocol.realizations, scene.protocol.branch_chains)
+             : scene.protocol.realizations;
+}
+
+Parallelism choose_parallelism(const Scene& scene, const ParallelContext& ctx) {
   Parallelism p;
   const int threads = std::max(1, scene.threads);
-  // Branched realizations run one chain per thread: the chains are the parallel tasks.
-  const int K = scene.protocol.branch_interval > 0
-                    ? std::min(scene.protocol.realizations, scene.protocol.branch_chains)
-                    : scene.protocol.realizations;
+  const int tasks = ensemble_tasks(scene);
+  const int local = static_cast<int>(tasks_of_rank(tasks, ctx.rank, std::max(1, ctx.ranks)).size());
+  // Whole cores this process may use (affinity mask, cgroup quota), and of those the ones
+  // other work leaves idle when that was measured.
+  const int limit = ctx.cores > 0 ? std::max(1, static_cast<int>(std::floor(ctx.cores + 1e-9))) : threads;
+  char why[160] = "";
+  if (tasks > 1) {
+    // Several realizations (or chains): one per thread, each on the serial engine, whatever
+    // the rank and thread counts, so the output does not depend on them.
+    p.mode = local > 1 && threads > 1 ? "realizations" : "serial";
+    p.realization_threads = std::max(1, std::min({threads, local, limit}));
+    if (local == 0) {
+      p.mode = "idle";
+      std::snprintf(why, sizeof why, "rank %d of %d: no task (%d task%s for %d ranks)", ctx.rank,
+                    ctx.ranks, tasks, tasks == 1 ? "" : "s", ctx.ranks);
+    } else if (std::min(threads, local) > limit) {
+      std::snprintf(why, sizeof why, "run.threads = %d but this process may use %s", threads,
+                    ctx.limit_text.c_str());
+    }
+    if (p.realization_threads == 1 && p.mode == "realizations") p.mode = "serial";
+    p.note = why;
+    return p;
+  }
+  if (local == 0) {
+    p.mode = "idle";
+    std::snprintf(why, sizeof why, "rank %d of %d: no task (1 realization)", ctx.rank, ctx.ranks);
+    p.note = why;
+    return p;
+  }
   if (threads == 1) {
     p.mode = "serial";
-  } else if (K > 1) {
-    p.mode = "realizations";
-    p.realization_threads = std::min(threads, K);
-    p.engine_threads = 1;
   } else if (scene.engine == EngineKind::event_driven && scene.N < 4000) {
     // A small event-driven system is faster on one core: the strips' redundant halo work and
     // window barriers outweigh a second core below a few thousand spheres (docs/parallel.md:
     // 1.4x on 2 threads at N = 5000, halo-bound below).
     p.mode = "serial";
     p.note = "single small event-driven system (N < 4000): serial is faster than domains";
+  } else if (threads > limit) {
+    // Threads beyond the cores this process may use share cores: the engine's threads meet
+    // at a barrier every window, so each one that waits for a core stalls the others.
+    p.mode = limit > 1 ? "engine" : "serial";
+    p.engine_threads = limit;
+    std::snprintf(why, sizeof why, "run.threads = %d but this process may use %s", threads,
+                  ctx.limit_text.c_str());
+    p.note = why;
+  } else if (ctx.idle >= 0 && threads > ctx.idle + 0.5) {
+    const int usable = std::max(1, static_cast<int>(std::floor(ctx.idle + 0.5)));
+    p.mode = usable > 1 ? "engine" : "serial";
+    p.engine_threads = usable;
+    std::snprintf(why, sizeof why,
+                  "run.threads = %d but other work keeps %.1f of this process's %d cores busy",
+                  threads, std::max(0.0, ctx.cores - ctx.idle), limit);
+    p.note = why;
   } else {
     p.mode = "engine";
     p.engine_threads = threads;
@@ -356,78 +367,172 @@ Parallelism choose_parallelism(const Scene& scene) {
 }
 
 std::string Parallelism::describe() const {
+  std::string d;
   if (mode == "realizations")
-    return std::to_string(realization_threads) + " threads, one realization per thread";
-  if (mode == "engine") return std::to_string(engine_threads) + " threads inside the engine";
-  return note.empty() ? "one thread" : "one thread (" + note + ")";
+    d = std::to_string(realization_threads) + " threads, one realization per thread";
+  else if (mode == "engine")
+    d = std::to_string(engine_threads) + " threads inside the engine";
+  else if (mode == "idle")
+    d = "nothing to run here";
+  else
+    d = "one thread";
+  return note.empty() ? d : d + " (" + note + ")";
 }
 
+namespace {
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+/// Rank 0's outcome of a step every rank must agree on ("" = fine, else "<code>:<message>"),
+/// on every rank; elsewhere than rank 0 a failure is rethrown with rank 0's message (only rank
+/// 0 prints it), so all ranks end alike. Without MPI: rethrows on the spot.
+void agree(const std::function<void()>& step_on_root) {
+  std::string outcome;
+  std::exception_ptr failure;
+  if (ranks::root()) {
+    try {
+      step_on_root();
+    } catch (const SceneError& e) {
+      failure = std::current_exception();
+      outcome = std::string("2:") + e.what();
+    } catch (const std::exception& e) {
+      failure = std::current_exception();
+      outcome = std::string("1:") + e.what();
+    }
+  }
+  if (ranks::distributed()) outcome = ranks::broadcast_from_root(outcome);
+  if (failure) std::rethrow_exception(failure);
+  if (outcome.empty()) return;
+  if (outcome[0] == '2') throw SceneError(outcome.substr(2));
+  throw std::runtime_error(outcome.substr(2));
+}
+
+}  // namespace
+
 nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
+  const double t_start = now_seconds();
+  if (options.first_realization < 0) throw SceneError("first realization must be >= 0");
   // Open (and so check) the output before any work: an existing file is never overwritten
   // without --overwrite, and a failure late in a run must not cost the user their old data.
-  if (options.first_realization < 0) throw SceneError("first realization must be >= 0");
-  io::H5mdWriter writer(scene.output, options.overwrite, "shaker", "0.1.0");
-  writer.write_parameters(scene_to_toml(scene), scene_flatten(scene));
-  writer.write_box("all", {scene.Lx, scene.Ly, scene.Lz, scene.periodic_x(), true});
+  // In an MPI job rank 0 alone writes it; the others only compute.
+  std::unique_ptr<io::H5mdWriter> writer;
+  agree([&] {
+    writer = std::make_unique<io::H5mdWriter>(scene.output, options.overwrite, "shaker", "0.1.0");
+    writer->write_parameters(scene_to_toml(scene), scene_flatten(scene));
+    writer->write_box("all", {scene.Lx, scene.Ly, scene.Lz, scene.periodic_x(), true});
+  });
 
   // Parallelism: many realizations run one per thread (each a serial engine, stream k for
-  // realization k whatever the thread count, so results do not depend on it); a single
-  // realization gives its threads to the engine.
+  // realization k whatever the thread and rank counts, so results do not depend on them); a
+  // single realization gives its threads to the engine, as far as the cores allow.
   const int K = scene.protocol.realizations;
-  const Parallelism plan = choose_parallelism(scene);
-  if (options.verbose)
-    std::fprintf(stderr, "shaker: %d realization%s, %s\n", K, K > 1 ? "s" : "", plan.describe().c_str());
+  ParallelContext ctx;
+  ctx.ranks = ranks::size();
+  ctx.rank = ranks::rank();
+  if (options.core_check != CoreCheck::off) {
+    const CoreLimit limit = core_limit();
+    ctx.cores = limit.cores();
+    ctx.limit_text = limit.describe();
+  }
+  Parallelism plan = choose_parallelism(scene, ctx);
+  if (plan.mode == "engine" && options.core_check == CoreCheck::load) {
+    ctx.idle = idle_cores();
+    plan = choose_parallelism(scene, ctx);
+  }
+  if (ranks::root() && (options.verbose || (options.warnings && !plan.note.empty() &&
+                                            plan.note.find("run.threads") != std::string::npos))) {
+    std::string where;
+    if (ranks::distributed()) where = " on " + std::to_string(ranks::size()) + " MPI ranks";
+    std::fprintf(stderr, "shaker: %d realization%s%s, %s%s\n", K, K > 1 ? "s" : "", where.c_str(),
+                 ranks::distributed() ? "rank 0: " : "", plan.describe().c_str());
+  }
   OrderedCombiner combined;
-  std::exception_ptr failure;
   Scene engine_scene = scene;
   engine_scene.threads = plan.engine_threads;
   const bool branched = scene.protocol.branch_interval > 0;
-  const int tasks = branched ? std::min(K, scene.protocol.branch_chains) : K;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(plan.realization_threads)
-  for (int task = 0; task < tasks; ++task) {
-    try {
-      if (branched) {
-        // The chains holding streams first .. first + K - 1, in order of their first stream.
-        const int C = scene.protocol.branch_chains;
-        const int chain = (options.first_realization + task) % C;
-        run_chain(engine_scene, options, chain, options.first_realization, K,
-                  &writer, options.progress && task == 0,
-                  [&](int k, RealizationResult&& r) { combined.submit(k, std::move(r)); });
-      } else {
-        const int k = task;
-        Progress progress(options.progress && k == 0);
-        const auto stream = static_cast<std::uint64_t>(options.first_realization + k);
-        combined.submit(k, run_realization(engine_scene, options, stream,
-                                           k == 0 ? &writer : nullptr, progress));
-      }
-    } catch (...) {
-#pragma omp critical(shaker_failure)
-      if (!failure) failure = std::current_exception();
+  const int tasks = ensemble_tasks(scene);
+  io::H5mdWriter* const out = writer.get();  // rank 0 only (task 0 and so realization 0 run there)
+  const double t_sim = now_seconds(), cpu_sim = process_cpu_seconds();
+  run_ensemble_tasks(
+      tasks, K, plan.realization_threads,
+      [&](int task, const EmitResult& emit) {
+        if (branched) {
+          // The chains holding streams first .. first + K - 1, in order of their first stream.
+          const int C = scene.protocol.branch_chains;
+          const int chain = (options.first_realization + task) % C;
+          run_chain(engine_scene, options, chain, options.first_realization, K, out,
+                    options.progress && task == 0, emit);
+        } else {
+          const int k = task;
+          Progress progress(options.progress && k == 0);
+          const auto stream = static_cast<std::uint64_t>(options.first_realization + k);
+          emit(k, run_realization(engine_scene, options, stream, k == 0 ? out : nullptr, progress));
+        }
+      },
+      combined);
+  const double t_out = now_seconds(), cpu_out = process_cpu_seconds();
+
+  nlohmann::json j;
+  agree([&] {
+    // Combined in stream order (thread- and rank-count independent), then the ensemble results.
+    ensemble::EnsembleData& data = combined.data();
+    j = observe::write_ensemble_results(scene, data, *writer);
+    j["peak_memory_bytes"] = peak_memory_bytes();
+    j["threads"] = plan.realization_threads * combined.threads();
+    j["domains"] = combined.domains();
+    j["parallelism"] = plan.mode;
+    if (!plan.note.empty()) j["parallelism_note"] = plan.note;
+    j["mpi_ranks"] = ranks::size();
+    j["output"] = scene.output;
+    j["first_realization"] = options.first_realization;
+    for (const auto& [key, value] : combined.extra()) j[key] = value;
+    j["initial_states"] = branched ? "branched" : "independent";
+    // How well the threads were used: the engine's own measure when it ran in parallel, else
+    // the CPU time of this process over the realization threads' wall time.
+    double efficiency = -1;
+    if (j.contains("parallel_efficiency")) {
+      efficiency = j["parallel_efficiency"].get<double>();
+    } else if (plan.realization_threads > 1 && t_out > t_sim) {
+      efficiency = (cpu_out - cpu_sim) / (plan.realization_threads * (t_out - t_sim));
+      j["parallel_efficiency"] = efficiency;
     }
-  }
-  if (failure) std::rethrow_exception(failure);
-
-  // Combined in stream order (thread-count independent), then the ensemble results.
-  ensemble::EnsembleData& data = combined.data();
-  nlohmann::json j = observe::write_ensemble_results(scene, data, writer);
-  j["peak_memory_bytes"] = peak_memory_bytes();
-  j["threads"] = plan.realization_threads * combined.threads_;
-  j["domains"] = combined.domains_;
-  j["parallelism"] = plan.mode;
-  j["output"] = scene.output;
-  j["first_realization"] = options.first_realization;
-  for (const auto& [key, value] : combined.extra_) j[key] = value;
-  j["initial_states"] = branched ? "branched" : "independent";
-  const double max_overlap = j["max_overlap"].get<double>();
-
-  writer.set_attribute("/", "summary_json", j.dump());
-  const bool overlap_ok = scene.engine != EngineKind::event_driven || max_overlap <= overlap_tolerance;
-  writer.set_attribute("/", "validator", overlap_ok ? "passed" : "FAILED: overlap beyond 1e-9 sigma");
-  writer.finalize();
-  if (!overlap_ok)
-    throw std::runtime_error("overlap validator: pair overlap or plate/wall penetration of " +
-                             std::to_string(max_overlap) + " sigma exceeds 1e-9 sigma (output " +
-                             scene.output + " kept for inspection)");
+    const double t_end = now_seconds();
+    // The run's wall-clock time, in consecutive parts: wall = setup + simulation + output.
+    j["timing"] = {{"wall_seconds", t_end - t_start},
+                   {"setup_seconds", t_sim - t_start},
+                   {"simulation_seconds", t_out - t_sim},
+                   {"output_seconds", t_end - t_out}};
+    // Warned about only when measurable: a run of seconds is dominated by the spread of its
+    // few tasks' ends and by start-up.
+    if (options.warnings && efficiency >= 0 && efficiency < 0.5 && t_out - t_sim >= 10.0) {
+      const int used = plan.mode == "engine" ? combined.threads() : plan.realization_threads;
+      std::fprintf(stderr,
+                   "shaker: warning: parallel efficiency %.2f: the %d threads were busy %.0f %% of "
+                   "the time%s; other work shares these cores, and fewer threads (--threads) "
+                   "would be faster\n",
+                   efficiency, used, 100 * efficiency,
+                   j.contains("seconds_sync")
+                       ? (" (engine " + std::to_string(j["seconds_engine"].get<double>()) +
+                          " s: run " + std::to_string(j["seconds_run"].get<double>()) +
+                          " s, waiting at barriers and syncing the rest)")
+                             .c_str()
+                       : "");
+    }
+    const double max_overlap = j["max_overlap"].get<double>();
+    writer->set_attribute("/", "summary_json", j.dump());
+    const bool overlap_ok =
+        scene.engine != EngineKind::event_driven || max_overlap <= overlap_tolerance;
+    writer->set_attribute("/", "validator",
+                          overlap_ok ? "passed" : "FAILED: overlap beyond 1e-9 sigma");
+    writer->finalize();
+    if (!overlap_ok)
+      throw std::runtime_error("overlap validator: pair overlap or plate/wall penetration of " +
+                               std::to_string(max_overlap) + " sigma exceeds 1e-9 sigma (output " +
+                               scene.output + " kept for inspection)");
+  });
+  if (!ranks::root()) j = {{"rank", ranks::rank()}, {"mpi_ranks", ranks::size()}, {"parallelism", plan.mode}};
   return j;
 }
 

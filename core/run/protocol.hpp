@@ -18,6 +18,12 @@ namespace shaker {
 /// heap it replaced, or the linear-scan reference (all give the identical event sequence).
 enum class QueueKind { calendar, heap, reference };
 
+/// What decides how many of run.threads a single system's engine gets (docs/parallel.md,
+/// "Shared cores"): `limits` caps them at the cores this process may use (affinity mask,
+/// cgroup quota); `load` also at the cores other work leaves idle, measured for 0.2 s at the
+/// start (the command line's default); `off` takes run.threads as it is (benchmarks).
+enum class CoreCheck { off, limits, load };
+
 struct RunOptions {
   bool overwrite = false;
   bool progress = false;          ///< progress line on stderr
@@ -29,18 +35,37 @@ struct RunOptions {
   /// first_realization + k of scene.seed, so runs with disjoint stream ranges can be merged
   /// into one ensemble (`shaker merge`) that equals a single run over all of them.
   int first_realization = 0;
+  CoreCheck core_check = CoreCheck::limits;
+  /// Say on stderr when the threads are used otherwise than asked, and when the parallel
+  /// efficiency of the run falls below 0.5 (rank 0 only).
+  bool warnings = false;
 };
 
 /// How a run uses its threads (issue: parallel engine, "Choosing"): an ensemble runs one
 /// realization per thread; a single large system gives all threads to the engine.
 struct Parallelism {
-  std::string mode = "serial";  ///< "serial", "realizations" or "engine"
+  std::string mode = "serial";  ///< "serial", "realizations", "engine" or "idle" (an MPI rank
+                                ///< without a task)
   int realization_threads = 1;
   int engine_threads = 1;
   std::string note;             ///< why, when the choice differs from what was asked
   std::string describe() const;
 };
-Parallelism choose_parallelism(const Scene& scene);
+/// Where the run happens: this process's rank in an MPI job and the cores it may use.
+struct ParallelContext {
+  int ranks = 1, rank = 0;
+  double cores = 0;        ///< cores this process may use (CoreLimit); 0: as many as threads
+  std::string limit_text;  ///< what limits them, for the note ("1 core (affinity mask)")
+  double idle = -1;        ///< of those, idle ones measured at the start; < 0: not measured
+};
+/// Independent realizations, or the chains of branched ones: the tasks spread over threads
+/// and ranks (task t on rank t mod ranks).
+int ensemble_tasks(const Scene& scene);
+/// Several tasks run one per thread, each on one engine thread, on every rank alike (so the
+/// output never depends on the thread or rank count), capped at the cores this process may
+/// use; a single system gives the engine its threads unless they exceed those cores or, when
+/// measured, the idle ones: then fewer (the serial engine for one), and `note` says why.
+Parallelism choose_parallelism(const Scene& scene, const ParallelContext& context = {});
 
 /// The engine the scene asks for, started from `initial` with plate phase `phase`.
 std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& initial,

@@ -14,6 +14,7 @@
 #include <stdexcept>
 
 #include "core/run/protocol.hpp"
+#include "core/run/ranks.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "core/study/analyze.hpp"
 #include "core/study/quench_plan.hpp"
@@ -218,8 +219,15 @@ int shells_up_to(double L, double k_max) {
 
 }  // namespace
 
-StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads) {
+double StudyPlan::estimated_utilisation() const {
+  const double slots = static_cast<double>(std::max(1, ranks)) * std::max(1, threads);
+  return estimated_seconds > 0 ? estimated_cpu_seconds / (slots * estimated_seconds) : 1.0;
+}
+
+StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads,
+                     int ranks) {
   StudyPlan plan;
+  plan.ranks = std::max(1, ranks);
   plan.kind = kind;
   plan.budget = budget;
   plan.out_dir = out_dir;
@@ -422,7 +430,14 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
     const int tasks = s.protocol.branch_interval > 0
                           ? std::min(s.protocol.realizations, s.protocol.branch_chains)
                           : s.protocol.realizations;
-    parallel += cpu / std::max(1, std::min(plan.threads, tasks));
+    if (plan.ranks == 1) {
+      parallel += cpu / std::max(1, std::min(plan.threads, tasks));
+    } else {
+      // Task t on rank t mod R, each rank's tasks one per thread: the busiest rank's waves.
+      const int per_rank = (std::max(1, tasks) + plan.ranks - 1) / plan.ranks;
+      const int waves = (per_rank + plan.threads - 1) / plan.threads;
+      parallel += cpu / std::max(1, tasks) * waves;
+    }
   }
   plan.estimated_seconds = parallel;
   return plan;
@@ -442,8 +457,11 @@ std::string describe_cost(const StudyPlan& plan) {
     os << sec / 3600 << " h";
   else
     os << sec / 86400 << " days";
-  os << " of simulation on " << plan.threads << " thread" << (plan.threads > 1 ? "s" : "")
-     << " (+ analysis and figures)\n";
+  os << " of simulation on ";
+  if (plan.ranks > 1) os << plan.ranks << " MPI ranks x ";
+  os << plan.threads << " thread" << (plan.threads > 1 ? "s" : "") << " (+ analysis and figures)";
+  os << "; " << std::setprecision(1) << plan.estimated_cpu_seconds / 3600.0 << " thread-hours, "
+     << std::setprecision(0) << 100 * plan.estimated_utilisation() << " % of the threads busy\n";
   for (const auto& r : plan.runs) {
     const Scene& s = r.scene;
     os << "  " << r.name << " (" << r.role << "): " << to_string(s.geometry) << " " << s.Lx << " x "
@@ -650,6 +668,16 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
 }
 
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
+  if (!ranks::root()) {
+    // Another rank of an MPI job: its share of every run's realizations, nothing else.
+    if (options.analyze_only) return nlohmann::json::object();
+    for (const StudyRun& r : plan.runs) {
+      RunOptions ro;
+      ro.overwrite = true;
+      run_scene(r.scene, ro);
+    }
+    return nlohmann::json::object();
+  }
   const fs::path dir(plan.out_dir);
   fs::create_directories(dir / "runs");
   fs::create_directories(dir / "figures");

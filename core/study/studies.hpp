@@ -52,8 +52,16 @@ struct StudyPlan {
   std::vector<StudyRun> runs;
   double estimated_events = 0.0;
   double estimated_seconds = 0.0;  ///< at events_per_second_per_thread on `threads` threads
+                                   ///< of each of `ranks` MPI ranks
   double estimated_cpu_seconds = 0.0;  ///< thread-seconds, whatever the thread count
   int threads = 1;
+  /// MPI ranks (docs/cluster.md): each run's realizations (or chains) are spread over all
+  /// ranks' threads, task t on rank t mod ranks; a run with fewer tasks than ranks x threads
+  /// leaves the rest idle while it runs.
+  int ranks = 1;
+  /// estimated_cpu_seconds / (ranks x threads x estimated_seconds): the share of the job's
+  /// threads kept busy.
+  double estimated_utilisation() const;
 };
 
 /// Calibrated throughput of the event-driven engine on one core (events of every kind per
@@ -63,7 +71,8 @@ inline constexpr double events_per_second_per_thread = 2.0e6;
 /// amplitude A, rho = 0.5.
 double events_per_sphere_time(double amplitude);
 
-StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads);
+StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads,
+                     int ranks = 1);
 /// One line per run and the total: what the study will cost.
 std::string describe_cost(const StudyPlan& plan);
 
@@ -77,6 +86,8 @@ struct StudyOptions {
 
 /// Runs the plan, analyses, draws the figures; returns the headline JSON (also written to
 /// DIR/headline.json). Throws std::runtime_error when a run, the analysis or a plot fails.
+/// In an MPI job every rank calls it: each run's realizations are spread over the ranks, and
+/// rank 0 alone writes the runs, analyses and draws (elsewhere it returns an empty object).
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options);
 
 /// The headline numbers of a study from the output of analyze_files (see the list).

@@ -1,0 +1,72 @@
+#pragma once
+/// \file
+/// The tasks of an ensemble (realizations, or the chains of branched realizations), spread
+/// over the threads of this process and over the ranks of an MPI job, and their results
+/// combined in stream order (docs/cluster.md).
+///
+/// Task t runs on rank t mod R (R ranks; task 0, which writes the snapshots, on rank 0), on
+/// one of that rank's threads. Every realization's result is combined on rank 0 in index
+/// order k = 0, 1, 2, ... whichever rank and thread computed it and whenever it finished, so
+/// the sums, and the output file, are bit-identical to a one-process run's. Results stream
+/// to rank 0 as they finish (one message each: a realization's h(r, t) sums can be MBs and
+/// ensembles have thousands); rank 0 keeps only those that arrive before their predecessors.
+
+#include <functional>
+#include <map>
+#include <mutex>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/ensemble/ensemble_data.hpp"
+
+namespace shaker {
+
+/// One realization's contribution and the engine figures of the realization that ran it.
+struct RealizationResult {
+  ensemble::EnsembleData data;  ///< this realization's observer sums and run-record rows
+  int threads = 1, domains = 1;
+  std::vector<std::pair<std::string, double>> extra;
+};
+
+/// Bytes of (k, result) for an MPI message, and back (exact).
+std::vector<char> pack_result(int k, const RealizationResult& r);
+std::pair<int, RealizationResult> unpack_result(std::span<const char> bytes);
+
+/// Combines realizations in index order as they finish (thread-count independent sums)
+/// without holding more than the out-of-order ones. Thread-safe.
+class OrderedCombiner {
+ public:
+  void submit(int k, RealizationResult&& r);
+  /// Realizations combined so far (all of 0 .. combined() - 1).
+  int combined() const;
+  ensemble::EnsembleData& data() { return data_; }
+  int threads() const { return threads_; }
+  int domains() const { return domains_; }
+  const std::vector<std::pair<std::string, double>>& extra() const { return extra_; }
+
+ private:
+  mutable std::mutex mutex_;
+  std::map<int, ensemble::EnsembleData> pending_;
+  ensemble::EnsembleData data_;
+  int next_ = 0;
+  int threads_ = 1, domains_ = 1;
+  std::vector<std::pair<std::string, double>> extra_;
+};
+
+/// Hands one realization's result (index k) on.
+using EmitResult = std::function<void(int k, RealizationResult&&)>;
+
+/// Which of `tasks` tasks this rank runs (t mod size == rank).
+std::vector<int> tasks_of_rank(int tasks, int rank, int size);
+
+/// Runs this rank's tasks (run_task(t, emit) emits the realizations of task t) on `threads`
+/// threads; the `realizations` results of all ranks end in `combiner` on rank 0 (on other
+/// ranks it stays empty). A task that throws: in a one-process run the first exception is
+/// rethrown once every task has ended; in an MPI job the failing rank prints it and ends the
+/// job (ranks::abort_job), since the other ranks cannot finish the ensemble without it.
+void run_ensemble_tasks(int tasks, int realizations, int threads,
+                        const std::function<void(int task, const EmitResult& emit)>& run_task,
+                        OrderedCombiner& combiner);
+
+}  // namespace shaker
