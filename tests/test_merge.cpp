@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include "core/ensemble/ensemble_data.hpp"
 #include "core/ensemble/merge.hpp"
@@ -192,4 +193,43 @@ TEST(Merge, CommandLine) {
   while (std::fgets(buf.data(), buf.size(), p)) text += buf.data();
   EXPECT_NE(WEXITSTATUS(pclose(p)), 0);
   EXPECT_NE(text.find("in both"), std::string::npos) << text;
+}
+
+TEST(Merge, DirectoriesAndGlobsGiveTheFilesInStreamOrder) {
+  // A job array's parts named so that their names sort against their streams: part-9 holds
+  // streams 0, 1 and part-10 streams 2, 3. Directory and pattern both give part-9 first; the
+  // merge output, a stale .tmp and a pattern matching nothing are handled.
+  const Files& f = files();
+  const fs::path dir = scratch("parts");
+  fs::create_directories(dir);
+  fs::copy_file(f.a, dir / "part-9.h5", fs::copy_options::overwrite_existing);
+  fs::copy_file(f.b, dir / "part-10.h5", fs::copy_options::overwrite_existing);
+  { std::ofstream(dir / "part-11.h5.tmp") << "unfinished"; }
+  const std::string out = (dir / "all.h5").string();
+  const std::vector<std::string> want = {(dir / "part-9.h5").string(), (dir / "part-10.h5").string()};
+  EXPECT_EQ(ensemble::expand_merge_inputs({dir.string()}, out), want);
+  EXPECT_EQ(ensemble::expand_merge_inputs({(dir / "part-*").string()}, out), want);
+  EXPECT_EQ(ensemble::expand_merge_inputs({f.b, f.a}, out), (std::vector<std::string>{f.b, f.a}))
+      << "files named one by one keep their order";
+  try {
+    ensemble::expand_merge_inputs({(dir / "nothing-*.h5").string()}, out);
+    ADD_FAILURE() << "a pattern matching nothing is an error";
+  } catch (const ensemble::MergeError& e) {
+    EXPECT_NE(std::string(e.what()).find("nothing-*.h5"), std::string::npos) << e.what();
+  }
+  // The command line merges a directory into a file inside it, then again with the output
+  // present (left out of the inputs), into what merging the two files gives.
+  for (int pass = 0; pass < 2; ++pass) {
+    const std::string cmd = std::string(SHAKER_BINARY) + " merge " + dir.string() + " -o " + out +
+                            " --overwrite --quiet 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    std::string text;
+    std::array<char, 4096> buf{};
+    while (std::fgets(buf.data(), buf.size(), p)) text += buf.data();
+    ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << text;
+  }
+  const io::H5mdReader m(out), ref(f.merged);
+  EXPECT_EQ(m.read_doubles("/ensemble/realizations/stream"), (std::vector<double>{0, 1, 2, 3}));
+  EXPECT_EQ(m.read_doubles("/observables/temperature/value"),
+            ref.read_doubles("/observables/temperature/value"));
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <functional>
 #include <memory>
@@ -455,9 +456,23 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   const int tasks = ensemble_tasks(scene);
   io::H5mdWriter* const out = writer.get();  // rank 0 only (task 0 and so realization 0 run there)
   const double t_sim = now_seconds(), cpu_sim = process_cpu_seconds();
+  // SHAKER_FAIL_STREAM=s makes the realization of stream s fail (tests of the failure path
+  // of an MPI job: tests/test_mpi_ensemble.cpp).
+  const char* fail_env = std::getenv("SHAKER_FAIL_STREAM");
+  const long long fail_stream = fail_env ? std::atoll(fail_env) : -1;
+  auto fail_if_asked = [&](long long stream) {
+    if (stream == fail_stream)
+      throw std::runtime_error("realization of stream " + std::to_string(stream) +
+                               " failed on purpose (SHAKER_FAIL_STREAM)");
+  };
   run_ensemble_tasks(
       tasks, K, plan.realization_threads,
-      [&](int task, const EmitResult& emit) {
+      [&](int task, const EmitResult& emit_result) {
+        const EmitResult emit = [&](int k, RealizationResult&& r) {
+          fail_if_asked(options.first_realization + k);
+          emit_result(k, std::move(r));
+        };
+        if (!branched) fail_if_asked(options.first_realization + task);
         if (branched) {
           // The chains holding streams first .. first + K - 1, in order of their first stream.
           const int C = scene.protocol.branch_chains;
