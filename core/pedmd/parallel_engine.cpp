@@ -90,7 +90,8 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   max_target_events_ = std::max(
       100.0, std::min(options.window_events, options.window_events_per_sphere * static_cast<double>(n) / D));
   target_events_ = max_target_events_;
-  clocks_.resize(threads_);
+  clocks_.resize(threads_ + 1);  // the team's threads, then the solo mode's
+  solo_hold_ = options.solo_hold_s;
 }
 
 ParallelEventDrivenEngine::~ParallelEventDrivenEngine() = default;
@@ -140,29 +141,86 @@ void ParallelEventDrivenEngine::advance_within(double t_abs) {
     std::mutex error_mutex;
     std::atomic<bool> error_flag{false};
     stuck_ = 0;
-    team_->run([&](int tid, int nt) {
-      auto guarded = [&](auto&& f) {
-        try {
-          f();
-        } catch (...) {
-          std::lock_guard<std::mutex> lock(error_mutex);
-          if (!error) error = std::current_exception();
-          error_flag = true;
-        }
-      };
-      window_loop(tid, nt, t_stop, guarded, error_flag);
-    });
+    auto guarded = [&](auto&& f) {
+      try {
+        f();
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+        error_flag = true;
+      }
+    };
+    const double w0 = wall_seconds();
+    const bool solo = choose_solo(w0);
+    const double cpu0 = run_cpu_total();
+    if (solo) {
+      // Every strip on this thread, in the same order of phases: the same events.
+      window_loop(0, 1, t_stop, guarded, error_flag, solo_barrier_, clocks_[threads_]);
+    } else {
+      team_->run([&](int tid, int nt) {
+        window_loop(tid, nt, t_stop, guarded, error_flag, team_->barrier(), clocks_[tid]);
+      });
+    }
+    const double w1 = wall_seconds();
+    account_mode(solo, w1 - w0, run_cpu_total() - cpu0, w1);
     if (error) std::rethrow_exception(error);
   }
   now_ = t_stop;
 }
 
+double ParallelEventDrivenEngine::run_cpu_total() const {
+  double c = 0;
+  for (const auto& k : clocks_) c += k.run_cpu;
+  return c;
+}
+
+bool ParallelEventDrivenEngine::choose_solo(double) { return options_.adaptive && threads_ > 1 && solo_; }
+
+void ParallelEventDrivenEngine::account_mode(bool solo, double wall, double cpu, double now) {
+  if (solo) solo_s_ += wall;
+  if (!options_.adaptive || threads_ < 2) return;
+  spell_wall_ += wall;
+  spell_cpu_ += cpu;
+  // Judge a spell after a quarter of a second by its events per wall second: both modes run
+  // the same strips through the same windows, so that is their speed, whatever the cores do.
+  constexpr double judge_after = 0.25;
+  if (spell_wall_ < judge_after) return;
+  const double rate = static_cast<double>(events_done_ - spell_events_) / spell_wall_;
+  const double efficiency = spell_cpu_ / (threads_ * spell_wall_);
+  spell_wall_ = spell_cpu_ = 0;
+  spell_events_ = events_done_;
+  if (solo) {
+    solo_rate_ = rate;
+    solo_rate_at_ = now;
+    if (now >= solo_until_) solo_ = false;  // the threads' turn to show what they get now
+    return;
+  }
+  // The threads have their cores when they execute events most of the time: stay.
+  constexpr double busy = 0.75;
+  if (efficiency >= busy) {
+    solo_hold_ = options_.solo_hold_s;
+    return;
+  }
+  constexpr double stale = 30.0;  // s: a measurement of one thread alone older than this
+  if (solo_rate_ < 0 || now - solo_rate_at_ > stale) {
+    solo_ = true;  // see what one thread gets, for one spell
+    solo_until_ = now;
+  } else if (rate < solo_rate_) {
+    // One thread alone did better: the cores are shared. Hold on to it, longer each time.
+    solo_ = true;
+    solo_until_ = now + solo_hold_;
+    solo_hold_ = std::min(2 * solo_hold_, 16 * options_.solo_hold_s);
+    ++solo_switches_;
+  } else {
+    solo_hold_ = options_.solo_hold_s;
+  }
+}
+
 template <class Guard>
 void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guard& guarded,
-                                            std::atomic<bool>& error_flag) {
+                                            std::atomic<bool>& error_flag, Barrier& barrier,
+                                            ThreadClock& clk) {
   const int D = static_cast<int>(domains_.size());
-  ThreadClock& clk = clocks_[tid];
-  Barrier& barrier = team_->barrier();
   auto mine = [&](auto&& f) {
     for (int d = tid; d < D; d += nt) f(d);
   };
@@ -268,6 +326,7 @@ void ParallelEventDrivenEngine::decide_next_window(double t_stop, double t_commi
   }
   stats_.excess_events += static_cast<double>(busiest) - static_cast<double>(events) / D;
   events_since_renumber_ += events;
+  events_done_ += events;
   if (events_since_renumber_ >= renumber_every_) renumber_due_ = true;
   // Window length: aim at target_events_ per domain, from the event rate just measured (a
   // deterministic function of the dynamics, so runs repeat exactly). A failed check halves the
@@ -535,35 +594,46 @@ const ParallelStats& ParallelEventDrivenEngine::stats() const {
   stats_cache_.barrier_sleeps = team_->sleeps();
   stats_cache_.thread_run_s.clear();
   stats_cache_.thread_wait_s.clear();
-  for (const auto& c : clocks_) {
-    stats_cache_.thread_run_s.push_back(c.run);
-    stats_cache_.thread_wait_s.push_back(c.wait);
-    stats_cache_.run_s += c.run;
+  // The team's clocks, then the solo mode's, which counts as if every thread had spent it
+  // (so that the means over threads still add up to the wall time).
+  const double nt = static_cast<double>(threads_);
+  for (std::size_t k = 0; k < clocks_.size(); ++k) {
+    const ThreadClock& c = clocks_[k];
+    const bool team = k < static_cast<std::size_t>(threads_);
+    const double w = team ? 1.0 : nt;
+    if (team) {
+      stats_cache_.thread_run_s.push_back(c.run);
+      stats_cache_.thread_wait_s.push_back(c.wait);
+    }
+    stats_cache_.run_s += w * c.run;
     stats_cache_.run_cpu_s += c.run_cpu;
-    stats_cache_.imbalance_wait_s += c.wait;
-    stats_cache_.check_s += c.check;
-    stats_cache_.rerun_s += c.rerun;
-    stats_cache_.sync_s += c.sync;
-    stats_cache_.rebalance_s += c.rebalance;
-    stats_cache_.renumber_s += c.renumber;
+    stats_cache_.imbalance_wait_s += w * c.wait;
+    stats_cache_.check_s += w * c.check;
+    stats_cache_.rerun_s += w * c.rerun;
+    stats_cache_.sync_s += w * c.sync;
+    stats_cache_.rebalance_s += w * c.rebalance;
+    stats_cache_.renumber_s += w * c.renumber;
   }
   const ParallelStats& s = stats_cache_;
   const double phases = s.run_s + s.imbalance_wait_s + s.check_s + s.rerun_s + s.sync_s +
                         s.rebalance_s + s.renumber_s;
   stats_cache_.wall_s = wall_s_;
-  stats_cache_.other_s = std::max(0.0, wall_s_ - phases / std::max<std::size_t>(1, clocks_.size()));
+  stats_cache_.other_s = std::max(0.0, wall_s_ - phases / nt);
+  stats_cache_.solo_s = solo_s_;
+  stats_cache_.solo_switches = solo_switches_;
   return stats_cache_;
 }
 
 double ParallelStats::efficiency() const {
   const double n = static_cast<double>(std::max<std::size_t>(1, thread_run_s.size()));
+  // Over the team's threads, also while one thread ran every strip (shared cores).
   return wall_s > 0 ? run_cpu_s / (n * wall_s) : 1.0;
 }
 
 std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_stats() const {
   const ParallelStats& s = stats();
   const double ev = std::max<double>(1.0, static_cast<double>(s.work.events));
-  const double nt = static_cast<double>(std::max<std::size_t>(1, clocks_.size()));
+  const double nt = static_cast<double>(threads_);
   std::uint64_t stale = 0;
   for (const auto& d : domains_) stale += d->stale_events();
   return {{"stale_predictions", static_cast<double>(stale)},
@@ -594,6 +664,8 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
           {"seconds_other", s.other_s},
           {"cpu_seconds_run", s.run_cpu_s},  // summed over threads
           {"barrier_sleeps", static_cast<double>(s.barrier_sleeps)},
+          {"seconds_one_thread", s.solo_s},  // every strip on one thread (shared cores)
+          {"one_thread_spells", static_cast<double>(s.solo_switches)},
           {"parallel_efficiency", s.efficiency()}};
 }
 

@@ -45,6 +45,13 @@ struct ParallelOptions {
   std::uint64_t renumber_every = 0;
   double rebalance_threshold = 0.02;  ///< relative imbalance of events that triggers a move
   bool event_log = false;          ///< keep every executed event (tests)
+  /// Shared cores (docs/parallel.md, "Shared cores"): when the threads spend less than 3/4
+  /// of their time executing events and get fewer events done per second than one thread
+  /// alone did, run every strip on the calling thread for a while (the same strips, so the
+  /// same events and results: only the speed changes), then try the threads again; the hold
+  /// doubles from `solo_hold_s` while the threads keep losing, up to 16 times that.
+  bool adaptive = true;
+  double solo_hold_s = 2.0;
 };
 
 /// Where the time goes and what the scheme did. The phase times are summed over threads; each
@@ -62,6 +69,9 @@ struct ParallelStats {
   double run_s = 0, run_cpu_s = 0, imbalance_wait_s = 0, check_s = 0, rerun_s = 0, sync_s = 0,
          rebalance_s = 0, renumber_s = 0;
   double wall_s = 0;   ///< wall-clock time in advance_to (not summed over threads)
+  double solo_s = 0;   ///< of which with every strip on one thread (shared cores); its phase
+                       ///< times are in the sums above as if every thread had spent them
+  std::uint64_t solo_switches = 0;  ///< times the engine went over to one thread
   double other_s = 0;  ///< wall_s minus the mean over threads of the phase times above
   /// run_cpu_s / (threads x wall_s): the share of the threads' time spent executing events on
   /// a core. Near 1 when the threads have their cores; low when they wait or are descheduled.
@@ -106,7 +116,13 @@ class ParallelEventDrivenEngine final : public Engine {
   /// advance_to for a stop at most rebase_interval ahead (the serial engine's slices).
   void advance_within(double t_abs);
   template <class Guard>
-  void window_loop(int tid, int nthreads, double t_stop, Guard& guarded, std::atomic<bool>& error_flag);
+  void window_loop(int tid, int nthreads, double t_stop, Guard& guarded, std::atomic<bool>& error_flag,
+                   Barrier& barrier, ThreadClock& clk);
+  /// Team or one thread for the next advance (ParallelOptions::adaptive), from the useful CPU
+  /// per wall second each mode achieved lately.
+  bool choose_solo(double now);
+  double run_cpu_total() const;
+  void account_mode(bool solo, double wall, double cpu, double now);
   void gather_halo(int d);
   void apply_halo(int d);
   void decide_next_window(double t_stop, double t_commit, bool failed);
@@ -157,6 +173,15 @@ class ParallelEventDrivenEngine final : public Engine {
   std::vector<ThreadClock> clocks_;
   double wall_s_ = 0;  ///< wall-clock time in advance_within
   std::unique_ptr<WorkerTeam> team_;
+  Barrier solo_barrier_{1};
+  // Adaptive mode: accumulated wall and run-phase CPU of the current spell, the useful rate
+  // one thread alone reached last, when the solo spell ends, its current length.
+  bool solo_ = false;
+  double spell_wall_ = 0, spell_cpu_ = 0, solo_rate_ = -1, solo_rate_at_ = 0, solo_until_ = 0,
+         solo_hold_ = 0;
+  std::uint64_t events_done_ = 0, spell_events_ = 0;  ///< events of all windows so far
+  double solo_s_ = 0;
+  std::uint64_t solo_switches_ = 0;
   Tally totals_;
   CollisionalStressBins* stress_ = nullptr;
 };
