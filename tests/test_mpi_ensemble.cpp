@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-fs::path scratch(const std::string& name) {
+[[maybe_unused]] fs::path scratch(const std::string& name) {
   fs::path d = fs::temp_directory_path() / ("shaker_test_mpi_" + std::to_string(::getpid())) / name;
   fs::create_directories(d);
   return d;
@@ -33,7 +33,7 @@ struct Result {
   std::string text;
 };
 
-Result shell(const std::string& cmd) {
+[[maybe_unused]] Result shell(const std::string& cmd) {
   Result r;
   FILE* p = popen((cmd + " 2>&1").c_str(), "r");
   std::array<char, 4096> buf{};
@@ -54,7 +54,7 @@ std::string mpirun(int ranks) {
 /// The two files hold the same datasets with the same values and the same attributes, all but
 /// the measured times (/ensemble/realizations/wall_seconds and the root's summary_json, whose
 /// physics is compared separately). h5diff (hdf5-tools) compares values exactly.
-void expect_identical(const fs::path& a, const fs::path& b) {
+[[maybe_unused]] void expect_identical(const fs::path& a, const fs::path& b) {
   const Result d = shell("h5diff --exclude-path /ensemble/realizations/wall_seconds --exclude-attribute / '" +
                          a.string() + "' '" + b.string() + "'");
   EXPECT_EQ(d.status, 0) << "h5diff " << a << " " << b << ":\n" << d.text;
@@ -82,7 +82,7 @@ void expect_identical(const fs::path& a, const fs::path& b) {
 
 /// A quench A3 -> A1 with every kind of ensemble record: time series, h(r, t) at two times
 /// with its covariance, S(k), MSD, snapshots of realization 0.
-std::string quench_args(int realizations) {
+[[maybe_unused]] std::string quench_args(int realizations) {
   return "bulk --L 14 --amplitude 0.05 --quench-to 0.005 --equilibrate 2 --time 4 "
          "--sample-interval 0.5 --realizations " +
          std::to_string(realizations) +

@@ -4,6 +4,8 @@
 // within statistical error; the overlap validator passes.
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -238,6 +240,58 @@ TEST(ParallelEdmd, RollbacksStripMovesAndMoreStripsKeepTheSerialEvents) {
   EXPECT_GT(par->stats().failed_windows, 0u);
   EXPECT_GT(par->stats().rebalances, 0u);
   EXPECT_GT(par->stats().work.rerun_events, 0u);
+}
+
+TEST(WorkerTeam, BarriersThatSleepLoseNoThreadAndNoWrite) {
+  // Spin time 0: every waiter but the last sleeps on the futex, the path a loaded machine
+  // takes. Each round every thread adds to its slot, then all read every slot after the
+  // barrier: a lost wake-up would hang, a barrier passed early would show a stale slot.
+  constexpr int threads = 3, rounds = 3000;
+  pedmd::Barrier barrier(threads, std::chrono::nanoseconds(0));
+  std::vector<long> slot(threads, 0);
+  std::vector<long> bad(threads, 0);
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t)
+    pool.emplace_back([&, t] {
+      for (int r = 1; r <= rounds; ++r) {
+        slot[t] = r;
+        barrier.arrive_and_wait();
+        for (int u = 0; u < threads; ++u) bad[t] += slot[u] != r;
+        barrier.arrive_and_wait();
+      }
+    });
+  for (auto& p : pool) p.join();
+  for (int t = 0; t < threads; ++t) EXPECT_EQ(bad[t], 0) << "thread " << t;
+  EXPECT_GT(barrier.sleeps(), 0u);
+  // A team runs jobs on all its threads and returns when all are done.
+  pedmd::WorkerTeam team(threads);
+  std::vector<int> runs(threads, 0);
+  for (int j = 0; j < 200; ++j)
+    team.run([&](int tid, int nt) {
+      EXPECT_EQ(nt, threads);
+      ++runs[tid];
+    });
+  EXPECT_EQ(runs, std::vector<int>(threads, 200));
+}
+
+TEST(ParallelEdmd, OneThreadSpellsKeepTheSerialEvents) {
+  // On shared cores the engine runs every strip on one thread for a while (docs/parallel.md,
+  // "Shared cores"): the same strips through the same windows, so the serial events still,
+  // and the wall-clock breakdown still adds up.
+  ParallelOptions o = options(2, true);
+  o.start_solo = true;
+  std::unique_ptr<ParallelEventDrivenEngine> par;
+  expect_serial_events(kCases[4], o, 3.0, 11, par);
+  ASSERT_NE(par, nullptr);
+  EXPECT_EQ(par->threads(), 2);
+  EXPECT_EQ(par->domains(), 2);
+  const pedmd::ParallelStats& st = par->stats();
+  EXPECT_GT(st.solo_s, 0.0);
+  EXPECT_NEAR(st.solo_s, st.wall_s, 0.05 * st.wall_s + 1e-3);
+  const double phases = st.run_s + st.imbalance_wait_s + st.check_s + st.rerun_s + st.sync_s +
+                        st.rebalance_s + st.renumber_s;
+  EXPECT_NEAR(phases / par->threads() + st.other_s, st.wall_s, 1e-9 * st.wall_s + 1e-12);
+  EXPECT_LE(st.efficiency(), 0.5 + 1e-9) << "one busy thread of two";
 }
 
 TEST(ParallelEdmd, OneLongStopTakesTheSerialEnginesSlicesAndRebases) {

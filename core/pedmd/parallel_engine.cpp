@@ -92,6 +92,10 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   target_events_ = max_target_events_;
   clocks_.resize(threads_ + 1);  // the team's threads, then the solo mode's
   solo_hold_ = options.solo_hold_s;
+  if (options.start_solo && threads_ > 1) {
+    solo_ = true;
+    solo_until_ = inf;
+  }
 }
 
 ParallelEventDrivenEngine::~ParallelEventDrivenEngine() = default;
@@ -174,7 +178,9 @@ double ParallelEventDrivenEngine::run_cpu_total() const {
   return c;
 }
 
-bool ParallelEventDrivenEngine::choose_solo(double) { return options_.adaptive && threads_ > 1 && solo_; }
+bool ParallelEventDrivenEngine::choose_solo(double) {
+  return (options_.adaptive || options_.start_solo) && threads_ > 1 && solo_;
+}
 
 void ParallelEventDrivenEngine::account_mode(bool solo, double wall, double cpu, double now) {
   if (solo) solo_s_ += wall;

@@ -52,6 +52,7 @@ struct ParallelOptions {
   /// doubles from `solo_hold_s` while the threads keep losing, up to 16 times that.
   bool adaptive = true;
   double solo_hold_s = 2.0;
+  bool start_solo = false;  ///< tests: every strip on the calling thread from the start, for good
 };
 
 /// Where the time goes and what the scheme did. The phase times are summed over threads; each

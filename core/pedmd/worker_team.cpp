@@ -44,7 +44,7 @@ bool Barrier::arrive_and_wait() {
   }
   using clock = std::chrono::steady_clock;
   const auto deadline = clock::now() + spin_;
-  for (unsigned i = 1;; ++i) {
+  for (unsigned i = 1; spin_.count() > 0; ++i) {
     if (generation_.load(std::memory_order_acquire) != gen) return false;
     cpu_relax();
     if ((i & 31u) == 0 && clock::now() >= deadline) break;

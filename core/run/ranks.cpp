@@ -21,7 +21,7 @@ namespace shaker::ranks {
 namespace {
 
 int rank_ = 0, size_ = 1;
-bool initialised_ = false;
+[[maybe_unused]] bool initialised_ = false;
 
 /// Ranks in the job according to the launcher's environment; 0 when not launched by one.
 int launcher_size() {
