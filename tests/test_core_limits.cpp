@@ -124,8 +124,8 @@ TEST(CoreLimits, TheDriverSaysWhenAnAffinityMaskLeavesOneCore) {
   if (std::system("command -v taskset > /dev/null 2>&1") != 0) GTEST_SKIP() << "no taskset";
   const fs::path out = fs::temp_directory_path() / ("shaker_limits_" + std::to_string(::getpid()) + ".h5");
   const Result r = shell("taskset -c 0 " + std::string(SHAKER_BINARY) +
-                         " bulk --L 100 --threads 2 --equilibrate 0.05 --time 0.05 "
-                         "--sample-interval 0.05 --json --overwrite -o '" + out.string() + "'");
+                         " bulk --L 100 --threads 2 --equilibrate 0.05 --time 0.5 "
+                         "--sample-interval 0.5 --json --overwrite -o '" + out.string() + "'");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["parallelism"], "serial");
@@ -141,8 +141,8 @@ TEST(CoreLimits, TheSummarysTimesAddUp) {
   // time, and the run's parts to the run's.
   const fs::path out = fs::temp_directory_path() / ("shaker_times_" + std::to_string(::getpid()) + ".h5");
   const Result r = shell(std::string(SHAKER_BINARY) +
-                         " bulk --L 100 --threads 2 --core-check off --equilibrate 0.2 --time 0.2 "
-                         "--sample-interval 0.1 --json --quiet --overwrite -o '" + out.string() + "'");
+                         " bulk --L 100 --threads 2 --core-check off --equilibrate 0.2 --time 0.5 "
+                         "--sample-interval 0.25 --json --quiet --overwrite -o '" + out.string() + "'");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j["parallelism"], "engine");
