@@ -292,6 +292,15 @@ TEST(ParallelEdmd, OneThreadSpellsKeepTheSerialEvents) {
                         st.rebalance_s + st.renumber_s;
   EXPECT_NEAR(phases / par->threads() + st.other_s, st.wall_s, 1e-9 * st.wall_s + 1e-12);
   EXPECT_LE(st.efficiency(), 0.5 + 1e-9) << "one busy thread of two";
+  // Switching between the team and one thread every few windows, inside advance_to calls
+  // and across them, keeps the serial events too.
+  ParallelOptions alt = options(2, true);
+  alt.alternate_every = 7;
+  expect_serial_events(kCases[1], alt, 3.0, 12, par);
+  ASSERT_NE(par, nullptr);
+  EXPECT_GT(par->stats().solo_s, 0.0);
+  EXPECT_LT(par->stats().solo_s, par->stats().wall_s);
+  EXPECT_GT(par->stats().windows, 28u);
 }
 
 TEST(ParallelEdmd, OneLongStopTakesTheSerialEnginesSlicesAndRebases) {

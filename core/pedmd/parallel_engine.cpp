@@ -154,19 +154,24 @@ void ParallelEventDrivenEngine::advance_within(double t_abs) {
         error_flag = true;
       }
     };
-    const double w0 = wall_seconds();
-    const bool solo = choose_solo(w0);
-    const double cpu0 = run_cpu_total();
-    if (solo) {
-      // Every strip on this thread, in the same order of phases: the same events.
-      window_loop(0, 1, t_stop, guarded, error_flag, solo_barrier_, clocks_[threads_]);
-    } else {
-      team_->run([&](int tid, int nt) {
-        window_loop(tid, nt, t_stop, guarded, error_flag, team_->barrier(), clocks_[tid]);
-      });
+    // The mode (the team, or every strip on this thread) may change at a window boundary
+    // (judge_mode, by thread 0): the loop then returns and goes on in the other mode from the
+    // same window, so the windows, and the events, are those of either mode alone.
+    for (;;) {
+      mode_changed_ = false;
+      const double start = wall_seconds();
+      window_clock_ = start;
+      const bool solo = adaptive() && solo_;
+      if (solo) {
+        window_loop(0, 1, t_stop, guarded, error_flag, solo_barrier_, clocks_[threads_]);
+        solo_s_ += wall_seconds() - start;
+      } else {
+        team_->run([&](int tid, int nt) {
+          window_loop(tid, nt, t_stop, guarded, error_flag, team_->barrier(), clocks_[tid]);
+        });
+      }
+      if (error || window_start_ >= t_stop) break;
     }
-    const double w1 = wall_seconds();
-    account_mode(solo, w1 - w0, run_cpu_total() - cpu0, w1);
     if (error) std::rethrow_exception(error);
   }
   now_ = t_stop;
@@ -178,37 +183,43 @@ double ParallelEventDrivenEngine::run_cpu_total() const {
   return c;
 }
 
-bool ParallelEventDrivenEngine::choose_solo(double) {
-  return (options_.adaptive || options_.start_solo) && threads_ > 1 && solo_;
+bool ParallelEventDrivenEngine::adaptive() const {
+  return (options_.adaptive || options_.start_solo || options_.alternate_every > 0) && threads_ > 1;
 }
 
-void ParallelEventDrivenEngine::account_mode(bool solo, double wall, double cpu, double now) {
-  if (solo) solo_s_ += wall;
-  if (!options_.adaptive || threads_ < 2) return;
-  spell_wall_ += wall;
-  spell_cpu_ += cpu;
+void ParallelEventDrivenEngine::judge_mode(bool solo) {
+  // Called by thread 0 after every window, the other threads' clocks still (barrier).
+  const double now = wall_seconds();
+  spell_wall_ += now - window_clock_;
+  window_clock_ = now;
+  if (threads_ < 2) return;
+  if (options_.alternate_every > 0) {
+    if (++windows_judged_ % static_cast<std::uint64_t>(options_.alternate_every) == 0) {
+      solo_ = !solo_;
+      mode_changed_ = true;
+    }
+    return;
+  }
+  if (!options_.adaptive) return;
   // Judge a spell after a quarter of a second by its events per wall second: both modes run
   // the same strips through the same windows, so that is their speed, whatever the cores do.
   constexpr double judge_after = 0.25;
   if (spell_wall_ < judge_after) return;
+  const double cpu = run_cpu_total();
   const double rate = static_cast<double>(events_done_ - spell_events_) / spell_wall_;
-  const double efficiency = spell_cpu_ / (threads_ * spell_wall_);
-  spell_wall_ = spell_cpu_ = 0;
+  const double efficiency = (cpu - spell_cpu_) / (threads_ * spell_wall_);
+  spell_wall_ = 0;
+  spell_cpu_ = cpu;
   spell_events_ = events_done_;
+  const bool was = solo_;
   if (solo) {
     solo_rate_ = rate;
     solo_rate_at_ = now;
     if (now >= solo_until_) solo_ = false;  // the threads' turn to show what they get now
-    return;
-  }
-  // The threads have their cores when they execute events most of the time: stay.
-  constexpr double busy = 0.75;
-  if (efficiency >= busy) {
+  } else if (efficiency >= 0.75) {
+    // The threads execute events most of the time: they have their cores.
     solo_hold_ = options_.solo_hold_s;
-    return;
-  }
-  constexpr double stale = 30.0;  // s: a measurement of one thread alone older than this
-  if (solo_rate_ < 0 || now - solo_rate_at_ > stale) {
+  } else if (constexpr double stale = 30.0; solo_rate_ < 0 || now - solo_rate_at_ > stale) {
     solo_ = true;  // see what one thread gets, for one spell
     solo_until_ = now;
   } else if (rate < solo_rate_) {
@@ -220,6 +231,7 @@ void ParallelEventDrivenEngine::account_mode(bool solo, double wall, double cpu,
   } else {
     solo_hold_ = options_.solo_hold_s;
   }
+  mode_changed_ = solo_ != was;
 }
 
 template <class Guard>
@@ -277,7 +289,11 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
     }
     const double w4 = wall_seconds();
     clk.rerun += w4 - w3;
-    if (tid == 0) guarded([&] { decide_next_window(t_stop, t_commit, failed); });
+    if (tid == 0)
+      guarded([&] {
+        decide_next_window(t_stop, t_commit, failed);
+        judge_mode(nt == 1);
+      });
     mine([&](int d) { gather_halo(d); });
     barrier.arrive_and_wait();
     mine([&](int d) { apply_halo(d); });
@@ -309,7 +325,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
       barrier.arrive_and_wait();
       clk.renumber += wall_seconds() - w6;
     }
-    if (window_start_ >= t_stop) break;
+    if (window_start_ >= t_stop || mode_changed_) break;
   }
 }
 

@@ -53,6 +53,7 @@ struct ParallelOptions {
   bool adaptive = true;
   double solo_hold_s = 2.0;
   bool start_solo = false;  ///< tests: every strip on the calling thread from the start, for good
+  int alternate_every = 0;  ///< tests: switch between the team and one thread every n windows
 };
 
 /// Where the time goes and what the scheme did. The phase times are summed over threads; each
@@ -119,11 +120,11 @@ class ParallelEventDrivenEngine final : public Engine {
   template <class Guard>
   void window_loop(int tid, int nthreads, double t_stop, Guard& guarded, std::atomic<bool>& error_flag,
                    Barrier& barrier, ThreadClock& clk);
-  /// Team or one thread for the next advance (ParallelOptions::adaptive), from the useful CPU
-  /// per wall second each mode achieved lately.
-  bool choose_solo(double now);
+  /// Team or every strip on one thread from the next window on (ParallelOptions::adaptive),
+  /// from the events per second each mode achieved lately; sets mode_changed_ (thread 0).
+  void judge_mode(bool solo);
+  bool adaptive() const;
   double run_cpu_total() const;
-  void account_mode(bool solo, double wall, double cpu, double now);
   void gather_halo(int d);
   void apply_halo(int d);
   void decide_next_window(double t_stop, double t_commit, bool failed);
@@ -177,10 +178,12 @@ class ParallelEventDrivenEngine final : public Engine {
   Barrier solo_barrier_{1};
   // Adaptive mode: accumulated wall and run-phase CPU of the current spell, the useful rate
   // one thread alone reached last, when the solo spell ends, its current length.
-  bool solo_ = false;
+  bool solo_ = false, mode_changed_ = false;
+  double window_clock_ = 0;  ///< wall clock at the end of the last window (or the loop's start)
   double spell_wall_ = 0, spell_cpu_ = 0, solo_rate_ = -1, solo_rate_at_ = 0, solo_until_ = 0,
          solo_hold_ = 0;
   std::uint64_t events_done_ = 0, spell_events_ = 0;  ///< events of all windows so far
+  std::uint64_t windows_judged_ = 0;
   double solo_s_ = 0;
   std::uint64_t solo_switches_ = 0;
   Tally totals_;
