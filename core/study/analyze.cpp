@@ -61,10 +61,16 @@ const RunData* find_reference(const std::vector<std::unique_ptr<RunData>>& pool,
   return nullptr;
 }
 
-void add_relaxation(const std::string& name, const Series& s, double plate_speed,
+void add_relaxation(const std::string& name, const Series& s, double plate_speed, bool heating,
                     nlohmann::json& out, Arrays& arrays) {
-  const RelaxationResult r = analyse_relaxation(s);
+  // After a heating quench T(t) first lags (a cold layer gains energy slowly: the plates'
+  // collisions are rare while it is cold), then relaxes to the driving: the laws describe the
+  // relaxation, so they are fitted from the time half of the jump is done. A cooling quench
+  // relaxes from t = 0 on.
+  const double t_min = heating ? relaxation_time_from_data(s, 0.5) : 0.0;
+  const RelaxationResult r = analyse_relaxation(s, t_min);
   out[name] = to_json(r);
+  out[name]["fit_from"] = t_min;
   // tau A_F omega: the relaxation time in units of the final driving's time scale.
   if (r.ok && plate_speed > 0)
     out[name]["relaxation_time_times_AF_omega"] = {
@@ -316,10 +322,11 @@ nlohmann::json analyze_files(const std::vector<std::string>& files, const Analyz
       j["A_F"] = run->final_amplitude();
       nlohmann::json rel;
       const double aw = run->final_amplitude() * run->scene.driving.omega;
+      const bool heating = run->final_amplitude() > run->scene.driving.amplitude;
       if (!run->temperature.empty())
-        add_relaxation("temperature", run->temperature, aw, rel, arr);
+        add_relaxation("temperature", run->temperature, aw, heating, rel, arr);
       if (!run->pressure_internal.empty())
-        add_relaxation("pressure_internal", run->pressure_internal, aw, rel, arr);
+        add_relaxation("pressure_internal", run->pressure_internal, aw, heating, rel, arr);
       j["relaxation"] = rel;
       if (!run->correlation.empty() && run->scene.geometry == Geometry::bulk) {
         const RunData* ri = reference(run->scene.driving.amplitude, run->scene, true, false);

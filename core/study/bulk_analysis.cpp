@@ -20,7 +20,7 @@ double relaxation_time(const analysis::RelaxationFit& fit, double* error) {
   return f * fit.p[2];
 }
 
-double relaxation_time_from_data(const Series& s) {
+double relaxation_time_from_data(const Series& s, double fraction) {
   const std::size_t n = s.t.size();
   if (n < 10) return 0.0;
   const std::size_t tail = std::max<std::size_t>(2, n / 5);
@@ -34,7 +34,7 @@ double relaxation_time_from_data(const Series& s) {
   const double jump = s.value.front() - end;
   if (!(std::abs(jump) > 0) || std::abs(second_half - first_half) > 0.1 * std::abs(jump)) return 0.0;
   for (std::size_t i = 0; i < n; ++i)
-    if (std::abs(s.value[i] - end) <= std::abs(jump) / std::exp(1.0)) return s.t[i];
+    if (std::abs(s.value[i] - end) <= std::abs(jump) * fraction) return s.t[i];
   return 0.0;
 }
 

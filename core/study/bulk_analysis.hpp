@@ -34,8 +34,9 @@ struct RelaxationResult {
   /// settled: its last fifth still drifts by more than a tenth of the jump).
   double time_from_data = 0.0;
 };
-/// The data's 1/e time of a relaxing series (see RelaxationResult::time_from_data).
-double relaxation_time_from_data(const Series& s);
+/// The data's 1/e time of a relaxing series (see RelaxationResult::time_from_data); with
+/// `fraction` another point of the jump (0.5: the time half of it is done).
+double relaxation_time_from_data(const Series& s, double fraction = 0.36787944117144233);
 /// 1/e time of a fitted relaxation law and its error.
 double relaxation_time(const analysis::RelaxationFit& fit, double* error = nullptr);
 /// Fits both laws to s over t >= t_min; `ok` false when there are fewer than 6 points, the

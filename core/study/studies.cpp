@@ -535,6 +535,8 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
                 {"time_times_AF_omega",
                  rel.value("relaxation_time_times_AF_omega", nlohmann::json(nullptr))},
                 {"error_scale", rel.value("error_scale", nlohmann::json(nullptr))},
+                {"time_from_data", rel.value("relaxation_time_from_data", nlohmann::json(nullptr))},
+                {"fit_from", rel.value("fit_from", nlohmann::json(nullptr))},
                 {"ok", rel.value("ok", false)}};
           }
         }
