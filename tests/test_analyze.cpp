@@ -326,3 +326,37 @@ TEST(Analyze, UpdatedFileIsReplacedOnlyWhenComplete) {
   EXPECT_THROW(io::H5mdWriter(scratch("missing.h5").string(), io::H5mdWriter::Update{}),
                std::runtime_error);
 }
+
+TEST(Analyze, OneQuenchInTwoBoxesIsCombined) {
+  // The paper budget's scheme at a toy size: A2 -> A3 fronts in L = 12 and L = 24 boxes; the
+  // analysis combines them (the small box below r = 6, the large one beyond) into the large
+  // file's /analysis/combined, with the small box's grid a prefix of the large one's.
+  auto fronts = [](double L, const std::string& out) {
+    return parse_scene("", "combined",
+                       {"geometry.L=" + std::to_string(L), "driving.amplitude=0.005",
+                        "driving.quench_to=0.05", "protocol.equilibrate=5", "protocol.time=1.2",
+                        "protocol.sample_interval=0.1", "protocol.realizations=6",
+                        "protocol.branch_interval=1", "protocol.branch_chains=2",
+                        "observers.correlation_grid=\"fronts\"",
+                        "observers.correlation_points_per_decade=6",
+                        "observers.correlation_wide_from=2", "run.output=\"" + out + "\""});
+  };
+  const std::string small = scratch("combined_small.h5").string(),
+                    large = scratch("combined_large.h5").string();
+  RunOptions ro;
+  ro.overwrite = true;
+  run_scene(fronts(12, small), ro);
+  run_scene(fronts(24, large), ro);
+  const nlohmann::json j = analyze_files({small, large}, {});
+  ASSERT_EQ(j["combined_fronts"].size(), 1u) << j.dump();
+  const auto& c = j["combined_fronts"][0];
+  EXPECT_EQ(c["r_split"], 6.0);
+  EXPECT_EQ(c["files"][1], large);
+  EXPECT_TRUE(c["correlation"].contains("propagation"));
+  EXPECT_EQ(c["correlation"]["times_searched"],
+            j["files"][large]["correlation"]["times_searched"])
+      << "every time of the large box's grid";
+  const io::H5mdReader r(large);
+  EXPECT_TRUE(r.exists("/analysis/combined/correlation/t"));
+  EXPECT_TRUE(j["files"][large].contains("combined_fronts"));
+}
