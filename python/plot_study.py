@@ -40,9 +40,13 @@ def main(directory):
         fronts = [r for r, p in zip(main_runs, purposes) if p != "relaxation"]
         relax = [r for r, p in zip(main_runs, purposes) if p == "relaxation"] or fronts
         out += sf.relaxation(relax, stem("relaxation"))
-        boxes = len(set(r.lx for r in fronts)) > 1
+        # A box-size suffix only where one quench ran in several boxes (the paper budget).
+        per_quench = {}
         for r in fronts:
-            out += sf.correlation_series(r, stem("correlation_" + name(r) + ("_L%g" % r.lx if boxes else "")))
+            per_quench.setdefault((r.a_i, r.a_f), set()).add(r.lx)
+        for r in fronts:
+            several = len(per_quench[(r.a_i, r.a_f)]) > 1
+            out += sf.correlation_series(r, stem("correlation_" + name(r) + ("_L%g" % r.lx if several else "")))
         for r in relax:
             if (sf.amp_label(r.a_i), sf.amp_label(r.a_f)) in (("A1", "A3"), ("A3", "A1")):
                 out += sf.snapshots(r, stem("snapshots_" + name(r)))

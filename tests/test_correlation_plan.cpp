@@ -91,8 +91,8 @@ TEST(CorrelationPlan, FrontsGridFollowsTheFrontSpeed) {
 }
 
 TEST(CorrelationPlan, CoolingEndsAtTheSlowFrontAndAddsLateTimes) {
-  // A2 -> A1: the front slows to v_F(A1); no relaxation term for cooling; late points extend
-  // the grid to protocol.time for the slow tail.
+  // A2 -> A1: the front slows from v_F(A2) to v_F(A1) (the grid plans with their mean); no
+  // relaxation term for cooling; late points extend the grid to protocol.time.
   const Scene s = parse_scene("", "t",
                               {"geometry.L=100", "driving.amplitude=0.005", "driving.quench_to=0.002",
                                "protocol.time=80", "observers.correlation_grid=\"fronts\"",
@@ -101,7 +101,7 @@ TEST(CorrelationPlan, CoolingEndsAtTheSlowFrontAndAddsLateTimes) {
   const observe::CorrelationPlan p = observe::plan_correlation(s);
   const SteadyEstimate a1 = estimate_steady_state(s, 0.002), a2 = estimate_steady_state(s, 0.005);
   EXPECT_DOUBLE_EQ(p.times.front(), 3.0 / a2.collision_rate);  // the faster collisions, at A_I
-  EXPECT_NEAR(p.t_exit, 50.0 / a1.front_speed(), 1e-9);
+  EXPECT_NEAR(p.t_exit, 50.0 / (0.5 * (a1.front_speed() + a2.front_speed())), 1e-9);
   const auto n = static_cast<std::size_t>(std::floor(5 * std::log10(p.t_exit / p.t_first))) + 1;
   ASSERT_EQ(p.times.size(), n + 4);
   EXPECT_DOUBLE_EQ(p.times.back(), 80.0);

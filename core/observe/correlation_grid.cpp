@@ -25,9 +25,14 @@ std::vector<double> log_spaced(double t1, double t2, int n) {
 }
 
 double front_speed(const Scene& s) {
-  return s.observers.correlation_front_speed > 0
-             ? s.observers.correlation_front_speed
-             : estimate_steady_state(s, s.amplitude_at(0.0)).front_speed();
+  if (s.observers.correlation_front_speed > 0) return s.observers.correlation_front_speed;
+  const double v_f = estimate_steady_state(s, s.amplitude_at(0.0)).front_speed();
+  // A cooling front starts at the hotter state's speed and slows with the temperature: plan
+  // with the mean of the two (A2 -> A1 measured 2.13 +- 0.03 against 2.07 planned; the final
+  // state's 1.33 alone would run the grid 60 % too long).
+  if (s.amplitude_at(0.0) < s.driving.amplitude)
+    return 0.5 * (v_f + estimate_steady_state(s, s.driving.amplitude).front_speed());
+  return v_f;
 }
 
 double first_time(const Scene& s) {

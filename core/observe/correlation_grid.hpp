@@ -9,7 +9,8 @@
 /// Fronts grid: a correlation front after a quench moves at a speed of order
 /// v_F = v_T + s r_c of the final state (thermal motion plus the distance s over which a
 /// collision hands momentum on, times the collision rate r_c; core/scene/steady_estimates.hpp,
-/// or observers.correlation_front_speed). The grid is log-spaced from three collision times
+/// or observers.correlation_front_speed); after a cooling quench the mean of the initial and
+/// final states' v_F, since the front starts fast and slows with the temperature. The grid is log-spaced from three collision times
 /// after the quench, t_first = 3 / max(r_c(A_I), r_c(A_F)), to the time the front leaves the
 /// measured range, t_exit = r_max / v_F (+ the temperature's relaxation time 2/((1 - e^2) r_c)
 /// at A_F for a heating quench, during which the front is still slower than v_F), at
