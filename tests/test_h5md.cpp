@@ -127,7 +127,11 @@ TEST_F(H5mdTest, H5mdRootFollowsVersion11) {
   const std::string author = r.read_string_attribute("/h5md/author", "name");
   const char* user = std::getenv("USER");
   EXPECT_EQ(author, (user != nullptr && *user != '\0') ? std::string(user) : "shaker user");
-  EXPECT_EQ(r.list("/h5md"), (std::vector<std::string>{"author", "creator"}));
+  EXPECT_EQ(r.list("/h5md"), (std::vector<std::string>{"author", "creator", "modules"}));
+  // The units module (1.0.0) with shaker's reduced system; strings of fixed length.
+  EXPECT_EQ(r.read_ints_attribute("/h5md/modules/units", "version"),
+            (std::vector<std::int64_t>{1, 0}));
+  EXPECT_EQ(r.read_string_attribute("/h5md/modules/units", "system"), "reduced");
   EXPECT_EQ(r.list("/"), (std::vector<std::string>{"h5md"}));
 }
 
@@ -156,9 +160,10 @@ TEST_F(H5mdTest, SnapshotsRoundTripBitEqual) {
     }
     EXPECT_EQ(r.read_ints(base + "/step"), steps);
     EXPECT_TRUE(BitEqual(r.read_doubles(base + "/time"), times));
-    EXPECT_EQ(r.read_string_attribute(base + "/time", "unit"), "tau0");
+    // Particle data carry no unit (MDAnalysis refuses reduced units); /h5md/modules/units does.
+    EXPECT_FALSE(r.has_attribute(base + "/time", "unit"));
     const bool pos = std::string(element) == "position";
-    EXPECT_EQ(r.read_string_attribute(base + "/value", "unit"), pos ? "sigma" : "sigma/tau0");
+    EXPECT_FALSE(r.has_attribute(base + "/value", "unit")) << pos;
     for (std::size_t s = 0; s < snaps.size(); ++s) {
       const auto& a = pos ? snaps[s].x : snaps[s].vx;
       const auto& b = pos ? snaps[s].y : snaps[s].vy;
@@ -191,7 +196,7 @@ TEST_F(H5mdTest, ParticleScalarRoundTrip) {
     for (int s = 0; s < 3; ++s) {
       values.push_back(random_values(N, 50 + s));
       append(w, "all", make_snapshot(N, s, 2.0 * s, 10 * s));
-      w.append_particle_scalar("all", "voronoi_density", s, 2.0 * s, values.back(), "sigma^-2");
+      w.append_particle_scalar("all", "voronoi_density", s, 2.0 * s, values.back(), "sigma-2");
     }
     w.finalize();
   }
@@ -205,7 +210,7 @@ TEST_F(H5mdTest, ParticleScalarRoundTrip) {
   EXPECT_TRUE(BitEqual(got, want));
   EXPECT_EQ(r.read_ints(base + "/step"), (std::vector<std::int64_t>{0, 1, 2}));
   EXPECT_TRUE(BitEqual(r.read_doubles(base + "/time"), {0.0, 2.0, 4.0}));
-  EXPECT_EQ(r.read_string_attribute(base + "/value", "unit"), "sigma^-2");
+  EXPECT_EQ(r.read_string_attribute(base + "/value", "unit"), "sigma-2");
   EXPECT_EQ(r.list("/particles/all"),
             (std::vector<std::string>{"position", "velocity", "voronoi_density"}));
 }
@@ -242,8 +247,8 @@ TEST_F(H5mdTest, ObservablesAppendedAndWrittenWhole) {
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/time"), ts));
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/value"), vs));
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/error"), err));
-  EXPECT_EQ(r.read_string_attribute("/observables/msd/value", "unit"), "sigma^2");
-  EXPECT_EQ(r.list("/observables/pressure/wall"), (std::vector<std::string>{"time", "value"}));
+  EXPECT_EQ(r.read_string_attribute("/observables/msd/value", "unit"), "sigma+2");
+  EXPECT_EQ(r.list("/observables/pressure/wall"), (std::vector<std::string>{"step", "time", "value"}));
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/pressure/wall/value"), vs));
   std::vector<std::size_t> shape;
   EXPECT_TRUE(r.read_doubles("/observables/empty/value", &shape).empty());
@@ -263,7 +268,7 @@ TEST_F(H5mdTest, ObservableSeriesRewriteReplacesIt) {
     w.finalize();
   }
   H5mdReader r(path);
-  EXPECT_EQ(r.list("/observables/s"), (std::vector<std::string>{"time", "value"}));
+  EXPECT_EQ(r.list("/observables/s"), (std::vector<std::string>{"step", "time", "value"}));
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/s/value"), {3, 4}));
   EXPECT_EQ(r.read_string_attribute("/observables/s/value", "unit"), "2");
 }
@@ -276,7 +281,7 @@ TEST_F(H5mdTest, ArraysRoundTripAndOverwrite) {
   const auto small = random_values(6, 24);
   {
     H5mdWriter w(path, false, "shaker", "test");
-    w.write_array("/observables/rho_z", rho, {64, 3}, "sigma^-3");
+    w.write_array("/observables/rho_z", rho, {64, 3}, "sigma-3");
     w.write_array("/observables/correlation/h", h, {5, 200}, "1");
     w.write_array("/observables/correlation/h", h2, {5, 200}, "1");  // same shape: in place
     w.write_array("/observables/correlation/g", h, {5, 200}, "1");
@@ -290,7 +295,7 @@ TEST_F(H5mdTest, ArraysRoundTripAndOverwrite) {
   std::vector<std::size_t> shape;
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/rho_z", &shape), rho));
   EXPECT_EQ(shape, (std::vector<std::size_t>{64, 3}));
-  EXPECT_EQ(r.read_string_attribute("/observables/rho_z", "unit"), "sigma^-3");
+  EXPECT_EQ(r.read_string_attribute("/observables/rho_z", "unit"), "sigma-3");
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/correlation/h", &shape), h2));
   EXPECT_EQ(shape, (std::vector<std::size_t>{5, 200}));
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/correlation/g", &shape), small));
@@ -312,7 +317,8 @@ TEST_F(H5mdTest, RewritingSameShapeDoesNotGrowFile) {
     }
     w.finalize();
   }
-  EXPECT_LT(fs::file_size(path), 4u * 800000u + 200000u);  // one copy of each, not twenty
+  // One copy of each (h; msd step, time, value, error), not twenty.
+  EXPECT_LT(fs::file_size(path), 5u * 800000u + 200000u);
   H5mdReader r(path);
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/h"), big));
   EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/error"), big));
@@ -359,7 +365,8 @@ TEST_F(H5mdTest, ParametersAndSceneToml) {
             (std::vector<std::string>{"driving", "output", "protocol", "scene_toml", "soft"}));
 
   H5mdWriter w2(file("bad.h5"), false, "shaker", "test");
-  EXPECT_THROW(w2.write_parameters("", {{"a..b", "1"}}), std::invalid_argument);
+  EXPECT_THROW(w2.write_parameters("", std::vector<std::pair<std::string, std::string>>{{"a..b", "1"}}),
+               std::invalid_argument);
 }
 
 TEST_F(H5mdTest, BoxLayout) {
@@ -368,6 +375,10 @@ TEST_F(H5mdTest, BoxLayout) {
     H5mdWriter w(path, false, "shaker", "test");
     w.write_box("all", BoxSpec{100.0, 400.0, 2.0, true, true});
     w.write_box("slit", BoxSpec{5.0, 400.0, 2.0, false, true});
+    const std::vector<double> one = {0.5};
+    for (const char* g : {"all", "slit"})
+      for (double t : {0.0, 2.5})
+        w.append_snapshot(g, shaker::io::step_of(t), t, one, one, one, one, one, one);
     w.finalize();
   }
   H5mdReader r(path);
@@ -378,9 +389,15 @@ TEST_F(H5mdTest, BoxLayout) {
             (std::vector<std::string>{"periodic", "periodic", "none"}));
   EXPECT_EQ(r.read_strings_attribute("/particles/slit/box", "boundary"),
             (std::vector<std::string>{"none", "periodic", "none"}));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/particles/all/box/edges"), {100.0, 400.0, 2.0}));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/particles/slit/box/edges"), {5.0, 400.0, 2.0}));
-  EXPECT_EQ(r.read_string_attribute("/particles/all/box/edges", "unit"), "sigma");
+  // Edges: a time-dependent element beside the frames, the 3 x 3 matrix of box vectors.
+  std::vector<std::size_t> shape;
+  EXPECT_TRUE(BitEqual(r.read_doubles("/particles/all/box/edges/value", &shape),
+                       {100, 0, 0, 0, 400, 0, 0, 0, 2, 100, 0, 0, 0, 400, 0, 0, 0, 2}));
+  EXPECT_EQ(shape, (std::vector<std::size_t>{2, 3, 3}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/particles/slit/box/edges/value"),
+                       {5, 0, 0, 0, 400, 0, 0, 0, 2, 5, 0, 0, 0, 400, 0, 0, 0, 2}));
+  EXPECT_EQ(r.read_ints("/particles/all/box/edges/step"), (std::vector<std::int64_t>{0, 2500000}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/particles/all/box/edges/time"), {0.0, 2.5}));
 }
 
 TEST_F(H5mdTest, AttributesOnGroupsAndDatasets) {
@@ -388,7 +405,7 @@ TEST_F(H5mdTest, AttributesOnGroupsAndDatasets) {
   const double third = 1.0 / 3.0;
   {
     H5mdWriter w(path, false, "shaker", "test");
-    w.write_array("/observables/rho_z", std::vector<double>{1, 2, 3}, {3}, "sigma^-3");
+    w.write_array("/observables/rho_z", std::vector<double>{1, 2, 3}, {3}, "sigma-3");
     w.set_attribute("/observables/rho_z", "z_min", -1.0);
     w.set_attribute("/observables/rho_z", "z_max", third);
     w.set_attribute("/observables", "note", "binned in z");

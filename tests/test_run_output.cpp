@@ -52,7 +52,7 @@ TEST(RunOutput, SameSeedGivesBitIdenticalOutput) {
   int compared = 0;
   for (const char* ds : {"/particles/all/position/value", "/particles/all/velocity/value",
                          "/observables/temperature/value", "/observables/pressure_internal/value",
-                         "/observables/temperature_z/value", "/observables/events/pair/value",
+                         "/observables/temperature_z/value", "/observables/events/value",
                          "/observables/density_profile/value"}) {
     ASSERT_TRUE(ra.exists(ds)) << ds;
     EXPECT_EQ(ra.read_doubles(ds), rb.read_doubles(ds)) << ds;
@@ -77,10 +77,16 @@ TEST(RunOutput, ContentsReadBackAndMatchTheSummary) {
   EXPECT_EQ(shape[0], 3u);  // three snapshots
   EXPECT_EQ(shape[1], scene.N);
   EXPECT_EQ(r.read_doubles("/particles/all/position/time"), (std::vector<double>{0.0, 1.5, 3.0}));
+  // Every coordinate inside the box's edges [0, L]: z from the bottom plate's rest position.
   for (std::size_t k = 0; k < pos.size(); k += 3) {
     ASSERT_GE(pos[k], 0.0);
     ASSERT_LT(pos[k], scene.Lx);
+    ASSERT_GE(pos[k + 2], 0.5 * scene.diameter - scene.driving.amplitude - 1e-9);
+    ASSERT_LE(pos[k + 2], scene.Lz - 0.5 * scene.diameter + scene.driving.amplitude + 1e-9);
   }
+  EXPECT_EQ(r.read_ints("/particles/all/position/step"),
+            (std::vector<std::int64_t>{0, 1500000, 3000000}));
+  EXPECT_EQ(r.read_doubles("/particles/all/box/edges/time"), (std::vector<double>{0.0, 1.5, 3.0}));
   // The time series: 6 bins of 0.5; the summary's mean is the mean of the stored series.
   const auto T = r.read_doubles("/observables/temperature/value");
   const auto time = r.read_doubles("/observables/temperature/time");
@@ -89,9 +95,15 @@ TEST(RunOutput, ContentsReadBackAndMatchTheSummary) {
   double mean = 0;
   for (double x : T) mean += x / T.size();
   EXPECT_NEAR(j["temperature"]["mean"].get<double>(), mean, 1e-12 * mean);
-  const auto pairs = r.read_doubles("/observables/events/pair/value");
+  // Every time series has step (ticks of 1e-6 tau0), time and value.
+  EXPECT_EQ(r.read_ints("/observables/temperature/step").front(), 250000);
+  EXPECT_EQ(r.read_strings_attribute("/observables/events/value", "columns"),
+            (std::vector<std::string>{"cell, pair, plate"}));
+  std::vector<std::size_t> eshape;
+  const auto events = r.read_doubles("/observables/events/value", &eshape);
+  ASSERT_EQ(eshape, (std::vector<std::size_t>{6, 3}));
   double total = 0;
-  for (double x : pairs) total += x;
+  for (std::size_t b = 0; b < 6; ++b) total += events[3 * b + 1];
   EXPECT_LE(total, j["events"]["pair"].get<double>());
   EXPECT_GT(total, 0.9 * j["events"]["pair"].get<double>());
   // rho_z integrates to rho: (1/Lz) sum rho_z dz = N / A.
@@ -100,7 +112,14 @@ TEST(RunOutput, ContentsReadBackAndMatchTheSummary) {
   double integral = 0;
   for (double x : rho) integral += x * dz / scene.Lz;
   EXPECT_NEAR(integral, scene.density(), 1e-12);
-  EXPECT_EQ(r.read_string_attribute("/observables/temperature/value", "unit"), "m sigma^2 / tau0^2");
+  EXPECT_EQ(r.read_string_attribute("/observables/temperature/value", "unit"), "m sigma+2 tau0-2");
+  // /parameters attributes carry their types: counts as integers, lengths as numbers.
+  EXPECT_EQ(r.read_ints_attribute("/parameters/particles", "N"),
+            (std::vector<std::int64_t>{static_cast<std::int64_t>(scene.N)}));
+  EXPECT_EQ(r.read_double_attribute("/parameters/driving", "amplitude"), scene.driving.amplitude);
+  EXPECT_EQ(r.read_doubles_attribute("/parameters/protocol", "snapshots"),
+            (std::vector<double>{0.0, 1.5, 3.0}));
+  EXPECT_EQ(r.read_string_attribute("/parameters/geometry", "kind"), "bulk");
   EXPECT_EQ(r.read_string_attribute("/", "validator"), "passed");
 }
 

@@ -113,7 +113,11 @@ const EnsembleArray& EnsembleData::at(const std::string& path) const {
 void EnsembleData::write(io::H5mdWriter& w) const {
   for (const auto& [path, a] : arrays_) {
     const std::string full = "/ensemble/" + path;
-    w.write_array(full, a.data, a.shape, a.unit);
+    // Columns of different units ("1, sigma, tau0") are no single H5MD unit: they are said in
+    // column_units instead.
+    const bool per_column = a.unit.find_first_of(",(") != std::string::npos;
+    w.write_array(full, a.data, a.shape, per_column ? std::string() : a.unit);
+    if (per_column) w.set_attribute(full, "column_units", a.unit);
     w.set_attribute(full, "combine", a.combine == Combine::sum ? "sum" : "concatenate");
   }
 }
@@ -141,7 +145,15 @@ EnsembleData EnsembleData::read(const io::H5mdReader& r) {
                                    c + "'");
       }
       a.data = r.read_doubles(child, &a.shape);
-      if (r.has_attribute(child, "unit")) a.unit = r.read_string_attribute(child, "unit");
+      if (r.has_attribute(child, "unit")) {
+        a.unit = r.read_string_attribute(child, "unit");
+        try {  // files written before the H5MD unit syntax: "sigma / tau0" -> "sigma tau0-1"
+          a.unit = io::h5md_unit(a.unit);
+        } catch (const std::invalid_argument&) {
+        }
+      } else if (r.has_attribute(child, "column_units")) {
+        a.unit = r.read_string_attribute(child, "column_units");
+      }
       out.arrays_[key] = std::move(a);
     }
   };

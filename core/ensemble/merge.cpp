@@ -89,7 +89,7 @@ nlohmann::json merge_runs(const std::vector<std::string>& inputs, const std::str
   merged.protocol.realizations = observe::realizations_in(data);
   merged.output = output;
   io::H5mdWriter w(output, overwrite, "shaker", "0.1.0");
-  w.write_parameters(scene_to_toml(merged), scene_flatten(merged));
+  w.write_parameters(scene_to_toml(merged), scene_parameters(merged));
   w.copy_object(inputs.front(), "/particles");
   nlohmann::json j = observe::write_ensemble_results(merged, data, w);
   if (first_summary.is_object())

@@ -177,6 +177,22 @@ std::vector<std::int64_t> H5mdReader::read_ints_attribute(const std::string& obj
   return out;
 }
 
+std::vector<double> H5mdReader::read_doubles_attribute(const std::string& object_path,
+                                                       const std::string& name) const {
+  const std::string p = h5::normalize_path(object_path);
+  const std::string where = attr_path(p, name);
+  Handle a = h5::attr_handle(
+      H5Aopen_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), path_,
+      where, "cannot open attribute");
+  Handle space = h5::space_handle(H5Aget_space(a.get()), path_, where, "cannot get space of");
+  const hsize_t n = extent(space.get(), path_, where, nullptr);
+  std::vector<double> out(n);
+  if (n > 0)
+    h5::check(H5Aread(a.get(), H5T_NATIVE_DOUBLE, out.data()), path_, where,
+              "cannot read attribute as double");
+  return out;
+}
+
 double H5mdReader::read_double_attribute(const std::string& object_path,
                                          const std::string& name) const {
   const std::string p = h5::normalize_path(object_path);

@@ -50,6 +50,9 @@ class H5mdReader {
   /// Numeric attribute of any shape (e.g. /h5md @version = [1, 1]) converted to int64.
   std::vector<std::int64_t> read_ints_attribute(const std::string& object_path,
                                                 const std::string& name) const;
+  /// Numeric attribute of any shape converted to double (empty for an empty attribute).
+  std::vector<double> read_doubles_attribute(const std::string& object_path,
+                                             const std::string& name) const;
   /// String attribute of any shape (e.g. box @boundary), fixed- or variable-length.
   std::vector<std::string> read_strings_attribute(const std::string& object_path,
                                                   const std::string& name) const;

@@ -1,6 +1,8 @@
 #include "core/io/h5md_writer.hpp"
 
 #include <algorithm>
+#include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
@@ -8,6 +10,7 @@
 #include <stdexcept>
 #include <string>
 #include <system_error>
+#include <type_traits>
 
 #include "core/io/h5_handle.hpp"
 
@@ -24,6 +27,14 @@ using h5::Handle;
 
 constexpr hsize_t kTargetChunkElems = 4096;  // ~32 KiB of doubles per chunk
 constexpr hsize_t kMaxChunkRows = 1024;
+constexpr const char* kUnitSystem =
+    "reduced units: sigma (sphere diameter, length), m (sphere mass), g (gravitational "
+    "acceleration) are 1; tau0 = sqrt(sigma / g) is the unit of time. Unit symbols: sigma, "
+    "tau0, m; particle positions, velocities and box edges are in sigma, sigma tau0-1, sigma "
+    "and carry no unit attribute (docs/output.md)";
+constexpr const char* kStepDefinition =
+    "time in ticks of 1e-6 tau0 (step = round(time / 1e-6)): one clock for every element of the "
+    "file, so that equal steps are equal times (an event-driven run has no integration step)";
 
 /// Best-effort fsync of a file or directory so that a rename after it is durable.
 void sync_path(const std::string& path) {
@@ -103,33 +114,94 @@ class Ctx {
       check(H5Adelete(obj, attr.c_str()), attr_path(obj_path, attr), "cannot delete attribute");
   }
 
+  /// Scalar string attribute, fixed-length (H5MD asks for fixed-length strings in its
+  /// attributes), ASCII when the text is ASCII, else UTF-8.
   void string_attr(hid_t obj, const std::string& obj_path, const std::string& attr,
                    const std::string& value) const {
+    string_array_attr(obj, obj_path, attr, {value}, true);
+  }
+
+  /// String attribute of one or more fixed-length strings (each padded with NULs to the
+  /// longest); `scalar` makes a scalar dataspace for one string.
+  void string_array_attr(hid_t obj, const std::string& obj_path, const std::string& attr,
+                         const std::vector<std::string>& values, bool scalar = false) const {
     const std::string where = attr_path(obj_path, attr);
     delete_attr_if_exists(obj, obj_path, attr);
-    Handle type = h5::vlen_string_type(name_, where);
+    std::size_t width = 1;
+    bool ascii = true;
+    for (const auto& v : values) {
+      width = std::max(width, v.size());
+      for (unsigned char c : v) ascii = ascii && c < 128;
+    }
+    Handle type = h5::type_handle(H5Tcopy(H5T_C_S1), name_, where, "cannot create string type for");
+    check(H5Tset_size(type.get(), width), where, "cannot create string type for");
+    check(H5Tset_strpad(type.get(), H5T_STR_NULLPAD), where, "cannot create string type for");
+    check(H5Tset_cset(type.get(), ascii ? H5T_CSET_ASCII : H5T_CSET_UTF8), where,
+          "cannot create string type for");
+    const hsize_t n = values.size();
+    Handle space = h5::space_handle(
+        scalar && n == 1 ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &n, nullptr), name_, where,
+        "cannot create space for");
+    Handle a = h5::attr_handle(
+        H5Acreate2(obj, attr.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), name_,
+        where, "cannot create attribute");
+    std::vector<char> buf(width * n, '\0');
+    for (std::size_t i = 0; i < n; ++i) std::copy(values[i].begin(), values[i].end(), buf.begin() + i * width);
+    check(H5Awrite(a.get(), type.get(), buf.data()), where, "cannot write attribute");
+  }
+
+  /// The `unit` attribute in the syntax of the H5MD units module (h5md_unit()).
+  void unit_attr(hid_t obj, const std::string& obj_path, const std::string& unit) const {
+    if (unit.empty()) return;
+    std::string u;
+    try {
+      u = h5md_unit(unit);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("H5mdWriter: unit of '" + obj_path + "': " + e.what());
+    }
+    string_attr(obj, obj_path, "unit", u);
+  }
+
+  /// Numeric attribute of any length (scalar for one value when `scalar`), int64 or double.
+  void int64_attr(hid_t obj, const std::string& obj_path, const std::string& attr,
+                  const std::vector<std::int64_t>& values, bool scalar) const {
+    const std::string where = attr_path(obj_path, attr);
+    delete_attr_if_exists(obj, obj_path, attr);
+    const hsize_t n = values.size();
+    Handle space =
+        h5::space_handle(scalar ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &n, nullptr), name_,
+                         where, "cannot create space for");
+    Handle a = h5::attr_handle(
+        H5Acreate2(obj, attr.c_str(), H5T_STD_I64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT), name_,
+        where, "cannot create attribute");
+    if (n > 0) check(H5Awrite(a.get(), H5T_NATIVE_INT64, values.data()), where, "cannot write attribute");
+  }
+  void doubles_attr(hid_t obj, const std::string& obj_path, const std::string& attr,
+                    const std::vector<double>& values) const {
+    const std::string where = attr_path(obj_path, attr);
+    delete_attr_if_exists(obj, obj_path, attr);
+    const hsize_t n = values.size();
+    Handle space = h5::space_handle(H5Screate_simple(1, &n, nullptr), name_, where,
+                                    "cannot create space for");
+    Handle a = h5::attr_handle(
+        H5Acreate2(obj, attr.c_str(), H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT), name_,
+        where, "cannot create attribute");
+    if (n > 0) check(H5Awrite(a.get(), H5T_NATIVE_DOUBLE, values.data()), where, "cannot write attribute");
+  }
+  /// Boolean attribute as the HDF5 enum {FALSE = 0, TRUE = 1} over int8 (read as bool by h5py).
+  void bool_attr(hid_t obj, const std::string& obj_path, const std::string& attr, bool value) const {
+    const std::string where = attr_path(obj_path, attr);
+    delete_attr_if_exists(obj, obj_path, attr);
+    Handle type = h5::type_handle(H5Tenum_create(H5T_NATIVE_INT8), name_, where, "cannot create type for");
+    const std::int8_t f = 0, t = 1;
+    check(H5Tenum_insert(type.get(), "FALSE", &f), where, "cannot create type for");
+    check(H5Tenum_insert(type.get(), "TRUE", &t), where, "cannot create type for");
     Handle space = h5::space_handle(H5Screate(H5S_SCALAR), name_, where, "cannot create space for");
     Handle a = h5::attr_handle(
         H5Acreate2(obj, attr.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), name_,
         where, "cannot create attribute");
-    const char* cstr = value.c_str();
-    check(H5Awrite(a.get(), type.get(), &cstr), where, "cannot write attribute");
-  }
-
-  void string_array_attr(hid_t obj, const std::string& obj_path, const std::string& attr,
-                         const std::vector<std::string>& values) const {
-    const std::string where = attr_path(obj_path, attr);
-    delete_attr_if_exists(obj, obj_path, attr);
-    Handle type = h5::vlen_string_type(name_, where);
-    const hsize_t n = values.size();
-    Handle space =
-        h5::space_handle(H5Screate_simple(1, &n, nullptr), name_, where, "cannot create space for");
-    Handle a = h5::attr_handle(
-        H5Acreate2(obj, attr.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), name_,
-        where, "cannot create attribute");
-    std::vector<const char*> ptrs;
-    for (const auto& v : values) ptrs.push_back(v.c_str());
-    check(H5Awrite(a.get(), type.get(), ptrs.data()), where, "cannot write attribute");
+    const std::int8_t v = value ? 1 : 0;
+    check(H5Awrite(a.get(), type.get(), &v), where, "cannot write attribute");
   }
 
   void int_attr(hid_t obj, const std::string& obj_path, const std::string& attr,
@@ -174,7 +246,7 @@ class Ctx {
     if (elements(dims) > 0)
       check(H5Dwrite(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), path,
             "cannot write dataset");
-    if (!unit.empty()) string_attr(d.get(), path, "unit", unit);
+    unit_attr(d.get(), path, unit);
   }
 
   /// Writes a double array at `path` with a unit attribute, replacing what is there: in place
@@ -200,7 +272,7 @@ class Ctx {
           check(H5Dwrite(obj.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), path,
                 "cannot write dataset");
         if (!unit.empty())
-          string_attr(obj.get(), path, "unit", unit);
+          unit_attr(obj.get(), path, unit);
         else
           delete_attr_if_exists(obj.get(), path, "unit");
         return;
@@ -209,6 +281,47 @@ class Ctx {
       check(H5Ldelete(file_, path.c_str(), H5P_DEFAULT), path, "cannot delete");
     }
     new_double_dataset(path, dims, data, unit);
+  }
+
+  /// Writes an int64 array at `path`, replacing what is there (the `step` of a series).
+  void put_ints(const std::string& path, const std::vector<hsize_t>& dims,
+                const std::int64_t* data) const {
+    if (exists(path)) {  // in place when the shape is unchanged (no dead space in the file)
+      Handle d = h5::dataset_handle(H5Dopen2(file_, path.c_str(), H5P_DEFAULT), name_, path,
+                                    "cannot open dataset");
+      Handle space = h5::space_handle(H5Dget_space(d.get()), name_, path, "cannot get space of");
+      Handle type = h5::type_handle(H5Dget_type(d.get()), name_, path, "cannot get type of");
+      std::vector<hsize_t> old(dims.size() + 1, 0);
+      const int rank = check(H5Sget_simple_extent_ndims(space.get()), path, "cannot get rank of");
+      if (rank == static_cast<int>(dims.size()) && H5Tget_class(type.get()) == H5T_INTEGER) {
+        check(H5Sget_simple_extent_dims(space.get(), old.data(), nullptr), path,
+              "cannot get shape of");
+        old.resize(dims.size());
+        if (old == dims) {
+          if (elements(dims) > 0)
+            check(H5Dwrite(d.get(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), path,
+                  "cannot write dataset");
+          return;
+        }
+      }
+    }
+    remove_if_exists(path);
+    Handle space = h5::space_handle(
+        H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), name_, path,
+        "cannot create space for");
+    Handle lcpl = intermediate_lcpl(path);
+    Handle d = h5::dataset_handle(H5Dcreate2(file_, path.c_str(), H5T_STD_I64LE, space.get(),
+                                             lcpl.get(), H5P_DEFAULT, H5P_DEFAULT),
+                                  name_, path, "cannot create dataset");
+    if (elements(dims) > 0)
+      check(H5Dwrite(d.get(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), path,
+            "cannot write dataset");
+    step_note(d.get(), path);
+  }
+
+  /// Says what `step` counts (an event-driven run has no integration step).
+  void step_note(hid_t d, const std::string& path) const {
+    string_attr(d, path, "definition", kStepDefinition);
   }
 
   /// Creates an empty extensible dataset loc/name of shape [0 x inner...], chunked.
@@ -233,7 +346,7 @@ class Ctx {
     Handle d = h5::dataset_handle(H5Dcreate2(loc, dname.c_str(), file_type, space.get(),
                                              H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
                                   name_, path, "cannot create dataset");
-    if (!unit.empty()) string_attr(d.get(), path, "unit", unit);
+    unit_attr(d.get(), path, unit);
   }
 
   /// Appends one row (shape `inner`) to the extensible dataset loc/name. If `expected_rows` is
@@ -288,14 +401,19 @@ class Ctx {
   /// ({step (if step != nullptr), time, value}), creating the element on first use.
   void append_element(const std::string& raw_path, const std::int64_t* step, double time,
                       const double* value, const std::vector<hsize_t>& inner,
-                      const std::string& unit) const {
+                      const std::string& unit, const std::string& time_unit = "tau0") const {
     const std::string path = h5::normalize_path(raw_path);
     Handle g = ensure_group(path);
     const htri_t has_value =
         check(H5Lexists(g.get(), "value", H5P_DEFAULT), join(path, "value"), "cannot look up");
     if (has_value == 0) {
-      if (step != nullptr) new_extensible(g.get(), path, "step", H5T_STD_I64LE, {}, "");
-      new_extensible(g.get(), path, "time", H5T_IEEE_F64LE, {}, "tau0");
+      if (step != nullptr) {
+        new_extensible(g.get(), path, "step", H5T_STD_I64LE, {}, "");
+        Handle d = h5::dataset_handle(H5Dopen2(g.get(), "step", H5P_DEFAULT), name_,
+                                      join(path, "step"), "cannot open dataset");
+        step_note(d.get(), join(path, "step"));
+      }
+      new_extensible(g.get(), path, "time", H5T_IEEE_F64LE, {}, time_unit);
       new_extensible(g.get(), path, "value", H5T_IEEE_F64LE, inner, unit);
     }
     const hsize_t rows =
@@ -359,6 +477,14 @@ H5mdWriter::H5mdWriter(std::string final_path, bool overwrite, std::string creat
     Handle g = ctx.ensure_group("/h5md/creator");
     ctx.string_attr(g.get(), "/h5md/creator", "name", creator);
     ctx.string_attr(g.get(), "/h5md/creator", "version", creator_version);
+  }
+  {
+    // H5MD units module 1.0.0: unit attributes follow its syntax ("sigma tau0-1"); the system
+    // is shaker's reduced units.
+    Handle g = ctx.ensure_group("/h5md/modules/units");
+    ctx.int_attr(g.get(), "/h5md/modules/units", "version", {1, 0}, false);
+    ctx.string_attr(g.get(), "/h5md/modules/units", "system", "reduced");
+    ctx.string_attr(g.get(), "/h5md/modules/units", "definition", kUnitSystem);
   }
   {
     Handle g = ctx.ensure_group("/h5md/author");
@@ -437,6 +563,13 @@ H5mdWriter::File& H5mdWriter::open_file(const char* op) {
 
 void H5mdWriter::write_parameters(const std::string& scene_toml,
                                   const std::vector<std::pair<std::string, std::string>>& flat) {
+  std::vector<std::pair<std::string, ParameterValue>> typed;
+  for (const auto& [k, v] : flat) typed.emplace_back(k, v);
+  write_parameters(scene_toml, typed);
+}
+
+void H5mdWriter::write_parameters(const std::string& scene_toml,
+                                  const std::vector<std::pair<std::string, ParameterValue>>& flat) {
   File& f = open_file("write_parameters");
   const Ctx ctx(f.id.get(), f.name);
   Handle root = ctx.ensure_group("/parameters");
@@ -466,7 +599,21 @@ void H5mdWriter::write_parameters(const std::string& scene_toml,
       attr = key.substr(dot + 1);
     }
     Handle g = ctx.ensure_group(group);
-    ctx.string_attr(g.get(), group, attr, value);
+    std::visit(
+        [&](const auto& v) {
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_same_v<T, std::int64_t>)
+            ctx.int64_attr(g.get(), group, attr, {v}, true);
+          else if constexpr (std::is_same_v<T, double>)
+            ctx.double_attr(g.get(), group, attr, v);
+          else if constexpr (std::is_same_v<T, bool>)
+            ctx.bool_attr(g.get(), group, attr, v);
+          else if constexpr (std::is_same_v<T, std::string>)
+            ctx.string_attr(g.get(), group, attr, v);
+          else
+            ctx.doubles_attr(g.get(), group, attr, v);
+        },
+        value);
   }
 }
 
@@ -480,10 +627,7 @@ void H5mdWriter::write_box(const std::string& group, const BoxSpec& box) {
   ctx.string_array_attr(
       g.get(), path, "boundary",
       {box.periodic_x ? "periodic" : "none", box.periodic_y ? "periodic" : "none", "none"});
-  const std::string edges = path + "/edges";
-  ctx.remove_if_exists(edges);
-  const double e[3] = {box.Lx, box.Ly, box.Lz};
-  ctx.new_double_dataset(edges, {3}, e, "sigma");
+  boxes_[group] = box;
 }
 
 void H5mdWriter::append_snapshot(const std::string& group, std::int64_t step, double time,
@@ -508,10 +652,20 @@ void H5mdWriter::append_snapshot(const std::string& group, std::int64_t step, do
     }
   };
   const std::string base = "/particles/" + group;
+  // No unit attribute on the particle data: they are in the reduced units that
+  // /h5md/modules/units declares, and MDAnalysis (2.4) refuses any unit name it does not know,
+  // even when asked not to convert units; every other dataset carries its unit.
   interleave(x, y, z);
-  ctx.append_element(base + "/position", &step, time, scratch_.data(), inner, "sigma");
+  ctx.append_element(base + "/position", &step, time, scratch_.data(), inner, "", "");
   interleave(vx, vy, vz);
-  ctx.append_element(base + "/velocity", &step, time, scratch_.data(), inner, "sigma/tau0");
+  ctx.append_element(base + "/velocity", &step, time, scratch_.data(), inner, "", "");
+  // The box as a time-dependent element beside the frames: edges as the 3 x 3 matrix of the
+  // box vectors, which is the form MDAnalysis reads.
+  auto b = boxes_.find(group);
+  if (b != boxes_.end()) {
+    const double e[9] = {b->second.Lx, 0, 0, 0, b->second.Ly, 0, 0, 0, b->second.Lz};
+    ctx.append_element(base + "/box/edges", &step, time, e, {3, 3}, "", "");
+  }
 }
 
 void H5mdWriter::append_particle_scalar(const std::string& group, const std::string& name,
@@ -530,26 +684,33 @@ void H5mdWriter::append_observable(const std::string& name, double time, double 
   require_name(name, "observable name", true);
   File& f = open_file("append_observable");
   const Ctx ctx(f.id.get(), f.name);
-  ctx.append_element("/observables/" + name, nullptr, time, &value, {}, unit);
+  const std::int64_t step = step_of(time);
+  ctx.append_element("/observables/" + name, &step, time, &value, {}, unit);
 }
 
 void H5mdWriter::write_observable_series(const std::string& name, std::span<const double> time,
                                          std::span<const double> value,
-                                         std::span<const double> error, const std::string& unit) {
+                                         std::span<const double> error, const std::string& unit,
+                                         std::size_t columns) {
   require_name(name, "observable name", true);
-  if (value.size() != time.size() || (!error.empty() && error.size() != time.size()))
+  if (columns == 0 || value.size() != time.size() * columns ||
+      (!error.empty() && error.size() != value.size()))
     throw std::invalid_argument("H5mdWriter::write_observable_series('" + name +
                                 "'): time, value and error differ in length");
   File& f = open_file("write_observable_series");
   const Ctx ctx(f.id.get(), f.name);
   const std::string path = "/observables/" + name;
   (void)ctx.ensure_group(path);
-  ctx.remove_if_exists(path + "/step");  // left over from append_observable
   if (error.empty()) ctx.remove_if_exists(path + "/error");
   const std::vector<hsize_t> dims = {time.size()};
+  std::vector<hsize_t> vdims = dims;
+  if (columns > 1) vdims.push_back(columns);
+  std::vector<std::int64_t> steps(time.size());
+  std::transform(time.begin(), time.end(), steps.begin(), step_of);
+  ctx.put_ints(path + "/step", dims, steps.data());
   ctx.put_array(path + "/time", dims, time.data(), "tau0");
-  ctx.put_array(path + "/value", dims, value.data(), unit);
-  if (!error.empty()) ctx.put_array(path + "/error", dims, error.data(), unit);
+  ctx.put_array(path + "/value", vdims, value.data(), unit);
+  if (!error.empty()) ctx.put_array(path + "/error", vdims, error.data(), unit);
 }
 
 void H5mdWriter::write_array(const std::string& raw_path, std::span<const double> data,
@@ -621,6 +782,91 @@ void H5mdWriter::finalize() {
   sync_path(dir.empty() ? "." : dir);
   finalized_ = true;
   file_.reset();
+}
+
+}  // namespace shaker::io
+
+namespace shaker::io {
+
+std::int64_t step_of(double time) { return std::llround(time * 1e6); }
+
+std::string h5md_unit(const std::string& raw) {
+  auto fail = [&](const std::string& why) -> std::invalid_argument {
+    return std::invalid_argument("unit '" + raw + "' " + why +
+                                 " (expected symbols with powers, e.g. 'sigma tau0-1', "
+                                 "'m sigma^2 / tau0^2', '1 / sigma')");
+  };
+  std::string text = raw;
+  int scale = 1;
+  const std::string squared = " squared";
+  if (text.size() > squared.size() &&
+      text.compare(text.size() - squared.size(), squared.size(), squared) == 0) {
+    scale = 2;
+    text.resize(text.size() - squared.size());
+  }
+  // Split at the one '/', if any; each side is a space-separated product of factors.
+  std::string num = text, den;
+  if (const auto slash = text.find('/'); slash != std::string::npos) {
+    num = text.substr(0, slash);
+    den = text.substr(slash + 1);
+    if (den.find('/') != std::string::npos) throw fail("has more than one '/'");
+  }
+  std::vector<std::pair<std::string, int>> factors;  // in order of first appearance
+  std::string number;
+  auto add = [&](const std::string& side, int sign) {
+    std::size_t i = 0;
+    while (i < side.size()) {
+      while (i < side.size() && side[i] == ' ') ++i;
+      std::size_t j = i;
+      while (j < side.size() && side[j] != ' ') ++j;
+      if (j == i) break;
+      std::string tok = side.substr(i, j - i);
+      i = j;
+      int power = 1;
+      std::string sym = tok;
+      if (const auto caret = tok.find('^'); caret != std::string::npos) {
+        sym = tok.substr(0, caret);
+        const std::string p = tok.substr(caret + 1);
+        if (p.empty() || p.find_first_not_of("+-0123456789") != std::string::npos)
+          throw fail("has a bad power '" + p + "'");
+        power = std::stoi(p);
+      } else if (const auto k = tok.find_first_of("+-"); k != std::string::npos && k > 0) {
+        sym = tok.substr(0, k);
+        const std::string p = tok.substr(k);
+        if (p.size() < 2 || p.find_first_not_of("0123456789", 1) != std::string::npos)
+          throw fail("has a bad power '" + p + "'");
+        power = std::stoi(p);
+      }
+      if (sym.empty()) throw fail("has an empty symbol");
+      if (sym.find_first_not_of("0123456789.") == std::string::npos) {  // a number
+        if (sym == "1" && power == 1) continue;
+        if (sign < 0 || !number.empty()) throw fail("has a numeric factor out of place");
+        number = sym;
+        continue;
+      }
+      for (char c : sym)
+        if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_'))
+          throw fail("has a character '" + std::string(1, c) + "' that is not part of a symbol");
+      auto it = std::find_if(factors.begin(), factors.end(),
+                             [&](const auto& f) { return f.first == sym; });
+      if (it == factors.end())
+        factors.emplace_back(sym, sign * power);
+      else
+        it->second += sign * power;
+    }
+  };
+  add(num, +1);
+  add(den, -1);
+  std::string out = number;
+  for (const auto& [sym, p0] : factors) {
+    const int p = p0 * scale;
+    if (p == 0) continue;
+    if (!out.empty()) out += ' ';
+    out += sym;
+    if (p != 1) out += (p > 0 ? "+" : "") + std::to_string(p);
+  }
+  if (!number.empty() && scale == 2) throw fail("squares a numeric factor");
+  return out.empty() ? "1" : out;
 }
 
 }  // namespace shaker::io

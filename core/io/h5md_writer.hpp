@@ -23,13 +23,18 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <span>
 #include <string>
 #include <utility>
+#include <variant>
 #include <vector>
 
 namespace shaker::io {
+
+/// A /parameters value with its type: integer, number, boolean, string or array of numbers.
+using ParameterValue = std::variant<std::int64_t, double, bool, std::string, std::vector<double>>;
 
 struct BoxSpec {
   double Lx, Ly, Lz;
@@ -62,6 +67,10 @@ class H5mdWriter {
   /// Calling it again replaces scene_toml and any attribute of the same key.
   void write_parameters(const std::string& scene_toml,
                         const std::vector<std::pair<std::string, std::string>>& flat);
+  /// The same with typed values: int64, double, boolean (HDF5 enum FALSE/TRUE over int8, read
+  /// as bool by h5py), fixed-length string, 1-D double array.
+  void write_parameters(const std::string& scene_toml,
+                        const std::vector<std::pair<std::string, ParameterValue>>& flat);
   /// /particles/<group>/box with attribute dimension = 3, boundary = ["periodic"|"none"] x 3
   /// (z is "none"), dataset edges = [Lx, Ly, Lz] (unit "sigma").
   void write_box(const std::string& group, const BoxSpec& box);
@@ -78,16 +87,18 @@ class H5mdWriter {
   /// /particles/<group>/<name>/{step, time, value [n x N]}; `unit` is set when created.
   void append_particle_scalar(const std::string& group, const std::string& name, std::int64_t step,
                               double time, std::span<const double> values, const std::string& unit);
-  /// Appends one sample to /observables/<name>/{time, value} (both extensible 1-D; no step
-  /// dataset: an event-driven run has no integration step). `name` may contain '/' for nested
-  /// groups ("events/pair"). `unit` goes on value when the element is created.
+  /// Appends one sample to /observables/<name>/{step, time, value} (extensible 1-D; step =
+  /// step_of(time)). `name` may contain '/' for nested groups. `unit` goes on value when the
+  /// element is created.
   void append_observable(const std::string& name, double time, double value,
                          const std::string& unit);
-  /// Writes a whole time series at once: /observables/<name>/time [n], value [n] (+ error [n]
-  /// when `error` is non-empty; then it must have n entries). Replaces an earlier series there.
+  /// Writes a whole time series at once: /observables/<name>/step [n], time [n], value [n]
+  /// (+ error [n] when `error` is non-empty; then it must have as many entries as value).
+  /// `columns` > 1: a vector-valued series, value [n][columns] row-major. Replaces an earlier
+  /// series there.
   void write_observable_series(const std::string& name, std::span<const double> time,
                                std::span<const double> value, std::span<const double> error,
-                               const std::string& unit);
+                               const std::string& unit, std::size_t columns = 1);
   /// Writes a dense double array at an absolute path (intermediate groups created), row-major
   /// with the given shape (empty shape = scalar), with a "unit" attribute. Replaces an existing
   /// dataset at that path (in place when its shape is unchanged, so repeated rewrites of a
@@ -125,7 +136,19 @@ class H5mdWriter {
   std::unique_ptr<File> file_;
   std::vector<double> scratch_;  // interleaving buffer for snapshots
 
+  std::map<std::string, BoxSpec> boxes_;  // per particle group, for the edges of each frame
+
   File& open_file(const char* op);
 };
+
+/// A unit in the syntax of the H5MD units module: factors separated by spaces, each a symbol
+/// with an optional signed power ("sigma tau0-1", "m sigma+2 tau0-2", "sigma-2"), "1" for a
+/// pure number. Accepts shaker's written forms ("sigma / tau0", "1 / sigma^2",
+/// "m sigma^2 / tau0^2", "X squared"). Throws std::invalid_argument for anything else.
+std::string h5md_unit(const std::string& text);
+
+/// The `step` of an element at `time`: ticks of 1e-6 tau0, the one clock of every element of a
+/// file (equal steps are equal times).
+std::int64_t step_of(double time);
 
 }  // namespace shaker::io

@@ -65,6 +65,13 @@ void CollisionObserver::write(const ensemble::EnsembleData& data, int, io::H5mdW
                 {}, "sigma");
   w.write_array("/observables/collisions/contact_distance_error",
                 std::vector<double>{r.contact_distance_error}, {}, "sigma");
+  // Both as one element too: value = [r_c, s], error beside it.
+  w.write_array("/observables/collisions/value", std::vector<double>{r.rate, r.contact_distance},
+                {2}, "");
+  w.write_array("/observables/collisions/error",
+                std::vector<double>{r.rate_error, r.contact_distance_error}, {2}, "");
+  w.set_attribute("/observables/collisions/value", "columns",
+                  "rate r_c (tau0-1), contact_distance s (sigma)");
   w.set_attribute("/observables/collisions/rate", "definition",
                   "r_c = 2 n_pair / (N t): sphere-sphere collisions per sphere per tau0");
   w.set_attribute("/observables/collisions/contact_distance", "definition",

@@ -72,6 +72,10 @@ class Observer {
                      nlohmann::json& summary) const = 0;
 };
 
+/// Production times of the frames that realization 0 stores (/particles/all): the scene's
+/// protocol.snapshots and always the final time protocol.time, ascending and distinct.
+std::vector<double> stored_frames(const Scene& scene);
+
 /// Every observer the scene switches on, in a fixed order (the one registration table).
 std::vector<std::unique_ptr<Observer>> make_observers(const Scene& scene);
 

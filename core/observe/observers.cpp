@@ -1,4 +1,5 @@
 // The one registration table of observers, and the ensemble results shared by a run and a merge.
+#include <algorithm>
 #include <cmath>
 
 #include "core/io/h5md_writer.hpp"
@@ -26,10 +27,18 @@ std::vector<std::unique_ptr<Observer>> make_observers(const Scene& scene) {
   if (o.dynamic_structure_factor)
     out.push_back(std::make_unique<DynamicStructureFactorObserver>(scene));
   if (o.msd) out.push_back(std::make_unique<MsdObserver>(scene));
-  if (o.voronoi && !scene.protocol.snapshots.empty())
+  if (o.voronoi)
     out.push_back(std::make_unique<VoronoiObserver>(scene));
   if (o.stress_profile_bins > 0) out.push_back(std::make_unique<StressProfileObserver>(scene));
   return out;
+}
+
+std::vector<double> stored_frames(const Scene& scene) {
+  std::vector<double> t = scene.protocol.snapshots;
+  t.push_back(scene.protocol.time);
+  std::sort(t.begin(), t.end());
+  t.erase(std::unique(t.begin(), t.end()), t.end());
+  return t;
 }
 
 int realizations_in(const ensemble::EnsembleData& data) {

@@ -164,6 +164,10 @@ void StressProfileObserver::write(const ensemble::EnsembleData& data, int, io::H
     const analysis::BlockProfile bp = analysis::block_profile(*samples);
     w.write_array(g + name, bp.mean, {bins_}, pressure_unit);
     w.write_array(g + name + "_error", bp.error, {bins_}, pressure_unit);
+    if (std::string(name) == "xx_total") {  // the element's value: the total P_xx(x)
+      w.write_array(g + "value", bp.mean, {bins_}, pressure_unit);
+      w.write_array(g + "error", bp.error, {bins_}, pressure_unit);
+    }
     j[std::string(name) + "_mean"] = measured(bp.bin_average, bp.bin_average_error);
   }
   w.set_attribute(g + "xx_kinetic", "definition",

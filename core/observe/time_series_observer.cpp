@@ -107,6 +107,11 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
 void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,
                                nlohmann::json& summary) const {
   const std::vector<double> time = bin_centres(scene_);
+  // The event counts as one vector-valued element, /observables/events value [bins][kinds]
+  // (a nested group of elements is H5MD, but readers such as MDAnalysis take every child of
+  // /observables for an element).
+  std::vector<std::string> kinds;
+  std::vector<std::vector<double>> counts, count_errors;
   for (const auto& [name, unit] : series(scene_)) {
     const auto& sum = data.at(name + "/sum").data;
     const auto& sum2 = data.at(name + "/sum_squares").data;
@@ -117,12 +122,34 @@ void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5
       m[b] = sum[b] / K;
       if (K > 1) err[b] = std::sqrt(std::max(0.0, (sum2[b] / K - m[b] * m[b]) / (K - 1)));
     }
+    if (name.rfind("events/", 0) == 0) {
+      kinds.push_back(name.substr(7));
+      counts.push_back(m);
+      count_errors.push_back(err);
+      continue;
+    }
     w.write_observable_series(name, time, m, err, unit);
     if (name == "temperature" || name == "temperature_z" || name == "pressure_internal" ||
         name == "pressure_wall") {
       const MeanError me = block_average(m);
       summary[name] = {{"mean", json_number(me.mean)}, {"stderr", json_number(me.stderr_)}};
     }
+  }
+  if (!kinds.empty()) {
+    const std::size_t nb = time.size(), nk = kinds.size();
+    std::vector<double> v(nb * nk), e(K > 1 ? nb * nk : 0);
+    std::string columns;
+    for (std::size_t k = 0; k < nk; ++k) {
+      columns += (k ? ", " : "") + kinds[k];
+      for (std::size_t b = 0; b < nb; ++b) {
+        v[b * nk + k] = counts[k][b];
+        if (K > 1) e[b * nk + k] = count_errors[k][b];
+      }
+    }
+    w.write_observable_series("events", time, v, e, "1", nk);
+    w.set_attribute("/observables/events/value", "columns", columns);
+    w.set_attribute("/observables/events/value", "definition",
+                    "events of each kind in the time bin (cell: crossings of cell faces)");
   }
   w.set_attribute("/observables/temperature/value", "definition",
                   "equipartition temperature of the projected motion, T = m <vx^2 + vy^2> / 2");

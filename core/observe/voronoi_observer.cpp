@@ -9,7 +9,7 @@
 namespace shaker::observe {
 
 VoronoiObserver::VoronoiObserver(const Scene& scene) : scene_(scene) {
-  const std::size_t n = scene.protocol.snapshots.size();
+  const std::size_t n = stored_frames(scene).size();
   hist_.assign(n * bins, 0.0);
   sum_.assign(n, 0.0);
   sum2_.assign(n, 0.0);
@@ -74,7 +74,10 @@ void VoronoiObserver::write(const ensemble::EnsembleData& data, int, io::H5mdWri
     var[i] = total > 0 ? std::max(0.0, sum2[i] / total - mean[i] * mean[i]) : 0.0;
   }
   const std::string g = "/observables/voronoi_density/";
-  w.write_array(g + "time", scene_.protocol.snapshots, {n}, "tau0");
+  const std::vector<double> times = stored_frames(scene_);
+  w.write_array(g + "time", times, {n}, "tau0");
+  w.write_array(g + "value", mean, {n}, "1 / sigma^2");
+  w.set_attribute(g + "value", "definition", "mean local density at each time (= mean)");
   w.write_array(g + "density", centre, {bins}, "1 / sigma^2");
   w.write_array(g + "pdf", pdf, {n, bins}, "sigma^2");
   w.write_array(g + "mean", mean, {n}, "1 / sigma^2");

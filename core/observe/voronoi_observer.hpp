@@ -2,11 +2,12 @@
 /// \file
 /// Voronoi local density rho_i = 1 / A_i of every sphere (A_i the area of its periodic 2-D
 /// Voronoi cell of the projected positions, voro++; slit cells clipped by the walls) at every
-/// protocol.snapshots time (PHYSICS.md "Measurements"). Realization 0 stores it with its
-/// snapshots as /particles/all/voronoi_density (H5MD per-particle scalar); every realization
-/// adds to the ensemble distribution of local density at each snapshot time:
+/// stored frame's time (stored_frames: protocol.snapshots and the final time; docs/model.md
+/// "Measurements"). Realization 0 stores it with its frames as /particles/all/voronoi_density
+/// (H5MD per-particle scalar); every realization adds to the ensemble distribution of local
+/// density at each frame time:
 /// /observables/voronoi_density/{time, density [bins] (bin centres), pdf [times][bins],
-/// mean, variance [times]}, bins of width 0.01 sigma^-2 on [0, 1.2) (beyond: last bin).
+/// mean (also as value), variance [times]}, bins of width 0.01 sigma^-2 on [0, 1.2) (beyond: last bin).
 
 #include "core/observe/observer.hpp"
 
@@ -18,7 +19,7 @@ class VoronoiObserver final : public Observer {
   static constexpr double bin_width = 0.01;
   explicit VoronoiObserver(const Scene& scene);
   std::string name() const override { return "voronoi"; }
-  std::vector<double> snapshot_times() const override { return scene_.protocol.snapshots; }
+  std::vector<double> snapshot_times() const override { return stored_frames(scene_); }
   void on_snapshot(const ParticleSnapshot& snap) override;
   std::vector<std::pair<std::string, std::pair<std::string, std::vector<double>>>> particle_fields(
       const ParticleSnapshot& snap) override;

@@ -15,6 +15,7 @@
 #include "core/engine/initial_state.hpp"
 #include "core/ensemble/ensemble_data.hpp"
 #include "core/io/h5md_writer.hpp"
+#include "core/io/h5md_writer.hpp"
 #include "core/observe/observer.hpp"
 #include "core/run/progress.hpp"
 #include "core/run/resources.hpp"
@@ -128,7 +129,8 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
   if (scene.driving.quench_amplitude) engine.set_amplitude(*scene.driving.quench_amplitude);
 
   const double T = scene.protocol.time;
-  std::vector<double> stops = scene.protocol.snapshots;
+  const std::vector<double> frames = observe::stored_frames(scene);
+  std::vector<double> stops = frames;
   stops.push_back(T);
   for (std::size_t o = 0; o < obs.list.size(); ++o) {
     obs.list[o]->begin(info);
@@ -146,6 +148,7 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
               stops.end());
 
   ParticleSnapshot snap;
+  std::vector<double> z_box;
   std::size_t next_snapshot = 0;
   const auto wall_start = std::chrono::steady_clock::now();
   progress.begin("production", 0.0, T);
@@ -161,22 +164,25 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
       for (auto& o : obs.list) o->on_tally(t_prev, t, d);
     production += d;
     events += d.pair + d.plate + d.wall;
-    const bool need = (next_snapshot < scene.protocol.snapshots.size() &&
-                       scene.protocol.snapshots[next_snapshot] == t) ||
-                      obs.wants_snapshot(t);
+    const bool need =
+        (next_snapshot < frames.size() && frames[next_snapshot] == t) || obs.wants_snapshot(t);
     if (need) {
       engine.snapshot(snap);
       obs.feed(t, snap);
-      while (next_snapshot < scene.protocol.snapshots.size() &&
-             scene.protocol.snapshots[next_snapshot] == t) {
+      while (next_snapshot < frames.size() && frames[next_snapshot] == t) {
         if (writer) {
           std::vector<std::pair<std::string, std::pair<std::string, std::vector<double>>>> fields;
           for (auto& o : obs.list)
             for (auto& f : o->particle_fields(snap)) fields.push_back(std::move(f));
 #pragma omp critical(shaker_hdf5)
           {
-            const auto step_id = static_cast<std::int64_t>(next_snapshot);
-            writer->append_snapshot("all", step_id, snap.time, snap.x, snap.y, snap.z, snap.vx,
+            // z in the box's own frame: measured from the bottom plate's rest position, so
+            // that the plates sit at A sin(omega t + phi) and Lz + A sin(omega t + phi) and the
+            // box's edges [0, Lx] x [0, Ly] x [0, Lz] hold every sphere.
+            z_box.resize(snap.z.size());
+            for (std::size_t i = 0; i < snap.z.size(); ++i) z_box[i] = snap.z[i] + 0.5 * scene.Lz;
+            const std::int64_t step_id = io::step_of(snap.time);
+            writer->append_snapshot("all", step_id, snap.time, snap.x, snap.y, z_box, snap.vx,
                                     snap.vy, snap.vz);
             for (const auto& [name, f] : fields)
               writer->append_particle_scalar("all", name, step_id, snap.time, f.second, f.first);
@@ -367,7 +373,17 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   // without --overwrite, and a failure late in a run must not cost the user their old data.
   if (options.first_realization < 0) throw SceneError("first realization must be >= 0");
   io::H5mdWriter writer(scene.output, options.overwrite, "shaker", "0.1.0");
-  writer.write_parameters(scene_to_toml(scene), scene_flatten(scene));
+  writer.write_parameters(scene_to_toml(scene), scene_parameters(scene));
+  {
+    // What the frames cost on disk: positions and velocities (6 doubles per sphere), per
+    // frame, plus the per-particle fields; said up front when it is large.
+    const double frames = static_cast<double>(observe::stored_frames(scene).size());
+    const double bytes = frames * static_cast<double>(scene.N) * 8.0 *
+                         (6.0 + (scene.observers.voronoi ? 1.0 : 0.0));
+    if (bytes > 256.0 * 1024 * 1024 && options.verbose)
+      std::fprintf(stderr, "shaker: %.0f frames of %zu spheres: about %.2g GB of particle data in %s\n",
+                   frames, scene.N, bytes / 1e9, scene.output.c_str());
+  }
   writer.write_box("all", {scene.Lx, scene.Ly, scene.Lz, scene.periodic_x(), true});
 
   // Parallelism: many realizations run one per thread (each a serial engine, stream k for

@@ -9,6 +9,7 @@
 #include <sstream>
 #include <toml++/toml.h>
 
+#include "core/scene/scene_schema.hpp"
 #include "core/scene/steady_estimates.hpp"
 
 namespace shaker {
@@ -77,15 +78,20 @@ class FieldReader {
     return out;
   }
 
-  /// Every leaf key in the file that no field read: a typo or an unsupported option.
+  /// Every leaf key in the file that no field read: a typo or an unsupported option. The
+  /// error names the nearest known key.
   void reject_unknown() const {
     std::vector<std::string> unknown;
     collect(root_, "", unknown);
     if (unknown.empty()) return;
-    std::string known;
-    for (const auto& k : used_) known += (known.empty() ? "" : ", ") + k;
-    throw SceneError("unknown scene field '" + unknown.front() + "' (known fields: " + known + ")");
+    const std::string& key = unknown.front();
+    std::string hint;
+    if (auto near = nearest_scene_key(key)) hint = "; did you mean '" + *near + "'?";
+    throw SceneError("unknown scene field '" + key + "'" + hint +
+                     " (every key with its default and range: docs/scenes.md, or `shaker "
+                     "scene-reference`)");
   }
+  const std::set<std::string>& used() const { return used_; }
 
  private:
   void collect(const toml::table& t, const std::string& prefix,
@@ -441,6 +447,40 @@ Scene parse_scene(const std::string& toml_text, const std::string& source_name,
   for (const auto& o : overrides) apply_override(root, o);
   FieldReader reader(root);
   return build(reader);
+}
+
+std::set<std::string> scene_keys_read(const std::string& toml_text) {
+  toml::table root = toml::parse(toml_text, std::string_view("scene_keys_read"));
+  FieldReader reader(root);
+  (void)build(reader);
+  return reader.used();
+}
+
+std::vector<std::pair<std::string, SceneValue>> scene_parameters(const Scene& scene) {
+  std::vector<std::pair<std::string, SceneValue>> out;
+  for (const auto& [key, text] : scene_flatten(scene)) {
+    const SceneKey* k = find_scene_key(key);
+    if (!text.empty() && text.front() == '"') {
+      out.emplace_back(key, text.substr(1, text.size() - 2));
+      continue;
+    }
+    const toml::table t = toml::parse("v = " + text);
+    const toml::node& v = *t.get("v");
+    const KeyType type = k ? k->type : KeyType::string;
+    switch (type) {
+      case KeyType::integer: out.emplace_back(key, *v.value<std::int64_t>()); break;
+      case KeyType::number: out.emplace_back(key, *v.value<double>()); break;
+      case KeyType::boolean: out.emplace_back(key, *v.value<bool>()); break;
+      case KeyType::numbers: {
+        std::vector<double> a;
+        for (const auto& e : *v.as_array()) a.push_back(*e.value<double>());
+        out.emplace_back(key, std::move(a));
+        break;
+      }
+      case KeyType::string: out.emplace_back(key, text); break;
+    }
+  }
+  return out;
 }
 
 Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
