@@ -13,7 +13,8 @@ std::vector<std::pair<CLI::App*, std::function<int()>>> commands;
 void register_commands(CLI::App& app) {
   using Add = std::function<int()> (*)(CLI::App&);
   for (Add add :
-       {&add_merge_command, &add_analyze_command, &add_study_command, &add_tradeoff_command}) {
+       {&add_merge_command, &add_analyze_command, &add_study_command, &add_tradeoff_command,
+        &add_export_command, &add_scene_reference_command}) {
     const std::size_t before = app.get_subcommands({}).size();
     std::function<int()> run = add(app);
     const auto subs = app.get_subcommands({});

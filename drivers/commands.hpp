@@ -19,4 +19,8 @@ std::function<int()> add_analyze_command(CLI::App& app);
 std::function<int()> add_study_command(CLI::App& app);
 /// `shaker tradeoff` (drivers/tradeoff.cpp): soft-sphere speed-accuracy sweep.
 std::function<int()> add_tradeoff_command(CLI::App& app);
+/// `shaker export FILE --format F` (drivers/export.cpp).
+std::function<int()> add_export_command(CLI::App& app);
+/// `shaker scene-reference` (drivers/scene_reference.cpp).
+std::function<int()> add_scene_reference_command(CLI::App& app);
 }  // namespace shaker

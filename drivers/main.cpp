@@ -1,18 +1,28 @@
 /// shaker: command-line driver. Subcommands only wire scene -> run -> output together; all
 /// physics lives in core/.
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <iostream>
+#include <sstream>
 #include <unistd.h>
 
 #include "core/io/h5md_reader.hpp"
 #include "core/run/protocol.hpp"
+#include "core/scene/scene_schema.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "drivers/commands.hpp"
 
 namespace {
 
 using namespace shaker;
+
+/// " [default: X]" of a scene key, from the scene schema.
+std::string dflt(const char* key) {
+  const SceneKey* k = find_scene_key(key);
+  return k ? std::string(" [default: ") + k->default_text + "]" : std::string();
+}
 
 /// Flags common to every run command; each maps onto one scene field (--set key=value).
 struct CommonFlags {
@@ -23,36 +33,60 @@ struct CommonFlags {
   std::optional<int> threads, domains;
   std::optional<std::string> engine;
   std::optional<double> amplitude, quench_to, equilibrate, time, restitution, density,
-      sample_interval, stiffness, dt, steps_per_contact, max_overlap;
+      sample_interval, stiffness, dt, steps_per_contact, max_overlap, snapshot_every;
   std::optional<std::int64_t> n;
   std::optional<int> realizations;
+  std::vector<double> snapshots;
   int first_realization = 0;
 
   void add_to(CLI::App& app) {
-    app.add_option("--set", sets, "Override any scene field: key=value (e.g. driving.omega=40)");
-    app.add_option("--out,-o", out, "Output HDF5 file (run.output)");
+    app.add_option("--set", sets,
+                   "Override any scene field: key=value (e.g. driving.omega=40); every key: "
+                   "docs/scenes.md or `shaker scene-reference`");
+    app.add_option("--out,-o", out, "Output HDF5 file (run.output)" + dflt("run.output"));
     app.add_flag("--overwrite", overwrite, "Replace an existing output file");
     app.add_flag("--quiet,-q", quiet, "No progress line");
     app.add_flag("--json", json, "Print a JSON summary on stdout at the end");
-    app.add_option("--seed", seed, "Random seed (run.seed)");
-    app.add_option("--threads", threads, "Threads (run.threads)");
-    app.add_option("--domains", domains, "Event-driven domains (strips of cells)");
-    app.add_option("--engine", engine, "event-driven | soft (run.engine)");
-    app.add_option("--amplitude", amplitude, "Plate amplitude A_I in sigma (driving.amplitude)");
-    app.add_option("--quench-to", quench_to, "Amplitude A_F from t = 0 (driving.quench_to)");
-    app.add_option("--equilibrate", equilibrate, "Equilibration time (protocol.equilibrate)");
-    app.add_option("--time", time, "Production time (protocol.time)");
-    app.add_option("--sample-interval", sample_interval, "Time-series bin (protocol.sample_interval)");
-    app.add_option("--realizations", realizations, "Independent realizations (protocol.realizations)");
+    app.add_option("--seed", seed, "Random seed (run.seed)" + dflt("run.seed"));
+    app.add_option("--threads", threads, "Threads (run.threads)" + dflt("run.threads"));
+    app.add_option("--domains", domains, "Event-driven domains (strips of cells) [default: 1]");
+    app.add_option("--engine", engine, "event-driven | soft (run.engine)" + dflt("run.engine"));
+    app.add_option("--amplitude", amplitude,
+                   "Plate amplitude A_I in sigma (driving.amplitude; A1 = 0.002, A2 = 0.005, "
+                   "A3 = 0.05)" + dflt("driving.amplitude"));
+    app.add_option("--quench-to", quench_to,
+                   "Amplitude A_F from t = 0 (driving.quench_to) [default: no quench]");
+    app.add_option("--equilibrate", equilibrate,
+                   "Equilibration time in tau0 (protocol.equilibrate)" + dflt("protocol.equilibrate"));
+    app.add_option("--time", time, "Production time in tau0 (protocol.time)" + dflt("protocol.time"));
+    app.add_option("--sample-interval", sample_interval,
+                   "Time-series bin in tau0 (protocol.sample_interval)" +
+                       dflt("protocol.sample_interval"));
+    app.add_option("--snapshots", snapshots,
+                   "Store frames (positions, velocities, per-particle fields) at these "
+                   "production times, comma-separated (protocol.snapshots); the final frame is "
+                   "always stored")
+        ->delimiter(',');
+    app.add_option("--snapshot-every", snapshot_every,
+                   "Store a frame every DT tau0 of production (DT, 2 DT, ... up to the end)")
+        ->check(CLI::PositiveNumber);
+    app.add_option("--realizations", realizations,
+                   "Independent realizations (protocol.realizations)" + dflt("protocol.realizations"));
     app.add_option("--first-realization", first_realization,
-                   "Stream of the first realization (more realizations later, for shaker merge)");
-    app.add_option("--restitution", restitution, "Restitution for pair, plate and wall contacts");
-    app.add_option("--density", density, "Area density N/(Lx Ly) (particles.density)");
-    app.add_option("--N", n, "Number of spheres (particles.N)");
-    app.add_option("--stiffness", stiffness, "Soft-sphere spring constant (soft.stiffness)");
-    app.add_option("--dt", dt, "Soft-sphere time step (soft.dt)");
-    app.add_option("--steps-per-contact", steps_per_contact, "Soft-sphere steps per contact time");
-    app.add_option("--max-overlap", max_overlap, "Soft-sphere target max overlap (soft.max_overlap)");
+                   "Stream of the first realization (more realizations later, for shaker merge)")
+        ->capture_default_str();
+    app.add_option("--restitution", restitution,
+                   "Restitution for pair, plate and wall contacts" + dflt("restitution.pair"));
+    app.add_option("--density", density,
+                   "Area density N/(Lx Ly) in sigma^-2 (particles.density)" + dflt("particles.density"));
+    app.add_option("--N", n, "Number of spheres (particles.N) [default: density x area]");
+    app.add_option("--stiffness", stiffness,
+                   "Soft-sphere spring constant (soft.stiffness)" + dflt("soft.stiffness"));
+    app.add_option("--dt", dt, "Soft-sphere time step (soft.dt)" + dflt("soft.dt"));
+    app.add_option("--steps-per-contact", steps_per_contact,
+                   "Soft-sphere steps per contact time" + dflt("soft.steps_per_contact"));
+    app.add_option("--max-overlap", max_overlap,
+                   "Soft-sphere target max overlap in sigma (soft.max_overlap)" + dflt("soft.max_overlap"));
   }
   void append_sets(std::vector<std::string>& o) const {
     auto num = [&](const char* key, const auto& v) {
@@ -77,9 +111,48 @@ struct CommonFlags {
         o.push_back(std::string(k) + "=" + CLI::detail::to_string(*restitution));
     if (engine) o.push_back("run.engine=\"" + *engine + "\"");
     if (!out.empty()) o.push_back("run.output=\"" + out + "\"");
+    if (!snapshots.empty()) o.push_back("protocol.snapshots=" + toml_array(snapshots));
     o.insert(o.end(), sets.begin(), sets.end());
   }
+  static std::string toml_array(const std::vector<double>& v) {
+    std::string a = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.17g", v[i]);
+      a += (i ? ", " : "") + std::string(buf);
+    }
+    return a + "]";
+  }
+  /// --snapshot-every DT: the frames DT, 2 DT, ... up to protocol.time, with the scene's own
+  /// snapshots; the scene is parsed again with them.
+  Scene with_frames(const Scene& scene, const std::string& text, const std::string& source,
+                    std::vector<std::string> sets_so_far) const {
+    if (!snapshot_every) return scene;
+    std::vector<double> t = scene.protocol.snapshots;
+    const double T = scene.protocol.time, dt = *snapshot_every;
+    const auto n = static_cast<long long>(std::floor(T / dt + 1e-9));
+    if (n > 1000000)
+      throw SceneError("--snapshot-every " + CLI::detail::to_string(dt) + " asks for " +
+                       std::to_string(n) + " frames: allowed at most 1e6 (raise DT)");
+    for (long long k = 1; k <= n; ++k) t.push_back(std::min(T, static_cast<double>(k) * dt));
+    sets_so_far.push_back("protocol.snapshots=" + toml_array(t));
+    return parse_scene(text, source, sets_so_far);
+  }
 };
+
+/// "did you mean" for a mistyped flag of `sub`: the nearest of its long option names.
+std::string flag_hint(const CLI::App* sub, const std::vector<std::string>& extras) {
+  if (sub == nullptr || extras.empty()) return {};
+  std::vector<std::string> names;
+  for (const CLI::Option* o : sub->get_options())
+    for (const auto& l : o->get_lnames()) names.push_back("--" + l);
+  for (const CLI::App* s : sub->get_subcommands({})) names.push_back(s->get_name());
+  for (const auto& e : extras) {
+    const std::string word = e.substr(0, e.find('='));
+    if (auto n = nearest_word(word, names)) return "shaker: unknown argument '" + word + "'; did you mean '" + *n + "'?";
+  }
+  return {};
+}
 
 int execute(const Scene& scene, const CommonFlags& f) {
   RunOptions opt;
@@ -116,11 +189,11 @@ int main(int argc, char** argv) {
 
   double L = 100.0, Lx = 20.0, Ly = 400.0;
   CLI::App* bulk = app.add_subcommand("bulk", "Bulk box, periodic in x and y");
-  bulk->add_option("--L", L, "Box side (geometry.L)")->capture_default_str();
+  bulk->add_option("--L", L, "Box side in sigma (geometry.L)")->capture_default_str();
   bulk_flags.add_to(*bulk);
   CLI::App* slit = app.add_subcommand("slit", "Slit: side walls in x, periodic in y");
-  slit->add_option("--Lx", Lx, "Wall separation (geometry.Lx)")->capture_default_str();
-  slit->add_option("--Ly", Ly, "Periodic length (geometry.Ly)")->capture_default_str();
+  slit->add_option("--Lx", Lx, "Wall separation in sigma (geometry.Lx)")->capture_default_str();
+  slit->add_option("--Ly", Ly, "Periodic length in sigma (geometry.Ly)")->capture_default_str();
   slit_flags.add_to(*slit);
 
   shaker::register_commands(app);
@@ -128,21 +201,36 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    const int rc = app.exit(e);
+    // A mistyped flag or subcommand: name the nearest one.
+    const CLI::App* sub = nullptr;
+    for (const CLI::App* s : app.get_subcommands()) sub = s;
+    std::vector<std::string> extras = sub ? sub->remaining() : app.remaining();
+    if (extras.empty() && argc > 1 && !sub) extras = {argv[1]};
+    const std::string hint = flag_hint(sub ? sub : &app, extras);
+    if (!hint.empty()) std::fprintf(stderr, "%s\n", hint.c_str());
+    return rc;
   }
 
   try {
     if (run->parsed()) {
       std::vector<std::string> sets;
       run_flags.append_sets(sets);
-      Scene scene;
+      std::string text, source;
       if (scene_path.size() > 3 && scene_path.substr(scene_path.size() - 3) == ".h5") {
         // The scene stored in /parameters reproduces the run.
         shaker::io::H5mdReader in(scene_path);
-        scene = parse_scene(in.read_string("/parameters/scene_toml"), scene_path + ":/parameters", sets);
+        text = in.read_string("/parameters/scene_toml");
+        source = scene_path + ":/parameters";
       } else {
-        scene = load_scene_file(scene_path, sets);
+        std::ifstream file(scene_path);
+        if (!file) throw SceneError("cannot read scene file '" + scene_path + "'");
+        std::stringstream ss;
+        ss << file.rdbuf();
+        text = ss.str();
+        source = scene_path;
       }
+      const Scene scene = run_flags.with_frames(parse_scene(text, source, sets), text, source, sets);
       return execute(scene, run_flags);
     }
     if (bulk->parsed() || slit->parsed()) {
@@ -157,7 +245,8 @@ int main(int argc, char** argv) {
                "\nLy = " + CLI::detail::to_string(Ly) + "\n[run]\nname = \"slit\"\n";
       }
       f.append_sets(sets);
-      const Scene scene = parse_scene(base, is_bulk ? "shaker bulk" : "shaker slit", sets);
+      const std::string source = is_bulk ? "shaker bulk" : "shaker slit";
+      const Scene scene = f.with_frames(parse_scene(base, source, sets), base, source, sets);
       return execute(scene, f);
     }
     return shaker::run_commands(app);

@@ -49,7 +49,7 @@ class Run:
             self.omega = float(drv["omega"])
             self.series = {}
             for name in ("temperature", "temperature_z", "pressure_internal", "pressure_wall"):
-                g = "observables/" + name
+                g = "results/" + name
                 if g + "/value" in f:
                     t = f[g + "/time"][()]
                     v = f[g + "/value"][()]
@@ -57,8 +57,8 @@ class Run:
                     self.series[name] = (t, v, e)
             self.h = None
             self.wide = None
-            if "observables/pair_correlation/value" in f:
-                g = f["observables/pair_correlation"]
+            if "results/pair_correlation/value" in f:
+                g = f["results/pair_correlation"]
                 self.h = dict(r=g["r"][()], t=g["time"][()], value=g["value"][()], error=g["error"][()],
                               offset=g["offset"][()])
                 if "baseline/value" in g:
@@ -69,19 +69,19 @@ class Run:
                     self.wide = dict(r=w["r"][()], lower=w["r_lower"][()], upper=w["r_upper"][()],
                                      t=g["time"][()], delta=w["delta"][()], error=w["delta_error"][()])
             self.rho_z = None
-            if "observables/density_profile/value" in f:
-                self.rho_z = (f["observables/density_profile/z"][()], f["observables/density_profile/value"][()])
+            if "results/density_profile/value" in f:
+                self.rho_z = (f["results/density_profile/z"][()], f["results/density_profile/value"][()])
             self.sk = None
-            if "observables/structure_factor/value" in f:
-                g = f["observables/structure_factor"]
+            if "results/structure_factor/value" in f:
+                g = f["results/structure_factor"]
                 self.sk = (g["k"][()], g["value"][()], g["error"][()])
             self.dsf = None
-            if "observables/dynamic_structure_factor/value" in f:
-                g = f["observables/dynamic_structure_factor"]
+            if "results/dynamic_structure_factor/value" in f:
+                g = f["results/dynamic_structure_factor"]
                 self.dsf = (g["k"][()], g["omega"][()], g["value"][()], g["omega_peak"][()], g["found"][()])
             self.msd = None
-            if "observables/msd/value" in f:
-                g = f["observables/msd"]
+            if "results/msd/value" in f:
+                g = f["results/msd"]
                 self.msd = (g["time"][()], g["value"][()], g["error"][()], float(g["d"][()]))
             self.snapshots = []
             if "particles/all/position/value" in f:
@@ -581,9 +581,9 @@ def slit_quench_te(groups, stem):
 def _stress_profile(path):
     """The stress profile of one run file (docs/analysis.md, stress profile), or None."""
     with h5py.File(path, "r") as f:
-        if "observables/stress_profile/x" not in f:
+        if "results/stress_profile/x" not in f:
             return None
-        g = f["observables/stress_profile"]
+        g = f["results/stress_profile"]
         p = {k: g[k][()] for k in g if isinstance(g[k], h5py.Dataset)}
         p["balance"] = {k: float(g["balance"][k][()]) for k in g["balance"]} if "balance" in g else {}
         return p

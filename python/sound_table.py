@@ -32,7 +32,7 @@ def fmt(m, aw=None, digits=3):
 def run_info(path):
     with h5py.File(path, "r") as f:
         k = int(f.attrs["realizations"]) if "realizations" in f.attrs else 1
-        t = f["observables/temperature/time"][()]
+        t = f["results/temperature/time"][()]
         return k, float(t[-1] + 0.5 * (t[1] - t[0]))
 
 

@@ -5,7 +5,7 @@ set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config
       libeigen3-dev libhdf5-dev hdf5-tools libcli11-dev libtomlplusplus-dev
       libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev voro++-dev nlohmann-json3-dev
-      python3-h5py python3-matplotlib python3-numpy python3-scipy)
+      python3-h5py python3-matplotlib python3-numpy python3-scipy python3-mdanalysis python3-gsd)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

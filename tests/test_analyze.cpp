@@ -291,7 +291,7 @@ TEST(Analyze, CommandWritesResultsBackIntoTheFile) {
   EXPECT_TRUE(r.exists("/analysis/relaxation/temperature/exponential"));
   EXPECT_TRUE(r.exists("/analysis/brownian/h"));
   EXPECT_EQ(nlohmann::json::parse(r.read_string_attribute("/analysis", "json")), f);
-  EXPECT_TRUE(r.exists("/observables/temperature/value"));  // the run's data are intact
+  EXPECT_TRUE(r.exists("/results/temperature/value"));  // the run's data are intact
   // References are read, never written.
   EXPECT_FALSE(io::H5mdReader(s1).exists("/analysis"));
   // Analysing again replaces /analysis.

@@ -76,7 +76,7 @@ TEST(BranchedRealizations, ChainsHandOnStatesAtSpreadPhases) {
     sn += std::sin(p) / phase.size();
   }
   EXPECT_LT(std::hypot(c, sn), 0.6);
-  EXPECT_TRUE(r.exists("/observables/pair_correlation/wide/delta"));
+  EXPECT_TRUE(r.exists("/results/pair_correlation/wide/delta"));
   EXPECT_NE(r.read_string_attribute("/", "initial_states").find("branched"), std::string::npos);
 }
 
@@ -90,8 +90,8 @@ TEST(BranchedRealizations, IndependentOfTheThreadCountAndMergeable) {
   run(branched(b, 6, 2.0), 6);
   ensemble::merge_runs({a, b}, merged, true);
   const io::H5mdReader r1(one), r2(two), rm(merged);
-  for (const char* ds : {"/observables/temperature/value", "/observables/pair_correlation/wide/delta",
-                         "/observables/pair_correlation/wide/delta_covariance",
+  for (const char* ds : {"/results/temperature/value", "/results/pair_correlation/wide/delta",
+                         "/results/pair_correlation/wide/delta_covariance",
                          "/ensemble/realizations/branch"}) {
     EXPECT_EQ(r1.read_doubles(ds), r2.read_doubles(ds)) << ds << ": threads 1 vs 2";
     const auto x = r1.read_doubles(ds), y = rm.read_doubles(ds);

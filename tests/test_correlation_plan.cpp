@@ -218,9 +218,9 @@ TEST_P(WideBinNormalisation, CountsAndExpectationsEqualBruteForce) {
     wr.finalize();
   }
   const io::H5mdReader r(path.string());
-  const auto h = r.read_doubles("/observables/pair_correlation/wide/value");
-  const auto e = r.read_doubles("/observables/pair_correlation/wide/error");
-  const auto rc = r.read_doubles("/observables/pair_correlation/wide/r");
+  const auto h = r.read_doubles("/results/pair_correlation/wide/value");
+  const auto e = r.read_doubles("/results/pair_correlation/wide/error");
+  const auto rc = r.read_doubles("/results/pair_correlation/wide/r");
   double chi2 = 0;
   for (std::size_t b = 0; b < h.size(); ++b) {
     EXPECT_GT(rc[b], w.lower(b));
@@ -284,8 +284,8 @@ TEST(CorrelationPlan, DeltaAndItsCovarianceEqualADirectComputation) {
     wr.finalize();
   }
   const io::H5mdReader r(path.string());
-  const auto delta = r.read_doubles("/observables/pair_correlation/wide/delta");
-  const auto cov = r.read_doubles("/observables/pair_correlation/wide/delta_covariance");
+  const auto delta = r.read_doubles("/results/pair_correlation/wide/delta");
+  const auto cov = r.read_doubles("/results/pair_correlation/wide/delta_covariance");
   ASSERT_EQ(delta.size(), 2 * nw);
   for (int i = 0; i < 2; ++i) {
     std::vector<double> mean(nw, 0.0);

@@ -234,24 +234,24 @@ TEST_F(H5mdTest, ObservablesAppendedAndWrittenWhole) {
     w.finalize();
   }
   H5mdReader r(path);
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/T/time"), t));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/T/value"), T));
-  EXPECT_EQ(r.read_string_attribute("/observables/T/value", "unit"), "m g sigma");
-  EXPECT_EQ(r.read_string_attribute("/observables/T/time", "unit"), "tau0");
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/T/time"), t));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/T/value"), T));
+  EXPECT_EQ(r.read_string_attribute("/results/T/value", "unit"), "m g sigma");
+  EXPECT_EQ(r.read_string_attribute("/results/T/time", "unit"), "tau0");
   std::vector<double> counts(t.size());
   for (std::size_t i = 0; i < counts.size(); ++i) counts[i] = static_cast<double>(i);
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/events/pair/value"), counts));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/events/pair/time"), t));
-  EXPECT_EQ(r.list("/observables/events"), (std::vector<std::string>{"pair"}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/events/pair/value"), counts));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/events/pair/time"), t));
+  EXPECT_EQ(r.list("/results/events"), (std::vector<std::string>{"pair"}));
 
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/time"), ts));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/value"), vs));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/error"), err));
-  EXPECT_EQ(r.read_string_attribute("/observables/msd/value", "unit"), "sigma+2");
-  EXPECT_EQ(r.list("/observables/pressure/wall"), (std::vector<std::string>{"step", "time", "value"}));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/pressure/wall/value"), vs));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/msd/time"), ts));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/msd/value"), vs));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/msd/error"), err));
+  EXPECT_EQ(r.read_string_attribute("/results/msd/value", "unit"), "sigma+2");
+  EXPECT_EQ(r.list("/results/pressure/wall"), (std::vector<std::string>{"step", "time", "value"}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/pressure/wall/value"), vs));
   std::vector<std::size_t> shape;
-  EXPECT_TRUE(r.read_doubles("/observables/empty/value", &shape).empty());
+  EXPECT_TRUE(r.read_doubles("/results/empty/value", &shape).empty());
   EXPECT_EQ(shape, (std::vector<std::size_t>{0}));
 }
 
@@ -268,9 +268,9 @@ TEST_F(H5mdTest, ObservableSeriesRewriteReplacesIt) {
     w.finalize();
   }
   H5mdReader r(path);
-  EXPECT_EQ(r.list("/observables/s"), (std::vector<std::string>{"step", "time", "value"}));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/s/value"), {3, 4}));
-  EXPECT_EQ(r.read_string_attribute("/observables/s/value", "unit"), "2");
+  EXPECT_EQ(r.list("/results/s"), (std::vector<std::string>{"step", "time", "value"}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/s/value"), {3, 4}));
+  EXPECT_EQ(r.read_string_attribute("/results/s/value", "unit"), "2");
 }
 
 TEST_F(H5mdTest, ArraysRoundTripAndOverwrite) {
@@ -281,26 +281,26 @@ TEST_F(H5mdTest, ArraysRoundTripAndOverwrite) {
   const auto small = random_values(6, 24);
   {
     H5mdWriter w(path, false, "shaker", "test");
-    w.write_array("/observables/rho_z", rho, {64, 3}, "sigma-3");
-    w.write_array("/observables/correlation/h", h, {5, 200}, "1");
-    w.write_array("/observables/correlation/h", h2, {5, 200}, "1");  // same shape: in place
-    w.write_array("/observables/correlation/g", h, {5, 200}, "1");
-    w.write_array("/observables/correlation/g", small, {2, 3}, "2");  // new shape: replaced
+    w.write_array("/results/rho_z", rho, {64, 3}, "sigma-3");
+    w.write_array("/results/correlation/h", h, {5, 200}, "1");
+    w.write_array("/results/correlation/h", h2, {5, 200}, "1");  // same shape: in place
+    w.write_array("/results/correlation/g", h, {5, 200}, "1");
+    w.write_array("/results/correlation/g", small, {2, 3}, "2");  // new shape: replaced
     w.write_array("/scalar", std::vector<double>{42.5}, {}, "tau0");
     EXPECT_THROW(w.write_array("/bad", small, {4, 2}, "1"), std::invalid_argument);
-    EXPECT_THROW(w.write_array("/observables/correlation", small, {6}, "1"), std::runtime_error);
+    EXPECT_THROW(w.write_array("/results/correlation", small, {6}, "1"), std::runtime_error);
     w.finalize();
   }
   H5mdReader r(path);
   std::vector<std::size_t> shape;
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/rho_z", &shape), rho));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/rho_z", &shape), rho));
   EXPECT_EQ(shape, (std::vector<std::size_t>{64, 3}));
-  EXPECT_EQ(r.read_string_attribute("/observables/rho_z", "unit"), "sigma-3");
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/correlation/h", &shape), h2));
+  EXPECT_EQ(r.read_string_attribute("/results/rho_z", "unit"), "sigma-3");
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/correlation/h", &shape), h2));
   EXPECT_EQ(shape, (std::vector<std::size_t>{5, 200}));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/correlation/g", &shape), small));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/correlation/g", &shape), small));
   EXPECT_EQ(shape, (std::vector<std::size_t>{2, 3}));
-  EXPECT_EQ(r.read_string_attribute("/observables/correlation/g", "unit"), "2");
+  EXPECT_EQ(r.read_string_attribute("/results/correlation/g", "unit"), "2");
   EXPECT_TRUE(BitEqual(r.read_doubles("/scalar", &shape), {42.5}));
   EXPECT_TRUE(shape.empty());
   EXPECT_FALSE(r.exists("/bad"));
@@ -312,7 +312,7 @@ TEST_F(H5mdTest, RewritingSameShapeDoesNotGrowFile) {
   {
     H5mdWriter w(path, false, "shaker", "test");
     for (int i = 0; i < 20; ++i) {
-      w.write_array("/observables/h", big, {100, 1000}, "1");
+      w.write_array("/results/h", big, {100, 1000}, "1");
       w.write_observable_series("msd", big, big, big, "sigma^2");
     }
     w.finalize();
@@ -320,8 +320,8 @@ TEST_F(H5mdTest, RewritingSameShapeDoesNotGrowFile) {
   // One copy of each (h; msd step, time, value, error), not twenty.
   EXPECT_LT(fs::file_size(path), 5u * 800000u + 200000u);
   H5mdReader r(path);
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/h"), big));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/msd/error"), big));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/h"), big));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/msd/error"), big));
 }
 
 TEST_F(H5mdTest, SeriesReplacesAppendedObservable) {
@@ -333,8 +333,8 @@ TEST_F(H5mdTest, SeriesReplacesAppendedObservable) {
     w.finalize();
   }
   H5mdReader r(path);
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/T/value"), {5, 6}));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/T/time"), {0, 1}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/T/value"), {5, 6}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/T/time"), {0, 1}));
 }
 
 TEST_F(H5mdTest, ParametersAndSceneToml) {
@@ -405,13 +405,13 @@ TEST_F(H5mdTest, AttributesOnGroupsAndDatasets) {
   const double third = 1.0 / 3.0;
   {
     H5mdWriter w(path, false, "shaker", "test");
-    w.write_array("/observables/rho_z", std::vector<double>{1, 2, 3}, {3}, "sigma-3");
-    w.set_attribute("/observables/rho_z", "z_min", -1.0);
-    w.set_attribute("/observables/rho_z", "z_max", third);
-    w.set_attribute("/observables", "note", "binned in z");
-    w.set_attribute("/observables", "note", "replaced");  // replacing is allowed
+    w.write_array("/results/rho_z", std::vector<double>{1, 2, 3}, {3}, "sigma-3");
+    w.set_attribute("/results/rho_z", "z_min", -1.0);
+    w.set_attribute("/results/rho_z", "z_max", third);
+    w.set_attribute("/results", "note", "binned in z");
+    w.set_attribute("/results", "note", "replaced");  // replacing is allowed
     w.set_attribute("/", "seed", 12345.0);
-    w.set_attribute("/observables/rho_z", "unit", "1/sigma^3");  // replaces the unit
+    w.set_attribute("/results/rho_z", "unit", "1/sigma^3");  // replaces the unit
     EXPECT_THROW(w.set_attribute("/nope", "x", 1.0), std::runtime_error);
     try {
       w.set_attribute("/nope/deeper", "x", "y");
@@ -423,16 +423,16 @@ TEST_F(H5mdTest, AttributesOnGroupsAndDatasets) {
     w.finalize();
   }
   H5mdReader r(path);
-  EXPECT_EQ(r.read_double_attribute("/observables/rho_z", "z_min"), -1.0);
-  EXPECT_EQ(std::bit_cast<std::uint64_t>(r.read_double_attribute("/observables/rho_z", "z_max")),
+  EXPECT_EQ(r.read_double_attribute("/results/rho_z", "z_min"), -1.0);
+  EXPECT_EQ(std::bit_cast<std::uint64_t>(r.read_double_attribute("/results/rho_z", "z_max")),
             std::bit_cast<std::uint64_t>(third));
-  EXPECT_EQ(r.read_string_attribute("/observables", "note"), "replaced");
+  EXPECT_EQ(r.read_string_attribute("/results", "note"), "replaced");
   EXPECT_EQ(r.read_double_attribute("/", "seed"), 12345.0);
-  EXPECT_EQ(r.read_string_attribute("/observables/rho_z", "unit"), "1/sigma^3");
-  EXPECT_TRUE(r.has_attribute("/observables/rho_z", "z_min"));
-  EXPECT_FALSE(r.has_attribute("/observables/rho_z", "nothing"));
-  EXPECT_THROW(r.read_double_attribute("/observables", "note"), std::runtime_error);
-  EXPECT_THROW(r.read_string_attribute("/observables", "missing"), std::runtime_error);
+  EXPECT_EQ(r.read_string_attribute("/results/rho_z", "unit"), "1/sigma^3");
+  EXPECT_TRUE(r.has_attribute("/results/rho_z", "z_min"));
+  EXPECT_FALSE(r.has_attribute("/results/rho_z", "nothing"));
+  EXPECT_THROW(r.read_double_attribute("/results", "note"), std::runtime_error);
+  EXPECT_THROW(r.read_string_attribute("/results", "missing"), std::runtime_error);
 }
 
 TEST_F(H5mdTest, ReaderErrorsNameFileAndObject) {
@@ -455,19 +455,19 @@ TEST_F(H5mdTest, ReaderErrorsNameFileAndObject) {
   }
   H5mdReader r(path);
   EXPECT_TRUE(r.exists("/"));
-  EXPECT_TRUE(r.exists("/observables/T/value"));
-  EXPECT_TRUE(r.exists("observables/T/"));
-  EXPECT_FALSE(r.exists("/observables/X/value"));
-  EXPECT_FALSE(r.exists("/observables/T/value/deeper"));
+  EXPECT_TRUE(r.exists("/results/T/value"));
+  EXPECT_TRUE(r.exists("results/T/"));
+  EXPECT_FALSE(r.exists("/results/X/value"));
+  EXPECT_FALSE(r.exists("/results/T/value/deeper"));
   try {
-    (void)r.read_doubles("/observables/X/value");
+    (void)r.read_doubles("/results/X/value");
     ADD_FAILURE() << "no exception";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("/observables/X/value"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/results/X/value"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
   }
-  EXPECT_THROW((void)r.read_string("/observables/T/value"), std::runtime_error);
-  EXPECT_THROW((void)r.list("/observables/T/value"), std::runtime_error);
+  EXPECT_THROW((void)r.read_string("/results/T/value"), std::runtime_error);
+  EXPECT_THROW((void)r.list("/results/T/value"), std::runtime_error);
 }
 
 TEST_F(H5mdTest, FinalFileAppearsOnlyAtFinalize) {
@@ -487,7 +487,7 @@ TEST_F(H5mdTest, FinalFileAppearsOnlyAtFinalize) {
   EXPECT_THROW(w.append_observable("T", 1.0, 2.0, "1"), std::logic_error);
   EXPECT_THROW(w.flush(), std::logic_error);
   H5mdReader r(path);
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/T/value"), {1.0}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/T/value"), {1.0}));
 }
 
 TEST_F(H5mdTest, ExistingFileIsNotOverwrittenWithoutOverwrite) {
@@ -533,7 +533,7 @@ TEST_F(H5mdTest, OverwriteReplacesOnlyAtFinalize) {
   }
   H5mdReader r(path);
   EXPECT_EQ(r.read_string_attribute("/h5md/creator", "name"), "new");
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/T/value"), {2.0}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/T/value"), {2.0}));
   EXPECT_FALSE(fs::exists(path + ".tmp"));
 }
 
@@ -571,7 +571,7 @@ TEST_F(H5mdTest, UnfinalizedWriterLeavesReadableTmp) {
   for (std::size_t i = 0; i < N; ++i) x1.push_back(at3(value, N, 1, i, 0));
   EXPECT_TRUE(BitEqual(x1, s1.x));
   EXPECT_EQ(r.read_ints("/particles/all/velocity/step"), (std::vector<std::int64_t>{0, 10}));
-  EXPECT_TRUE(BitEqual(r.read_doubles("/observables/T/value"), {3.0}));
+  EXPECT_TRUE(BitEqual(r.read_doubles("/results/T/value"), {3.0}));
 }
 
 // A process that dies right after flush() (no destructor, no H5Fclose) leaves a .tmp file
@@ -606,7 +606,7 @@ TEST_F(H5mdTest, FlushedDataSurvivesCrash) {
   std::vector<double> z;
   for (std::size_t i = 0; i < N; ++i) z.push_back(at3(value, N, 0, i, 2));
   EXPECT_TRUE(BitEqual(z, s0.z));
-  const auto T = r.read_doubles("/observables/T/value");
+  const auto T = r.read_doubles("/results/T/value");
   ASSERT_GE(T.size(), 100u);
   for (int i = 0; i < 100; ++i) EXPECT_EQ(T[i], i * 0.5);
   EXPECT_EQ(r.read_string_attribute("/h5md/creator", "name"), "shaker");

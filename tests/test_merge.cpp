@@ -90,7 +90,7 @@ TEST(Merge, EqualsOneRunWithBothSetsOfRealizations) {
   const Files& f = files();
   io::H5mdReader one(f.both), merged(f.merged);
   int compared = 0;
-  for (const auto& ds : datasets(one, "/observables")) {
+  for (const auto& ds : datasets(one, "/results")) {
     ASSERT_TRUE(merged.exists(ds)) << ds;
     const auto x = one.read_doubles(ds), y = merged.read_doubles(ds);
     ASSERT_EQ(x.size(), y.size()) << ds;

@@ -109,12 +109,12 @@ TEST(Observers, TimeSeriesTemperatureAndPressureFromTheirDefinitions) {
   ensemble::EnsembleData d;
   obs.save(d);
   const io::H5mdReader r = write_and_read(obs, d, 1, "ts.h5");
-  const auto T = r.read_doubles("/observables/temperature/value");
+  const auto T = r.read_doubles("/results/temperature/value");
   EXPECT_DOUBLE_EQ(T[0], t_expected[0]);
   EXPECT_DOUBLE_EQ(T[1], t_expected[1]);
-  const auto p = r.read_doubles("/observables/pressure_internal/value");
+  const auto p = r.read_doubles("/results/pressure_internal/value");
   EXPECT_DOUBLE_EQ(p[0], 6.0 / (2.0 * s.area() * 5.0));
-  EXPECT_DOUBLE_EQ(r.read_doubles("/observables/collision_rate/value")[1], 2.0 * 20 / (s.N * 5.0));
+  EXPECT_DOUBLE_EQ(r.read_doubles("/results/collision_rate/value")[1], 2.0 * 20 / (s.N * 5.0));
 }
 
 TEST(Observers, CollisionRateAndContactDistance) {
@@ -136,9 +136,9 @@ TEST(Observers, CollisionRateAndContactDistance) {
   obs.save(d);
   nlohmann::json j;
   const io::H5mdReader r = write_and_read(obs, d, 1, "coll.h5", &j);
-  EXPECT_NEAR(r.read_doubles("/observables/collisions/rate")[0],
+  EXPECT_NEAR(r.read_doubles("/results/collisions/rate")[0],
               2.0 * pairs / (s.N * s.protocol.time), 1e-12);
-  EXPECT_NEAR(r.read_doubles("/observables/collisions/contact_distance")[0], dist / pairs, 1e-12);
+  EXPECT_NEAR(r.read_doubles("/results/collisions/contact_distance")[0], dist / pairs, 1e-12);
   EXPECT_GT(j["collision_rate_error"].get<double>(), 0.0);
 }
 
@@ -168,14 +168,14 @@ TEST(Observers, PairCorrelationEqualsAllPairsReference) {
   const analysis::PairCorrelation g = analysis::normalise_pairs(ref, o);
   observe::PairCorrelationObserver obs(s);
   const io::H5mdReader r = write_and_read(obs, data, 2, "pc.h5");
-  const auto h = r.read_doubles("/observables/pair_correlation/value");
-  const auto e = r.read_doubles("/observables/pair_correlation/error");
+  const auto h = r.read_doubles("/results/pair_correlation/value");
+  const auto e = r.read_doubles("/results/pair_correlation/error");
   ASSERT_EQ(h.size(), g.h.size());
   for (std::size_t b = 0; b < h.size(); ++b) {
     EXPECT_NEAR(h[b], g.h[b], 1e-12) << b;
     EXPECT_NEAR(e[b], g.h_error[b], 1e-12) << b;  // K < 4: binomial errors
   }
-  EXPECT_DOUBLE_EQ(r.read_doubles("/observables/pair_correlation/time")[0], 4.0);
+  EXPECT_DOUBLE_EQ(r.read_doubles("/results/pair_correlation/time")[0], 4.0);
 }
 
 TEST(Observers, PairCorrelationOfUniformPointsIsZeroWithinErrors) {
@@ -196,8 +196,8 @@ TEST(Observers, PairCorrelationOfUniformPointsIsZeroWithinErrors) {
   }
   observe::PairCorrelationObserver obs(s);
   const io::H5mdReader r = write_and_read(obs, data, K, "uniform.h5");
-  const auto h = r.read_doubles("/observables/pair_correlation/value");
-  const auto e = r.read_doubles("/observables/pair_correlation/error");
+  const auto h = r.read_doubles("/results/pair_correlation/value");
+  const auto e = r.read_doubles("/results/pair_correlation/error");
   double chi2 = 0;
   int n = 0, beyond4 = 0;
   for (std::size_t b = 2; b < h.size(); ++b) {
@@ -228,10 +228,10 @@ TEST(Observers, StructureFactorAgreesWithDirectSum) {
   obs.save(d);
   const analysis::StructureFactor f = analysis::finish_structure_factor(ref, o);
   const io::H5mdReader r = write_and_read(obs, d, 1, "sk.h5");
-  const auto v = r.read_doubles("/observables/structure_factor/value");
+  const auto v = r.read_doubles("/results/structure_factor/value");
   ASSERT_EQ(v.size(), f.s.size());
   for (std::size_t b = 0; b < v.size(); ++b) EXPECT_NEAR(v[b], f.s[b], 2e-3 * f.s[b] + 1e-9) << b;
-  EXPECT_NEAR(r.read_doubles("/observables/structure_factor/s0")[0], f.s0, 2e-3 * f.s0);
+  EXPECT_NEAR(r.read_doubles("/results/structure_factor/s0")[0], f.s0, 2e-3 * f.s0);
 }
 
 TEST(Observers, DensityModesEqualBruteForceSums) {
@@ -322,13 +322,13 @@ TEST(Observers, VoronoiAreasTileTheBoxAndAreStoredWithSnapshots) {
   ensemble::EnsembleData d;
   obs.save(d);
   const io::H5mdReader r = write_and_read(obs, d, 1, "vor.h5");
-  const auto pdf = r.read_doubles("/observables/voronoi_density/pdf");
+  const auto pdf = r.read_doubles("/results/voronoi_density/pdf");
   double norm = 0;
   for (std::size_t b = 0; b < observe::VoronoiObserver::bins; ++b)
     norm += pdf[b] * observe::VoronoiObserver::bin_width;
   EXPECT_NEAR(norm, 1.0, 1e-12);
   // Mean local density = N / sum of areas only on average; here just in a sane range.
-  EXPECT_GT(r.read_doubles("/observables/voronoi_density/mean")[0], 0.5 * s.density());
+  EXPECT_GT(r.read_doubles("/results/voronoi_density/mean")[0], 0.5 * s.density());
 }
 
 TEST(Observers, SlitVoronoiTilesTheSlit) {
@@ -373,11 +373,11 @@ TEST(Observers, FullRunIsIndependentOfTheThreadCount) {
   }
   io::H5mdReader a(paths[0]), b(paths[1]);
   for (const char* ds :
-       {"/observables/pair_correlation/value", "/observables/pair_correlation/error",
-        "/observables/structure_factor/value", "/observables/dynamic_structure_factor/value",
-        "/observables/msd/value", "/observables/msd/d", "/observables/collisions/rate",
-        "/observables/voronoi_density/pdf", "/particles/all/voronoi_density/value",
-        "/observables/density_profile/value", "/observables/temperature/value"}) {
+       {"/results/pair_correlation/value", "/results/pair_correlation/error",
+        "/results/structure_factor/value", "/results/dynamic_structure_factor/value",
+        "/results/msd/value", "/results/msd/d", "/results/collisions/rate",
+        "/results/voronoi_density/pdf", "/particles/all/voronoi_density/value",
+        "/results/density_profile/value", "/results/temperature/value"}) {
     ASSERT_TRUE(a.exists(ds)) << ds;
     EXPECT_EQ(a.read_doubles(ds), b.read_doubles(ds)) << ds;
   }

@@ -51,9 +51,9 @@ TEST(RunOutput, SameSeedGivesBitIdenticalOutput) {
   io::H5mdReader ra(a), rb(b);
   int compared = 0;
   for (const char* ds : {"/particles/all/position/value", "/particles/all/velocity/value",
-                         "/observables/temperature/value", "/observables/pressure_internal/value",
-                         "/observables/temperature_z/value", "/observables/events/value",
-                         "/observables/density_profile/value"}) {
+                         "/results/temperature/value", "/results/pressure_internal/value",
+                         "/results/temperature_z/value", "/results/events/value",
+                         "/results/density_profile/value"}) {
     ASSERT_TRUE(ra.exists(ds)) << ds;
     EXPECT_EQ(ra.read_doubles(ds), rb.read_doubles(ds)) << ds;
     ++compared;
@@ -88,31 +88,31 @@ TEST(RunOutput, ContentsReadBackAndMatchTheSummary) {
             (std::vector<std::int64_t>{0, 1500000, 3000000}));
   EXPECT_EQ(r.read_doubles("/particles/all/box/edges/time"), (std::vector<double>{0.0, 1.5, 3.0}));
   // The time series: 6 bins of 0.5; the summary's mean is the mean of the stored series.
-  const auto T = r.read_doubles("/observables/temperature/value");
-  const auto time = r.read_doubles("/observables/temperature/time");
+  const auto T = r.read_doubles("/results/temperature/value");
+  const auto time = r.read_doubles("/results/temperature/time");
   ASSERT_EQ(T.size(), 6u);
   EXPECT_DOUBLE_EQ(time.front(), 0.25);
   double mean = 0;
   for (double x : T) mean += x / T.size();
   EXPECT_NEAR(j["temperature"]["mean"].get<double>(), mean, 1e-12 * mean);
   // Every time series has step (ticks of 1e-6 tau0), time and value.
-  EXPECT_EQ(r.read_ints("/observables/temperature/step").front(), 250000);
-  EXPECT_EQ(r.read_strings_attribute("/observables/events/value", "columns"),
+  EXPECT_EQ(r.read_ints("/results/temperature/step").front(), 250000);
+  EXPECT_EQ(r.read_strings_attribute("/results/events/value", "columns"),
             (std::vector<std::string>{"cell, pair, plate"}));
   std::vector<std::size_t> eshape;
-  const auto events = r.read_doubles("/observables/events/value", &eshape);
+  const auto events = r.read_doubles("/results/events/value", &eshape);
   ASSERT_EQ(eshape, (std::vector<std::size_t>{6, 3}));
   double total = 0;
   for (std::size_t b = 0; b < 6; ++b) total += events[3 * b + 1];
   EXPECT_LE(total, j["events"]["pair"].get<double>());
   EXPECT_GT(total, 0.9 * j["events"]["pair"].get<double>());
   // rho_z integrates to rho: (1/Lz) sum rho_z dz = N / A.
-  const auto rho = r.read_doubles("/observables/density_profile/value");
+  const auto rho = r.read_doubles("/results/density_profile/value");
   const double dz = (scene.Lz - scene.diameter) / rho.size();
   double integral = 0;
   for (double x : rho) integral += x * dz / scene.Lz;
   EXPECT_NEAR(integral, scene.density(), 1e-12);
-  EXPECT_EQ(r.read_string_attribute("/observables/temperature/value", "unit"), "m sigma+2 tau0-2");
+  EXPECT_EQ(r.read_string_attribute("/results/temperature/value", "unit"), "m sigma+2 tau0-2");
   // /parameters attributes carry their types: counts as integers, lengths as numbers.
   EXPECT_EQ(r.read_ints_attribute("/parameters/particles", "N"),
             (std::vector<std::int64_t>{static_cast<std::int64_t>(scene.N)}));
@@ -133,8 +133,8 @@ TEST(RunOutput, ParametersReproduceTheRun) {
                             {"run.output=\"" + g.string() + "\""});
   run_scene(again, opt);
   io::H5mdReader r2(g);
-  for (const char* ds : {"/particles/all/position/value", "/observables/temperature/value",
-                         "/observables/pressure_internal/value"})
+  for (const char* ds : {"/particles/all/position/value", "/results/temperature/value",
+                         "/results/pressure_internal/value"})
     EXPECT_EQ(r.read_doubles(ds), r2.read_doubles(ds)) << ds;
 }
 
@@ -160,8 +160,8 @@ TEST(RunOutput, EnsembleStoresMeanErrorAndSums) {
   opt.overwrite = true;
   run_scene(s, opt);
   io::H5mdReader r(f);
-  const auto mean = r.read_doubles("/observables/temperature/value");
-  const auto err = r.read_doubles("/observables/temperature/error");
+  const auto mean = r.read_doubles("/results/temperature/value");
+  const auto err = r.read_doubles("/results/temperature/error");
   const auto sum = r.read_doubles("/ensemble/temperature/sum");
   ASSERT_EQ(mean.size(), err.size());
   for (std::size_t b = 0; b < mean.size(); ++b) {
@@ -183,7 +183,7 @@ TEST(RunOutput, EnsembleDoesNotDependOnTheThreadCount) {
   const auto j2 = run_scene(s2, opt);
   EXPECT_EQ(j1["events"], j2["events"]);
   io::H5mdReader r1(a), r2(b);
-  for (const char* ds : {"/observables/temperature/value", "/observables/temperature/error",
-                         "/observables/pressure_internal/value", "/particles/all/position/value"})
+  for (const char* ds : {"/results/temperature/value", "/results/temperature/error",
+                         "/results/pressure_internal/value", "/particles/all/position/value"})
     EXPECT_EQ(r1.read_doubles(ds), r2.read_doubles(ds)) << ds;
 }

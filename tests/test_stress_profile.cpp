@@ -65,7 +65,7 @@ io::H5mdReader run(const std::string& name, std::vector<std::string> sets,
 }
 
 double scalar(const io::H5mdReader& r, const std::string& name) {
-  return r.read_doubles("/observables/stress_profile/" + name).at(0);
+  return r.read_doubles("/results/stress_profile/" + name).at(0);
 }
 
 }  // namespace
@@ -273,7 +273,7 @@ TEST(StressProfile, ElasticSlitTotalPxxIsUniformAndEqualsTheWallPressure) {
            "protocol.realizations=2", "run.threads=2", "observers.stress_profile_bins=20",
            "observers.stress_profile_interval=0.5"},
           &j);
-  const std::string g = "/observables/stress_profile/";
+  const std::string g = "/results/stress_profile/";
   const auto kin = r.read_doubles(g + "xx_kinetic"), col = r.read_doubles(g + "xx_collisional");
   const auto tot = r.read_doubles(g + "xx_total"), err = r.read_doubles(g + "xx_total_error");
   const double pw = scalar(r, "pressure_wall"), pw_e = scalar(r, "pressure_wall_error");
@@ -383,10 +383,10 @@ TEST(StressProfile, CollectingTheProfileDoesNotChangeTheDynamics) {
   with.push_back("observers.stress_profile_bins=8");
   with.push_back("observers.stress_profile_interval=0.5");
   const io::H5mdReader off = run("dyn_off", base), on = run("dyn_on", with);
-  for (const char* ds : {"/observables/temperature/value", "/observables/pressure_wall/value",
-                         "/observables/pressure_internal/value", "/ensemble/realizations/tally"})
+  for (const char* ds : {"/results/temperature/value", "/results/pressure_wall/value",
+                         "/results/pressure_internal/value", "/ensemble/realizations/tally"})
     EXPECT_EQ(off.read_doubles(ds), on.read_doubles(ds)) << ds;
-  EXPECT_FALSE(off.exists("/observables/stress_profile/x"));
+  EXPECT_FALSE(off.exists("/results/stress_profile/x"));
 }
 
 TEST(StressProfile, MergedEnsembleEqualsOneRun) {
@@ -410,8 +410,8 @@ TEST(StressProfile, MergedEnsembleEqualsOneRun) {
   ensemble::merge_runs({a, b}, merged, true);
   const io::H5mdReader x(both), y(merged);
   for (const char* ds : {"xx_total", "xx_total_error", "yy_collisional", "balance/residual"}) {
-    const auto u = x.read_doubles(std::string("/observables/stress_profile/") + ds);
-    const auto v = y.read_doubles(std::string("/observables/stress_profile/") + ds);
+    const auto u = x.read_doubles(std::string("/results/stress_profile/") + ds);
+    const auto v = y.read_doubles(std::string("/results/stress_profile/") + ds);
     ASSERT_EQ(u.size(), v.size()) << ds;
     for (std::size_t k = 0; k < u.size(); ++k) EXPECT_NEAR(u[k], v[k], 1e-12 * std::abs(u[k])) << ds;
   }

@@ -92,13 +92,26 @@ H5mdReader::~H5mdReader() = default;
 H5mdReader::H5mdReader(H5mdReader&&) noexcept = default;
 H5mdReader& H5mdReader::operator=(H5mdReader&&) noexcept = default;
 
+std::string H5mdReader::resolve(const std::string& object_path) const {
+  std::string p = h5::normalize_path(object_path);
+  // Files written before /results: the ensemble results were under /observables.
+  if (p.rfind("/results", 0) == 0 && (p.size() == 8 || p[8] == '/') &&
+      !h5::path_exists(file_->id.get(), path_, p)) {
+    const std::string old = "/observables" + p.substr(8);
+    if (!h5::path_exists(file_->id.get(), path_, "/h5md/modules/units") &&
+        h5::path_exists(file_->id.get(), path_, old))
+      return old;
+  }
+  return p;
+}
+
 bool H5mdReader::exists(const std::string& object_path) const {
-  return h5::path_exists(file_->id.get(), path_, h5::normalize_path(object_path));
+  return h5::path_exists(file_->id.get(), path_, resolve(object_path));
 }
 
 std::vector<double> H5mdReader::read_doubles(const std::string& dataset_path,
                                              std::vector<std::size_t>* shape) const {
-  const std::string p = h5::normalize_path(dataset_path);
+  const std::string p = resolve(dataset_path);
   Handle d = h5::dataset_handle(H5Dopen2(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,
                                 "cannot open dataset");
   Handle space = h5::space_handle(H5Dget_space(d.get()), path_, p, "cannot get space of");
@@ -113,7 +126,7 @@ std::vector<double> H5mdReader::read_doubles(const std::string& dataset_path,
 }
 
 std::vector<std::int64_t> H5mdReader::read_ints(const std::string& dataset_path) const {
-  const std::string p = h5::normalize_path(dataset_path);
+  const std::string p = resolve(dataset_path);
   Handle d = h5::dataset_handle(H5Dopen2(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,
                                 "cannot open dataset");
   Handle space = h5::space_handle(H5Dget_space(d.get()), path_, p, "cannot get space of");
@@ -126,7 +139,7 @@ std::vector<std::int64_t> H5mdReader::read_ints(const std::string& dataset_path)
 }
 
 std::string H5mdReader::read_string(const std::string& dataset_path) const {
-  const std::string p = h5::normalize_path(dataset_path);
+  const std::string p = resolve(dataset_path);
   Handle d = h5::dataset_handle(H5Dopen2(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,
                                 "cannot open dataset");
   Handle space = h5::space_handle(H5Dget_space(d.get()), path_, p, "cannot get space of");
@@ -140,7 +153,7 @@ std::string H5mdReader::read_string(const std::string& dataset_path) const {
 
 std::vector<std::string> H5mdReader::read_strings_attribute(const std::string& object_path,
                                                             const std::string& name) const {
-  const std::string p = h5::normalize_path(object_path);
+  const std::string p = resolve(object_path);
   const std::string where = attr_path(p, name);
   Handle a = h5::attr_handle(
       H5Aopen_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), path_,
@@ -163,7 +176,7 @@ std::string H5mdReader::read_string_attribute(const std::string& object_path,
 
 std::vector<std::int64_t> H5mdReader::read_ints_attribute(const std::string& object_path,
                                                           const std::string& name) const {
-  const std::string p = h5::normalize_path(object_path);
+  const std::string p = resolve(object_path);
   const std::string where = attr_path(p, name);
   Handle a = h5::attr_handle(
       H5Aopen_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), path_,
@@ -179,7 +192,7 @@ std::vector<std::int64_t> H5mdReader::read_ints_attribute(const std::string& obj
 
 std::vector<double> H5mdReader::read_doubles_attribute(const std::string& object_path,
                                                        const std::string& name) const {
-  const std::string p = h5::normalize_path(object_path);
+  const std::string p = resolve(object_path);
   const std::string where = attr_path(p, name);
   Handle a = h5::attr_handle(
       H5Aopen_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), path_,
@@ -195,7 +208,7 @@ std::vector<double> H5mdReader::read_doubles_attribute(const std::string& object
 
 double H5mdReader::read_double_attribute(const std::string& object_path,
                                          const std::string& name) const {
-  const std::string p = h5::normalize_path(object_path);
+  const std::string p = resolve(object_path);
   const std::string where = attr_path(p, name);
   Handle a = h5::attr_handle(
       H5Aopen_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), path_,
@@ -212,7 +225,7 @@ double H5mdReader::read_double_attribute(const std::string& object_path,
 }
 
 bool H5mdReader::has_attribute(const std::string& object_path, const std::string& name) const {
-  const std::string p = h5::normalize_path(object_path);
+  const std::string p = resolve(object_path);
   const htri_t r =
       h5::check(H5Aexists_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT), path_,
                 attr_path(p, name), "cannot look up attribute");
@@ -220,7 +233,7 @@ bool H5mdReader::has_attribute(const std::string& object_path, const std::string
 }
 
 bool H5mdReader::is_group(const std::string& object_path) const {
-  const std::string p = h5::normalize_path(object_path);
+  const std::string p = resolve(object_path);
   if (!exists(p)) return false;
   Handle obj = h5::object_handle(H5Oopen(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,
                                  "cannot open object");
@@ -228,7 +241,7 @@ bool H5mdReader::is_group(const std::string& object_path) const {
 }
 
 std::vector<std::string> H5mdReader::list(const std::string& group_path) const {
-  const std::string p = h5::normalize_path(group_path);
+  const std::string p = resolve(group_path);
   Handle g = h5::group_handle(H5Gopen2(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,
                               "cannot open group");
   H5G_info_t info;
@@ -250,7 +263,7 @@ std::vector<std::string> H5mdReader::list(const std::string& group_path) const {
 }
 
 std::vector<std::string> H5mdReader::list_attributes(const std::string& object_path) const {
-  const std::string p = h5::normalize_path(object_path);
+  const std::string p = resolve(object_path);
   Handle obj = h5::object_handle(H5Oopen(file_->id.get(), p.c_str(), H5P_DEFAULT), path_, p,
                                  "cannot open object");
   std::vector<std::string> names;

@@ -2,7 +2,7 @@
 /// \file
 /// Read-only access to an HDF5 / H5MD file written by H5mdWriter (or anything else): for the
 /// tests, for `shaker analyze` and for re-running a scene from an output file
-/// (/parameters/scene_toml). Paths are absolute HDF5 paths ("/observables/T/value").
+/// (/parameters/scene_toml). Paths are absolute HDF5 paths ("/results/T/value").
 /// Every failure throws std::runtime_error naming the file and the object path.
 /// Not thread-safe (nor is serial HDF5): use from one thread.
 
@@ -60,6 +60,9 @@ class H5mdReader {
   const std::string& path() const { return path_; }
 
  private:
+  /// The normalised path, or for a file of the layout before /results (no
+  /// /h5md/modules/units) its /observables counterpart when that is where the object is.
+  std::string resolve(const std::string& object_path) const;
   struct File;
   std::string path_;
   std::unique_ptr<File> file_;

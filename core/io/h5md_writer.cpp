@@ -685,6 +685,14 @@ void H5mdWriter::append_observable(const std::string& name, double time, double 
   File& f = open_file("append_observable");
   const Ctx ctx(f.id.get(), f.name);
   const std::int64_t step = step_of(time);
+  ctx.append_element("/results/" + name, &step, time, &value, {}, unit);
+}
+
+void H5mdWriter::append_frame_observable(const std::string& name, std::int64_t step, double time,
+                                         double value, const std::string& unit) {
+  require_name(name, "observable name", false);
+  File& f = open_file("append_frame_observable");
+  const Ctx ctx(f.id.get(), f.name);
   ctx.append_element("/observables/" + name, &step, time, &value, {}, unit);
 }
 
@@ -699,7 +707,7 @@ void H5mdWriter::write_observable_series(const std::string& name, std::span<cons
                                 "'): time, value and error differ in length");
   File& f = open_file("write_observable_series");
   const Ctx ctx(f.id.get(), f.name);
-  const std::string path = "/observables/" + name;
+  const std::string path = "/results/" + name;
   (void)ctx.ensure_group(path);
   if (error.empty()) ctx.remove_if_exists(path + "/error");
   const std::vector<hsize_t> dims = {time.size()};

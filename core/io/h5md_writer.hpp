@@ -10,7 +10,7 @@
 ///   /particles/<group>/box                 @dimension = 3, @boundary = [x, y, "none"], edges [3]
 ///   /particles/<group>/position|velocity   step [n] int64, time [n], value [n][N][3]
 ///   /particles/<group>/<scalar>            step [n], time [n], value [n][N]
-///   /observables/<name>                    time [n], value [n] (+ error [n] when written whole)
+///   /results/<name>                    time [n], value [n] (+ error [n] when written whole)
 ///   <any path>                             dense arrays (histograms) with @unit
 ///
 /// Every value dataset carries a `unit` attribute; time datasets carry unit "tau0".
@@ -87,12 +87,19 @@ class H5mdWriter {
   /// /particles/<group>/<name>/{step, time, value [n x N]}; `unit` is set when created.
   void append_particle_scalar(const std::string& group, const std::string& name, std::int64_t step,
                               double time, std::span<const double> values, const std::string& unit);
-  /// Appends one sample to /observables/<name>/{step, time, value} (extensible 1-D; step =
+  /// Appends one sample to /results/<name>/{step, time, value} (extensible 1-D; step =
   /// step_of(time)). `name` may contain '/' for nested groups. `unit` goes on value when the
   /// element is created.
   void append_observable(const std::string& name, double time, double value,
                          const std::string& unit);
-  /// Writes a whole time series at once: /observables/<name>/step [n], time [n], value [n]
+  /// Appends one sample to /observables/<name>/{step, time, value}: an H5MD observable of the
+  /// stored frames (same step and time as /particles/<group>/position), e.g. the temperature of
+  /// each frame. /observables holds only these, one row per frame: readers such as MDAnalysis
+  /// read row i of every /observables element with frame i. Ensemble results and time series on
+  /// their own grids go to /results.
+  void append_frame_observable(const std::string& name, std::int64_t step, double time,
+                               double value, const std::string& unit);
+  /// Writes a whole time series at once: /results/<name>/step [n], time [n], value [n]
   /// (+ error [n] when `error` is non-empty; then it must have as many entries as value).
   /// `columns` > 1: a vector-valued series, value [n][columns] row-major. Replaces an earlier
   /// series there.

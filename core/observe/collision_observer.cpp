@@ -58,23 +58,16 @@ CollisionObserver::Result CollisionObserver::evaluate(const std::vector<double>&
 void CollisionObserver::write(const ensemble::EnsembleData& data, int, io::H5mdWriter& w,
                               nlohmann::json& summary) const {
   const Result r = evaluate(data.at("collisions/blocks").data, scene_.N);
-  w.write_array("/observables/collisions/rate", std::vector<double>{r.rate}, {}, "1 / tau0");
-  w.write_array("/observables/collisions/rate_error", std::vector<double>{r.rate_error}, {},
+  w.write_array("/results/collisions/rate", std::vector<double>{r.rate}, {}, "1 / tau0");
+  w.write_array("/results/collisions/rate_error", std::vector<double>{r.rate_error}, {},
                 "1 / tau0");
-  w.write_array("/observables/collisions/contact_distance", std::vector<double>{r.contact_distance},
+  w.write_array("/results/collisions/contact_distance", std::vector<double>{r.contact_distance},
                 {}, "sigma");
-  w.write_array("/observables/collisions/contact_distance_error",
+  w.write_array("/results/collisions/contact_distance_error",
                 std::vector<double>{r.contact_distance_error}, {}, "sigma");
-  // Both as one element too: value = [r_c, s], error beside it.
-  w.write_array("/observables/collisions/value", std::vector<double>{r.rate, r.contact_distance},
-                {2}, "");
-  w.write_array("/observables/collisions/error",
-                std::vector<double>{r.rate_error, r.contact_distance_error}, {2}, "");
-  w.set_attribute("/observables/collisions/value", "columns",
-                  "rate r_c (tau0-1), contact_distance s (sigma)");
-  w.set_attribute("/observables/collisions/rate", "definition",
+  w.set_attribute("/results/collisions/rate", "definition",
                   "r_c = 2 n_pair / (N t): sphere-sphere collisions per sphere per tau0");
-  w.set_attribute("/observables/collisions/contact_distance", "definition",
+  w.set_attribute("/results/collisions/contact_distance", "definition",
                   "s = mean |r_ij| projected on xy at pair collisions");
   summary["collision_rate_error"] = json_number(r.rate_error);
   summary["contact_distance_error"] = json_number(r.contact_distance_error);

@@ -7,7 +7,7 @@
 /// projected on the xy plane). Errors: production is cut into `blocks` equal time blocks per
 /// realization; all K x blocks block values are treated as independent samples (blocks much
 /// longer than the collision time), r_c error = sd(r_c,b)/sqrt(K blocks), and the same for s.
-/// Writes /observables/collisions/{rate, rate_error, contact_distance, contact_distance_error}
+/// Writes /results/collisions/{rate, rate_error, contact_distance, contact_distance_error}
 /// (scalars) and adds collision_rate_error, contact_distance_error to the summary.
 
 #include "core/observe/observer.hpp"

@@ -89,7 +89,7 @@ void MsdObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWrite
     d2 += dk[3 * r + 1] * dk[3 * r + 1];
   }
   const double d_error = std::sqrt(d2) / K;
-  const std::string g = "/observables/msd/";
+  const std::string g = "/results/msd/";
   w.write_array(g + "time", t, {t.size()}, "tau0");
   w.write_array(g + "value", value, {value.size()}, "sigma^2");
   w.write_array(g + "error", error, {error.size()}, "sigma^2");

@@ -9,7 +9,7 @@
 /// the intercept absorbs the ballistic start). Assumes a steady state (time-origin average).
 /// Ensemble: mean MSD over realizations, error sqrt(sum_k err_k^2)/K with err_k the particle
 /// standard error of realization k; D = mean_k D_k with the same error rule.
-/// Output: /observables/msd/{time, value, error, d, d_error, fit_t_min, fit_t_max};
+/// Output: /results/msd/{time, value, error, d, d_error, fit_t_min, fit_t_max};
 /// summary diffusion {mean, stderr}.
 
 #include "core/analysis/fft_support.hpp"

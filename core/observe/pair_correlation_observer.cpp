@@ -71,7 +71,7 @@ void write_branch_independence(const ensemble::EnsembleData& data, io::H5mdWrite
     corr.push_back(saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0.0);
     err.push_back(1.0 / std::sqrt(double(a.size())));
   }
-  const std::string g = "/observables/pair_correlation/branch_independence/";
+  const std::string g = "/results/pair_correlation/branch_independence/";
   w.write_array(g + "lag1_correlation", corr, {2}, "1");
   w.write_array(g + "error", err, {2}, "1");
   w.set_attribute(g + "lag1_correlation", "columns",
@@ -274,7 +274,7 @@ void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, i
     offset_error.push_back(x.g.offset_error);
     rows.push_back(std::move(x));
   }
-  const std::string g = "/observables/pair_correlation/";
+  const std::string g = "/results/pair_correlation/";
   w.write_array(g + "r", r, {nb}, "sigma");
   w.write_array(g + "time", time, {nt}, "tau0");
   w.write_array(g + "value", value, {nt, nb}, "1");

@@ -29,7 +29,7 @@
 /// O((S_F - S_I)/N); `delta_offset` reports Delta h's mean over the outer bins, which a front
 /// reaching r_max also moves, so it is a diagnostic, never subtracted.
 ///
-/// Output /observables/pair_correlation/: {r [nb], time [nt], value, error, error_binomial
+/// Output /results/pair_correlation/: {r [nb], time [nt], value, error, error_binomial
 /// [nt][nb], offset, offset_error, snapshots [nt]} on fine bins; baseline/{value, error [nb],
 /// time [2]} (the window sampled); wide/{r, r_lower, r_upper [nw], value, error [nt][nw],
 /// baseline, baseline_error [nw], delta, delta_error [nt][nw], delta_covariance [nt][nw][nw],

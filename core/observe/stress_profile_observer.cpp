@@ -147,7 +147,7 @@ StressProfileObserver::Blocks StressProfileObserver::blocks_of(const Scene& scen
 void StressProfileObserver::write(const ensemble::EnsembleData& data, int, io::H5mdWriter& w,
                                   nlohmann::json& summary) const {
   const Blocks B = blocks_of(scene_, data.at("stress_profile/blocks").data);
-  const std::string g = "/observables/stress_profile/";
+  const std::string g = "/results/stress_profile/";
   const double h = scene_.Lx / static_cast<double>(bins_);
   std::vector<double> x(bins_);
   for (std::size_t b = 0; b < bins_; ++b) x[b] = (b + 0.5) * h;
@@ -164,10 +164,6 @@ void StressProfileObserver::write(const ensemble::EnsembleData& data, int, io::H
     const analysis::BlockProfile bp = analysis::block_profile(*samples);
     w.write_array(g + name, bp.mean, {bins_}, pressure_unit);
     w.write_array(g + name + "_error", bp.error, {bins_}, pressure_unit);
-    if (std::string(name) == "xx_total") {  // the element's value: the total P_xx(x)
-      w.write_array(g + "value", bp.mean, {bins_}, pressure_unit);
-      w.write_array(g + "error", bp.error, {bins_}, pressure_unit);
-    }
     j[std::string(name) + "_mean"] = measured(bp.bin_average, bp.bin_average_error);
   }
   w.set_attribute(g + "xx_kinetic", "definition",

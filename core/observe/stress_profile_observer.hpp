@@ -22,7 +22,7 @@
 /// balance tests). Ensemble record: /ensemble/stress_profile/blocks, one row per realization of
 /// shape [16][4 + 4p] (per block: duration, kinetic samples, wall impulse, virial, then the
 /// sums over samples of m v_x^2 and m v_y^2 per bin and the collisional deposits xx, yy per bin).
-/// Output: /observables/stress_profile/{x, xx_kinetic, xx_collisional, xx_total, yy_kinetic,
+/// Output: /results/stress_profile/{x, xx_kinetic, xx_collisional, xx_total, yy_kinetic,
 /// yy_collisional, yy_total} with *_error, the bin averages, P_wall and P_int of the same window,
 /// the uniformity and balance tests; summary "stress_profile".
 

@@ -57,7 +57,7 @@ void StructureFactorObserver::write(const ensemble::EnsembleData& data, int, io:
   for (std::size_t i = 0; i < m.size(); ++i) s.modes[i] = static_cast<std::size_t>(m[i]);
   s.snapshots = static_cast<std::size_t>(data.at("structure_factor/snapshots").data.at(0));
   const analysis::StructureFactor f = analysis::finish_structure_factor(s, options_);
-  const std::string g = "/observables/structure_factor/";
+  const std::string g = "/results/structure_factor/";
   std::vector<double> modes(f.modes.begin(), f.modes.end());
   w.write_array(g + "k", f.k, {f.k.size()}, "1 / sigma");
   w.write_array(g + "value", f.s, {f.s.size()}, "1");
@@ -265,7 +265,7 @@ void DynamicStructureFactorObserver::write(const ensemble::EnsembleData& data, i
   }
   const double c_origin = den > 0 ? num / den : 0.0;
   const double c_origin_error = den > 0 ? 1.0 / std::sqrt(den) : 0.0;
-  const std::string g = "/observables/dynamic_structure_factor/";
+  const std::string g = "/results/dynamic_structure_factor/";
   w.write_array(g + "k", k, {shells}, "1 / sigma");
   w.write_array(g + "vectors", vectors, {shells}, "1");
   w.write_array(g + "omega_peak", peak, {shells}, "1 / tau0");

@@ -6,7 +6,7 @@
 /// observers.structure_factor_interval at t = (j + 1/2) interval (PHYSICS.md "Measurements").
 /// FFT estimator with PCS assignment (core/analysis/structure_factor.hpp). Mode sums are
 /// pooled over snapshots and realizations.
-/// Output: /observables/structure_factor/{k, value, error, modes, s0, s0_error};
+/// Output: /results/structure_factor/{k, value, error, modes, s0, s0_error};
 /// summary structure_factor_k0 {mean, stderr}.
 ///
 /// Dynamic structure factor: rho_k(t) every observers.dynamic_interval for the wave vectors of
@@ -20,7 +20,7 @@
 /// temperature relaxation rate and is made by `shaker analyze` (core/study/sound_analysis).
 /// The old through-origin fit omega_B = c k over the three lowest shells is kept, labelled,
 /// as c_origin_fit. The largest local maximum of S itself at omega > 0 is kept as
-/// omega_peak_s. Output: /observables/dynamic_structure_factor/{k, vectors, omega_peak,
+/// omega_peak_s. Output: /results/dynamic_structure_factor/{k, vectors, omega_peak,
 /// omega_peak_error, omega_peak_error_jackknife, omega_peak_s, found, c_shell, c_shell_error,
 /// omega, value [shells][omega], c_origin_fit, c_origin_fit_error}; summary
 /// sound_c_origin_fit.

@@ -107,9 +107,9 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
 void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,
                                nlohmann::json& summary) const {
   const std::vector<double> time = bin_centres(scene_);
-  // The event counts as one vector-valued element, /observables/events value [bins][kinds]
+  // The event counts as one vector-valued element, /results/events value [bins][kinds]
   // (a nested group of elements is H5MD, but readers such as MDAnalysis take every child of
-  // /observables for an element).
+  // /results for an element).
   std::vector<std::string> kinds;
   std::vector<std::vector<double>> counts, count_errors;
   for (const auto& [name, unit] : series(scene_)) {
@@ -147,13 +147,13 @@ void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5
       }
     }
     w.write_observable_series("events", time, v, e, "1", nk);
-    w.set_attribute("/observables/events/value", "columns", columns);
-    w.set_attribute("/observables/events/value", "definition",
+    w.set_attribute("/results/events/value", "columns", columns);
+    w.set_attribute("/results/events/value", "definition",
                     "events of each kind in the time bin (cell: crossings of cell faces)");
   }
-  w.set_attribute("/observables/temperature/value", "definition",
+  w.set_attribute("/results/temperature/value", "definition",
                   "equipartition temperature of the projected motion, T = m <vx^2 + vy^2> / 2");
-  w.set_attribute("/observables/temperature_z/value", "definition",
+  w.set_attribute("/results/temperature_z/value", "definition",
                   "T_z = m <vz^2> (z components)");
 }
 
@@ -196,11 +196,11 @@ void DensityProfileObserver::write(const ensemble::EnsembleData& data, int, io::
   const double band = scene_.Lz - scene_.diameter, dz = band / static_cast<double>(zb);
   std::vector<double> z(zb), rho(zb);
   for (std::size_t b = 0; b < zb; ++b) {
-    z[b] = -0.5 * band + (b + 0.5) * dz;
+    z[b] = 0.5 * scene_.diameter + (b + 0.5) * dz;  // box frame: above the bottom plate
     rho[b] = samples > 0 ? counts[b] / samples / dz * scene_.Lz / scene_.area() : 0.0;
   }
-  w.write_array("/observables/density_profile/z", z, {zb}, "sigma");
-  w.write_array("/observables/density_profile/value", rho, {zb}, "1 / sigma^2");
+  w.write_array("/results/density_profile/z", z, {zb}, "sigma");
+  w.write_array("/results/density_profile/value", rho, {zb}, "1 / sigma^2");
 }
 
 }  // namespace shaker::observe

@@ -8,7 +8,7 @@
 ///   P_int  = sum_PP dp_i . r_ij / (d Lx Ly dt),   P_wall = sum_PW dp . n_w / (2 Ly dt) (slit),
 ///   events/{pair, plate, wall, cell} (counts), collision_rate = 2 n_pair / (N dt),
 ///   contact_distance s = mean projected distance of the pairs colliding in the bin.
-/// Ensemble: /observables/<name>/{time, value, error} with the mean over realizations and its
+/// Ensemble: /results/<name>/{time, value, error} with the mean over realizations and its
 /// standard error (error only for K > 1); /ensemble/<name>/{sum, sum_squares}, and T(t) of
 /// every realization in /ensemble/temperature/realizations [K][bins].
 

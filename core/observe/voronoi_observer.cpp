@@ -73,7 +73,7 @@ void VoronoiObserver::write(const ensemble::EnsembleData& data, int, io::H5mdWri
     mean[i] = total > 0 ? sum[i] / total : 0.0;
     var[i] = total > 0 ? std::max(0.0, sum2[i] / total - mean[i] * mean[i]) : 0.0;
   }
-  const std::string g = "/observables/voronoi_density/";
+  const std::string g = "/results/voronoi_density/";
   const std::vector<double> times = stored_frames(scene_);
   w.write_array(g + "time", times, {n}, "tau0");
   w.write_array(g + "value", mean, {n}, "1 / sigma^2");

@@ -6,7 +6,7 @@
 /// "Measurements"). Realization 0 stores it with its frames as /particles/all/voronoi_density
 /// (H5MD per-particle scalar); every realization adds to the ensemble distribution of local
 /// density at each frame time:
-/// /observables/voronoi_density/{time, density [bins] (bin centres), pdf [times][bins],
+/// /results/voronoi_density/{time, density [bins] (bin centres), pdf [times][bins],
 /// mean (also as value), variance [times]}, bins of width 0.01 sigma^-2 on [0, 1.2) (beyond: last bin).
 
 #include "core/observe/observer.hpp"

@@ -186,6 +186,17 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
                                     snap.vy, snap.vz);
             for (const auto& [name, f] : fields)
               writer->append_particle_scalar("all", name, step_id, snap.time, f.second, f.first);
+            // The frame's own temperatures (equipartition, projected motion; z motion).
+            double sxy = 0, sz = 0;
+            for (std::size_t i = 0; i < snap.size(); ++i) {
+              sxy += snap.vx[i] * snap.vx[i] + snap.vy[i] * snap.vy[i];
+              sz += snap.vz[i] * snap.vz[i];
+            }
+            const double n = static_cast<double>(snap.size());
+            writer->append_frame_observable("temperature", step_id, snap.time,
+                                            scene.mass * sxy / (2 * n), "m sigma^2 / tau0^2");
+            writer->append_frame_observable("temperature_z", step_id, snap.time,
+                                            scene.mass * sz / n, "m sigma^2 / tau0^2");
           }
         }
         ++next_snapshot;

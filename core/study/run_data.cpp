@@ -10,7 +10,7 @@ namespace {
 
 Series read_series(const io::H5mdReader& r, const std::string& name) {
   Series s;
-  const std::string g = "/observables/" + name;
+  const std::string g = "/results/" + name;
   if (!r.exists(g + "/value")) return s;
   s.t = r.read_doubles(g + "/time");
   s.value = r.read_doubles(g + "/value");
@@ -46,7 +46,7 @@ RunData load_run(const std::string& path) {
   d.pressure_wall = read_series(r, "pressure_wall");
   d.collision_rate_series = read_series(r, "collision_rate");
   d.contact_distance_series = read_series(r, "contact_distance");
-  const std::string pc = "/observables/pair_correlation/";
+  const std::string pc = "/results/pair_correlation/";
   if (r.exists(pc + "value")) {
     CorrelationData& c = d.correlation;
     c.r = r.read_doubles(pc + "r");
@@ -86,9 +86,9 @@ RunData load_run(const std::string& path) {
     }
   }
   d.s0 =
-      read_scalar(r, "/observables/structure_factor/s0", "/observables/structure_factor/s0_error");
-  d.diffusion = read_scalar(r, "/observables/msd/d", "/observables/msd/d_error");
-  const std::string dsf = "/observables/dynamic_structure_factor/";
+      read_scalar(r, "/results/structure_factor/s0", "/results/structure_factor/s0_error");
+  d.diffusion = read_scalar(r, "/results/msd/d", "/results/msd/d_error");
+  const std::string dsf = "/results/dynamic_structure_factor/";
   if (r.exists(dsf + "c_shell")) {
     SoundShells& s = d.sound;
     s.k = r.read_doubles(dsf + "k");
@@ -110,10 +110,10 @@ RunData load_run(const std::string& path) {
       d.streams = r.read_doubles("/ensemble/realizations/stream");
   }
   d.collision_rate =
-      read_scalar(r, "/observables/collisions/rate", "/observables/collisions/rate_error");
-  d.contact_distance = read_scalar(r, "/observables/collisions/contact_distance",
-                                   "/observables/collisions/contact_distance_error");
-  const std::string sp = "/observables/stress_profile/";
+      read_scalar(r, "/results/collisions/rate", "/results/collisions/rate_error");
+  d.contact_distance = read_scalar(r, "/results/collisions/contact_distance",
+                                   "/results/collisions/contact_distance_error");
+  const std::string sp = "/results/stress_profile/";
   if (r.exists(sp + "xx_mean")) {
     StressProfileSummary st;
     const bool slit = d.scene.geometry == Geometry::slit;
@@ -131,9 +131,9 @@ RunData load_run(const std::string& path) {
     st.balance_p = one(test + "p_value");
     d.stress = st;
   }
-  if (r.exists("/observables/density_profile/value")) {
-    d.rho_z_z = r.read_doubles("/observables/density_profile/z");
-    d.rho_z = r.read_doubles("/observables/density_profile/value");
+  if (r.exists("/results/density_profile/value")) {
+    d.rho_z_z = r.read_doubles("/results/density_profile/z");
+    d.rho_z = r.read_doubles("/results/density_profile/value");
   }
   return d;
 }

@@ -39,7 +39,7 @@ struct CorrelationData {
   bool has_delta() const { return !delta.empty(); }
 };
 
-/// The stress profile's box averages and momentum-balance tests (/observables/stress_profile).
+/// The stress profile's box averages and momentum-balance tests (/results/stress_profile).
 struct StressProfileSummary {
   Measured xx_mean, yy_mean;  ///< bin averages of the total P_xx(x), P_yy(x)
   Measured pressure_wall;     ///< slit: P_wall over the profile's window

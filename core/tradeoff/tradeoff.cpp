@@ -39,8 +39,8 @@ std::map<std::string, Measured> observables(const nlohmann::json& j) {
 
 std::vector<double> density_profile(const std::string& file) {
   io::H5mdReader r(file);
-  if (!r.exists("/observables/density_profile/value")) return {};
-  return r.read_doubles("/observables/density_profile/value");
+  if (!r.exists("/results/density_profile/value")) return {};
+  return r.read_doubles("/results/density_profile/value");
 }
 
 double cost_per_tau_per_1000(const nlohmann::json& j, const Scene& s) {
