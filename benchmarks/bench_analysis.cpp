@@ -1,4 +1,4 @@
-// Cost per snapshot of the analyses of PHYSICS.md "Measurements" at the reference densities:
+// Cost per snapshot of the analyses of docs/model.md "Measurements" at the reference densities:
 // h(r) (fast estimator, one-shot and with a reused PairCounter; reference for the small
 // system), Voronoi densities (voro++), for N = 5 000 (L = 100) and
 // N = 80 000 (L = 400), rho = 0.5; S(k) one-shot for the large one and with a reused

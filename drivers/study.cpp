@@ -1,5 +1,5 @@
 // `shaker study KIND --budget B --out DIR`: the simulations, analyses and figures of one study
-// of PHYSICS.md (core/study/studies.hpp).
+// of docs/model.md (core/study/studies.hpp).
 #include <iostream>
 #include <memory>
 

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Sphere-sphere collision time and collision rule. Under uniform gravity both spheres fall
-/// alike, so their relative motion is a straight line (PHYSICS.md "The model") and the
+/// alike, so their relative motion is a straight line (docs/model.md "The model") and the
 /// contact time is the smaller root of |dr + dv s|^2 = sigma^2, a quadratic in s.
 
 #include <cmath>
@@ -53,7 +53,7 @@ inline double pair_touch_time(const PairApproach& q) {
 
 /// Velocity change of sphere i (sphere j gets the opposite) in a smooth collision of equal
 /// masses with restitution e: the normal relative velocity u_n is replaced by -e u_n, so
-/// dv_i = -(1 + e)/2 (u.n) n with n = dr/|dr| (PHYSICS.md; energy loss (1 - e^2) mu u_n^2 / 2).
+/// dv_i = -(1 + e)/2 (u.n) n with n = dr/|dr| (docs/model.md; energy loss (1 - e^2) mu u_n^2 / 2).
 struct PairImpulse {
   double dvx, dvy, dvz;
 };

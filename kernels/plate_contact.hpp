@@ -6,7 +6,7 @@
 // sinusoid; a missed root lets a sphere tunnel through a plate, so the search is built on rigorous
 // lower bounds of the gap function and never steps over a root (see predict_plate_contact).
 //
-// Units: sigma = m = g = 1 (see shared/PHYSICS.md, "The model").
+// Units: sigma = m = g = 1 (see docs/model.md, "The model").
 #include <algorithm>
 #include <bit>
 #include <cmath>

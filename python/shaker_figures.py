@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Figures of PHYSICS.md "The figures a user will want to regenerate", drawn from shaker output
+"""Figures of docs/model.md "Figures", drawn from shaker output
 files (H5MD, see docs/analysis.md) with matplotlib (Agg) and h5py from Debian's packages.
 
 Every function takes run files (paths) and an output stem; it writes STEM.png and STEM.pdf and

@@ -1,4 +1,4 @@
-// Two-sphere collisions against the analytic result (PHYSICS.md "The model").
+// Two-sphere collisions against the analytic result (docs/model.md "The model").
 #include <gtest/gtest.h>
 
 #include <bit>

@@ -1,10 +1,10 @@
 #pragma once
 /// \file
-/// Fits used by the analyses of PHYSICS.md "Analyses": weighted straight lines, the slit
+/// Fits used by the analyses of docs/model.md "Analyses": weighted straight lines, the slit
 /// finite-size law, relaxation laws (exponential vs Haff), the rightmost extremum of h(r),
 /// power laws, the two-parameter scaling collapse and the Brownian reference h_D(r, t).
 /// Free functions over spans; every result carries its errors. Units are those of the data
-/// (PHYSICS.md "Units": sigma = m = g = 1).
+/// (docs/model.md "Units": sigma = m = g = 1).
 
 #include <array>
 #include <cstddef>
@@ -31,7 +31,7 @@ struct LinearFit {
 LinearFit fit_linear(std::span<const double> x, std::span<const double> y,
                      std::span<const double> sigma = {});
 
-/// Slit finite-size law Y(Lx) = Y_bulk (1 + a_Y sigma/Lx) (PHYSICS.md "Slit, steady state").
+/// Slit finite-size law Y(Lx) = Y_bulk (1 + a_Y sigma/Lx) (docs/model.md "Slit, steady state").
 struct FiniteSizeFit {
   double y_bulk = 0.0, y_bulk_error = 0.0;  ///< Lx -> infinity limit (units of Y)
   double a = 0.0, a_error = 0.0;            ///< a_Y (dimensionless)
@@ -50,7 +50,7 @@ enum class RelaxationModel { exponential, haff };
 
 /// A three-parameter relaxation law.
 ///  exponential: Y(t) = p0 + (p1 - p0) exp(-t/p2)   (p = Y_inf, Y_0, tau)
-///  haff:        T(t) = p0 + p1 / (1 + t/p2)^2      (p = T_inf, T0, t0; Haff's law, PHYSICS.md)
+///  haff:        T(t) = p0 + p1 / (1 + t/p2)^2      (p = T_inf, T0, t0; Haff's law, docs/model.md)
 struct RelaxationFit {
   RelaxationModel model = RelaxationModel::exponential;
   std::array<double, 3> p{};        ///< parameters in the order above
@@ -93,7 +93,7 @@ struct Extremum {
   double h = 0.0, h_error = 0.0;  ///< value h_E (units of h)
 };
 
-/// Rightmost significant local extremum of h(r) at r > r_min (PHYSICS.md "Analyses": r_E, h_E).
+/// Rightmost significant local extremum of h(r) at r > r_min (docs/model.md "Analyses": r_E, h_E).
 /// Candidates are local extrema of h smoothed by a running mean over +-half_width (sigma) whose
 /// smoothed value differs from 0 by more than n_sigma errors (noise extrema of a flat tail do
 /// not qualify) and whose window reaches half_width/2 to both sides. n_sigma is per candidate:
@@ -120,7 +120,7 @@ struct PowerLawFit {
 PowerLawFit fit_power_law(std::span<const double> x, std::span<const double> y,
                           std::span<const double> sigma_y, double x_min, double x_max);
 
-/// Two-parameter scaling collapse Y(t/s_t, L) = s_Y Y(t, inf) (PHYSICS.md "Slit, quench").
+/// Two-parameter scaling collapse Y(t/s_t, L) = s_Y Y(t, inf) (docs/model.md "Slit, quench").
 struct CollapseOptions {
   double t_final = 0.0;  ///< t_F (tau0), upper end of the E integral; required > 0
   double s_t_min = 0.1;  ///< scanned range of s_t
@@ -153,7 +153,7 @@ CollapseFit fit_scaling_collapse(std::span<const double> t_l, std::span<const do
 /// Brownian correlation length r_D = sqrt(4 D_F t) (sigma), D_F in sigma^2/tau0, t in tau0.
 double brownian_r_d(double d_f, double t);
 
-/// Diffusive (Brownian) theory of PHYSICS.md "Analyses", d = 2:
+/// Diffusive (Brownian) theory of docs/model.md "Analyses", d = 2:
 /// h_D(r, t) = ((S_I - S_F)/rho) exp(-r^2/(2 r_D^2)) / (2 pi r_D^2), rho in sigma^-2.
 double brownian_h(double r, double t, double s_i, double s_f, double rho, double d_f);
 

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Mean-squared displacement of the projected (xy) motion and the long-time diffusion
-/// coefficient D (PHYSICS.md "Measurements"), d = 2: MSD(t) -> 4 D t.
+/// coefficient D (docs/model.md "Measurements"), d = 2: MSD(t) -> 4 D t.
 ///
 /// MSD(m dt) = (1/N) sum_i (1/(F-m)) sum_{t0=0}^{F-1-m} |r_i(t0+m) - r_i(t0)|^2, every frame a
 /// time origin. Positions must be unwrapped (no periodic jumps). The fast version uses the

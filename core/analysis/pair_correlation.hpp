@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Total correlation function h(r) = g(r) - 1 of the projected (xy) positions
-/// (PHYSICS.md "Measurements"). Three estimators with the same signature:
+/// (docs/model.md "Measurements"). Three estimators with the same signature:
 ///  - pair_correlation_reference: all pairs, minimum image; the obviously-correct reference.
 ///  - pair_correlation_cells:     cell-list counting; exact (identical counts), cheap for short r.
 ///  - pair_correlation:           exact cell-list counts for r < r_cut plus, for r >= r_cut, the

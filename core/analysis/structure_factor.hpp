@@ -2,7 +2,7 @@
 /// \file
 /// Static structure factor S(k) = |rho_k|^2 / N, rho_k = sum_j exp(-i k . r_j), of the projected
 /// positions on the allowed wave vectors k = 2 pi (n_x/Lx, n_y/Ly) of the periodic box
-/// (PHYSICS.md "Measurements"), radially binned; its k -> 0 limit; and the dynamic structure
+/// (docs/model.md "Measurements"), radially binned; its k -> 0 limit; and the dynamic structure
 /// factor S(k, omega) with the speed of sound from its Brillouin peak.
 ///
 /// Two estimators with one signature: a direct sum over particles (O(N K), the reference; also

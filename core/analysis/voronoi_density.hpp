@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Local density of each sphere = 1 / area of its 2-D Voronoi cell of the projected positions
-/// (PHYSICS.md "Measurements"), for snapshots coloured by local density.
+/// (docs/model.md "Measurements"), for snapshots coloured by local density.
 ///
 /// voro++ is a 3-D library: the points are put in the mid-plane z = 0 of a slab of height 1
 /// (walls at z = +-1/2, periodic in y, periodic in x for the bulk box and walls at x = 0, lx

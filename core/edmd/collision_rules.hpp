@@ -5,7 +5,7 @@
 /// the serial engine (edmd_engine.cpp) and the domains of the parallel engine (pedmd/domain.cpp),
 /// which must execute the bit-identical event sequence; the engines keep only their own
 /// bookkeeping (calendars, ownership, the parallel window's undo records).
-/// PHYSICS.md "The model"; docs/physics.md for the collapse rule.
+/// docs/model.md "The model"; docs/physics.md for the collapse rule.
 
 #include <algorithm>
 #include <cmath>
@@ -79,7 +79,7 @@ inline bool collide_pair_at_contact(Sphere& a, Sphere& b, Plan& pa, Plan& pb, do
   b.vx -= dv.dvx;
   b.vy -= dv.dvy;
   b.vz -= dv.dvz;
-  // Collisional virial dp_i . r_ij of the projected motion (PHYSICS.md, P_int).
+  // Collisional virial dp_i . r_ij of the projected motion (docs/model.md, P_int).
   tally.virial += r.mass * (dv.dvx * dx + dv.dvy * dy);
   tally.contact_distance += std::sqrt(dx * dx + dy * dy);  // projected distance at contact, s
   ++tally.pair;

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// The exact event-driven engine (EDMD) for inelastic hard spheres under gravity between two
-/// vibrated plates (PHYSICS.md "The model"), bulk or slit.
+/// vibrated plates (docs/model.md "The model"), bulk or slit.
 ///
 /// Scheme: every sphere holds one pending event, its earliest prediction among pair
 /// collision, plate contact, side-wall contact and cell crossing (sphere.hpp, Plan). A

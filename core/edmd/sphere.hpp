@@ -2,7 +2,7 @@
 /// \file
 /// Per-sphere state of the event-driven engine. Spheres are updated lazily: each stores its
 /// position and velocity at its own reference time t and flies a parabola from there
-/// (PHYSICS.md "The model"); it is advanced only when it takes part in an event.
+/// (docs/model.md "The model"); it is advanced only when it takes part in an event.
 ///
 /// The hot state is an array of 64-byte records (one cache line per sphere) rather than one
 /// array per coordinate: an event touches all fields of two random spheres, so one line per

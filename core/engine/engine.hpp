@@ -27,7 +27,7 @@ struct ParticleSnapshot {
 };
 
 /// What happened since the last take_tally(): counts of events by kind and the sums that the
-/// pressures are made of (PHYSICS.md "Measurements"):
+/// pressures are made of (docs/model.md "Measurements"):
 ///   virial = sum over pair collisions of dp_i . r_ij (xy projections), for P_int;
 ///   wall_impulse = sum over side-wall collisions of dp . n_w (n_w the inward normal), P_wall.
 /// For a soft-sphere engine the same sums are the time integrals of F_ij . r_ij and of the
@@ -56,7 +56,7 @@ class Engine {
   virtual void snapshot(ParticleSnapshot& out) const = 0;
   /// Counts and impulse sums since the previous call, then resets them.
   virtual Tally take_tally() = 0;
-  /// Amplitude jump at the current time (the quench, PHYSICS.md "Protocols").
+  /// Amplitude jump at the current time (the quench, docs/model.md "Protocols").
   virtual void set_amplitude(double amplitude) = 0;
   /// Plate phase at time(): the argument psi of the plate offset A sin(psi) exactly as the
   /// engine evaluates it now. An engine started from snapshot() at time 0 with phase psi

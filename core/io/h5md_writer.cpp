@@ -31,7 +31,7 @@ constexpr const char* kUnitSystem =
     "reduced units: sigma (sphere diameter, length), m (sphere mass), g (gravitational "
     "acceleration) are 1; tau0 = sqrt(sigma / g) is the unit of time. Unit symbols: sigma, "
     "tau0, m; particle positions, velocities and box edges are in sigma, sigma tau0-1, sigma "
-    "and carry no unit attribute (docs/output.md)";
+    "and carry no unit attribute (docs/visualize.md, 'The output file')";
 constexpr const char* kStepDefinition =
     "time in ticks of 1e-6 tau0 (step = round(time / 1e-6)): one clock for every element of the "
     "file, so that equal steps are equal times (an event-driven run has no integration step)";

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Sphere-sphere collision rate per particle and mean projected contact distance
-/// (PHYSICS.md "Measurements"), from the engine's tallies over the production window:
+/// (docs/model.md "Measurements"), from the engine's tallies over the production window:
 ///   r_c = 2 n_pair / (N t),        s = (1/n_pair) sum_PP |r_ij|_xy,
 /// (every pair collision involves two spheres; |r_ij|_xy < sigma is the distance of the centres
 /// projected on the xy plane). Errors: production is cut into `blocks` equal time blocks per

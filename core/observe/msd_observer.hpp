@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Mean-squared displacement of the projected motion and the long-time diffusion coefficient
-/// (PHYSICS.md "Measurements"): frames every observers.msd_interval over [0, protocol.time] of
+/// (docs/model.md "Measurements"): frames every observers.msd_interval over [0, protocol.time] of
 /// the unwrapped positions of spheres 0 .. M-1 (M = min(N, observers.msd_particles); the
 /// initial placement is random, so this is a random subset), every frame a time origin,
 /// lags up to half the frames (core/analysis/msd.hpp, FFT algorithm). MSD(t) -> 4 D t:

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The measurements of one run (PHYSICS.md "Measurements"), one observer per file in
+/// The measurements of one run (docs/model.md "Measurements"), one observer per file in
 /// core/observe/. The protocol runner (core/run/protocol.cpp) drives each observer through one
 /// realization, then the ensemble is reduced through EnsembleData:
 ///

@@ -3,7 +3,7 @@
 /// Static structure factor S(k) = <|rho_k|^2> / N (rho_k = sum_j exp(-i k.r_j), projected
 /// positions) on the allowed wave vectors of the periodic box, radially binned, and S(k -> 0)
 /// (intercept of S = S(0) + c k^2 over the lowest bins); snapshots every
-/// observers.structure_factor_interval at t = (j + 1/2) interval (PHYSICS.md "Measurements").
+/// observers.structure_factor_interval at t = (j + 1/2) interval (docs/model.md "Measurements").
 /// FFT estimator with PCS assignment (core/analysis/structure_factor.hpp). Mode sums are
 /// pooled over snapshots and realizations.
 /// Output: /results/structure_factor/{k, value, error, modes, s0, s0_error};

@@ -79,7 +79,7 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
     const Tally& t = tallies_[b];
     v["temperature"].push_back(temperature_[b]);
     v["temperature_z"].push_back(temperature_z_[b]);
-    // P_int = sum dp_i . r_ij / (d A dt); P_wall = sum dp . n_w / (2 Ly dt) (PHYSICS.md).
+    // P_int = sum dp_i . r_ij / (d A dt); P_wall = sum dp . n_w / (2 Ly dt) (docs/model.md).
     v["pressure_internal"].push_back(t.virial / (2.0 * area * dt_));
     if (slit) v["pressure_wall"].push_back(t.wall_impulse / (2.0 * scene_.Ly * dt_));
     v["events/pair"].push_back(static_cast<double>(t.pair));

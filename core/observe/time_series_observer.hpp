@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Time series in bins of width dt = protocol.sample_interval over [0, protocol.time]
-/// (PHYSICS.md "Measurements"): at each bin centre the instantaneous
+/// (docs/model.md "Measurements"): at each bin centre the instantaneous
 ///   T   = m <vx^2 + vy^2> / 2   (equipartition temperature of the projected motion, d = 2),
 ///   T_z = m <vz^2>;
 /// over each bin the collision sums

@@ -118,7 +118,7 @@ void equilibrate(Engine& engine, double t0, RealizationObservers* obs, ParticleS
 
 /// Production of one realization on `engine`, which stands at protocol time 0 at A_I in a
 /// steady state: the quench at t = 0, then stops at the union of every observer's sample and
-/// tally times, the snapshot times and the end (PHYSICS.md "Protocols"). Snapshots (and their
+/// tally times, the snapshot times and the end (docs/model.md "Protocols"). Snapshots (and their
 /// per-particle fields) are written by the realization that holds `writer`.
 RealizationResult run_production(const Scene& scene, Engine& engine, RealizationObservers& obs,
                                  const observe::RealizationInfo& info, io::H5mdWriter* writer,

@@ -2,7 +2,7 @@
 /// \file
 /// The pipeline of one run: scene -> engine(s) -> measurements -> HDF5 + JSON summary.
 /// Equilibration at A_I for t in [-equilibrate, 0), the quench at t = 0, production on
-/// [0, time] in bins of width sample_interval (PHYSICS.md "Protocols").
+/// [0, time] in bins of width sample_interval (docs/model.md "Protocols").
 
 #include <functional>
 #include <memory>

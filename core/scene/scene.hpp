@@ -2,7 +2,7 @@
 /// \file
 /// The validated, immutable description of one simulation: geometry, particles, driving,
 /// contact laws, protocol and output. Parsed once from TOML (scene_toml.hpp); every engine,
-/// observer and writer reads only this. Units: sigma = m = g = 1 (PHYSICS.md "Units").
+/// observer and writer reads only this. Units: sigma = m = g = 1 (docs/model.md "Units").
 
 #include <cstdint>
 #include <optional>
@@ -17,7 +17,7 @@ enum class CollapseRule : std::uint8_t { tc_model };
 enum class SoftSpring : std::uint8_t { linear, hertz };
 enum class CorrelationGrid : std::uint8_t { explicit_times, fronts };
 
-/// Plate drive z_plate(t) = +-Lz/2 + A sin(omega t + phi) (PHYSICS.md "The model").
+/// Plate drive z_plate(t) = +-Lz/2 + A sin(omega t + phi) (docs/model.md "The model").
 struct Driving {
   double gravity = 1.0;
   double omega = 50.0;

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The time-stepped soft-sphere engine (PHYSICS.md "The two engines"): the scene's hard
+/// The time-stepped soft-sphere engine (docs/model.md "The two engines"): the scene's hard
 /// spheres replaced by a normal contact law (kernels/soft_contact.hpp) against each other, the
 /// plates (moving as A sin(omega t + phi), quench included) and the slit's side walls, and
 /// integrated by velocity Verlet with a fixed step (core/soft/soft_kernels.hpp).

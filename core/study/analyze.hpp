@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// `shaker analyze FILE ...`: every analysis of PHYSICS.md "Analyses" that the given run files
+/// `shaker analyze FILE ...`: every analysis of docs/model.md "Analyses" that the given run files
 /// support, printed as JSON and written back into the files under /analysis (the group is
 /// replaced; the whole JSON of a file's analyses is the string attribute /analysis@json, and
 /// the curves the figures need are datasets below it):

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Analyses of one bulk run (PHYSICS.md "Analyses"), on top of the fits of core/analysis/fits:
+/// Analyses of one bulk run (docs/model.md "Analyses"), on top of the fits of core/analysis/fits:
 ///  - relaxation of T(t), P_int(t) after a quench: exponential vs Haff's law (AIC choice) and
 ///    the relaxation time t_rel, the time at which the fitted |Y - Y_inf| has fallen to 1/e of
 ///    its jump (exponential: tau; Haff: t0 (sqrt(e) - 1)), comparable across models;

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Analyses across slit runs of several wall separations Lx (PHYSICS.md "Analyses"):
+/// Analyses across slit runs of several wall separations Lx (docs/model.md "Analyses"):
 ///  - steady state: T, P_int, P_wall, the total pressure P = rho T + P_int (time averages,
 ///    block errors) and, where the run has the stress profile, the uniform P_xx (bin average
 ///    of its total) versus 1/Lx, fits Y(Lx) = Y_bulk (1 + a_Y sigma/Lx); the Lx -> inf limit

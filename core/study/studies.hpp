@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The four studies of PHYSICS.md, one command each (`shaker study KIND --budget B --out DIR`):
+/// The four studies of docs/model.md, one command each (`shaker study KIND --budget B --out DIR`):
 /// every simulation a study needs (run_scene), its analyses (analyze_files) and its figures
 /// (python/plot_study.py, Debian's /usr/bin/python3 with matplotlib and h5py).
 ///
@@ -32,7 +32,7 @@ Budget parse_budget(const std::string& s);         ///< throws std::invalid_argu
 const char* to_string(StudyKind k);
 const char* to_string(Budget b);
 
-/// The reference amplitudes A1, A2, A3 (sigma) of PHYSICS.md.
+/// The reference amplitudes A1, A2, A3 (sigma) of docs/model.md.
 inline constexpr double amplitudes[3] = {0.002, 0.005, 0.05};
 
 struct StudyRun {
