@@ -21,6 +21,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.collections import EllipseCollection  # noqa: E402
 import numpy as np  # noqa: E402
 
+import shaker_io  # noqa: E402
+
 AMPLITUDES = {0.002: "A1", 0.005: "A2", 0.05: "A3"}
 
 
@@ -36,29 +38,23 @@ class Run:
 
     def __init__(self, path):
         self.path = path
+        io = shaker_io.load(path)  # typed scene, box, series and frames, any file layout
+        self.io = io
+        self.geometry = io.geometry
+        self.lx, self.ly = float(io.box[0]), float(io.box[1])
+        drv = io.scene.get("driving", {})
+        self.a_i = float(drv["amplitude"])
+        self.quench = "quench_to" in drv
+        self.a_f = float(drv["quench_to"]) if self.quench else self.a_i
+        self.omega = float(drv["omega"])
+        self.series = {name: (sr.time, sr.value, sr.error) for name, sr in io.series.items()
+                       if name in ("temperature", "temperature_z", "pressure_internal", "pressure_wall")}
         with h5py.File(path, "r") as f:
-            p = f["parameters"]
-            self.geometry = p["geometry"].attrs["kind"].decode().strip('"') if isinstance(
-                p["geometry"].attrs["kind"], bytes) else str(p["geometry"].attrs["kind"]).strip('"')
-            self.lx = float(f["particles/all/box/edges"][0])
-            self.ly = float(f["particles/all/box/edges"][1])
-            drv = p["driving"].attrs
-            self.a_i = float(drv["amplitude"])
-            self.quench = "quench_to" in drv
-            self.a_f = float(drv["quench_to"]) if self.quench else self.a_i
-            self.omega = float(drv["omega"])
-            self.series = {}
-            for name in ("temperature", "temperature_z", "pressure_internal", "pressure_wall"):
-                g = "results/" + name
-                if g + "/value" in f:
-                    t = f[g + "/time"][()]
-                    v = f[g + "/value"][()]
-                    e = f[g + "/error"][()] if g + "/error" in f else np.zeros_like(v)
-                    self.series[name] = (t, v, e)
+            R = "results/" if "results" in f else "observables/"  # files before /results
             self.h = None
             self.wide = None
-            if "results/pair_correlation/value" in f:
-                g = f["results/pair_correlation"]
+            if R + "pair_correlation/value" in f:
+                g = f[R + "pair_correlation"]
                 self.h = dict(r=g["r"][()], t=g["time"][()], value=g["value"][()], error=g["error"][()],
                               offset=g["offset"][()])
                 if "baseline/value" in g:
@@ -69,29 +65,24 @@ class Run:
                     self.wide = dict(r=w["r"][()], lower=w["r_lower"][()], upper=w["r_upper"][()],
                                      t=g["time"][()], delta=w["delta"][()], error=w["delta_error"][()])
             self.rho_z = None
-            if "results/density_profile/value" in f:
-                self.rho_z = (f["results/density_profile/z"][()], f["results/density_profile/value"][()])
+            if R + "density_profile/value" in f:
+                self.rho_z = (f[R + "density_profile/z"][()], f[R + "density_profile/value"][()])
             self.sk = None
-            if "results/structure_factor/value" in f:
-                g = f["results/structure_factor"]
+            if R + "structure_factor/value" in f:
+                g = f[R + "structure_factor"]
                 self.sk = (g["k"][()], g["value"][()], g["error"][()])
             self.dsf = None
-            if "results/dynamic_structure_factor/value" in f:
-                g = f["results/dynamic_structure_factor"]
+            if R + "dynamic_structure_factor/value" in f:
+                g = f[R + "dynamic_structure_factor"]
                 self.dsf = (g["k"][()], g["omega"][()], g["value"][()], g["omega_peak"][()], g["found"][()])
             self.msd = None
-            if "results/msd/value" in f:
-                g = f["results/msd"]
+            if R + "msd/value" in f:
+                g = f[R + "msd"]
                 self.msd = (g["time"][()], g["value"][()], g["error"][()], float(g["d"][()]))
             self.snapshots = []
-            if "particles/all/position/value" in f:
-                pos = f["particles/all/position/value"]
-                times = f["particles/all/position/time"][()]
-                vor = f["particles/all/voronoi_density/value"] if "particles/all/voronoi_density/value" in f else None
-                for i, t in enumerate(times):
-                    xy = pos[i][:, :2]
-                    d = vor[i] if vor is not None else None
-                    self.snapshots.append((float(t), xy, d))
+            vor = io.frames.fields.get("voronoi_density")
+            for i, t in enumerate(io.frames.time):
+                self.snapshots.append((float(t), io.frames.position[i][:, :2], vor[i] if vor is not None else None))
             self.analysis = {}
             self.analysis_arrays = {}
             if "analysis" in f:
@@ -150,8 +141,8 @@ def note(ax, text):
 
 def relaxation(runs, stem):
     """T(t) and P_int(t) after each quench with the fitted exponential / Haff laws."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, name, ylabel in zip(axes, ("temperature", "pressure_internal"), ("T", "P_int")):
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    for ax, name, ylabel in zip(axes, ("temperature", "pressure_internal"), ("T (m σ²/τ0²)", "P_int (m/τ0²)")):
         for k, r in enumerate(runs):
             if name not in r.series:
                 continue
@@ -164,10 +155,14 @@ def relaxation(runs, stem):
             if model and key in r.analysis_arrays:
                 ax.plot(r.analysis_arrays["relaxation/%s/t" % name], r.analysis_arrays[key], "-", color=c, lw=1)
         ax.set_yscale("log")
-        ax.set_xlabel("t / τ0")
-        ax.set_ylabel(ylabel + " (lines: best of exponential / Haff fits)")
-        ax.legend(fontsize=7, ncol=2)
-    fig.suptitle("Relaxation after the quench")
+        ax.set_xscale("log")  # the early relaxation is fast: t < 5 would be squeezed on a linear axis
+        ax.set_xlabel("t (τ0, log scale)")
+        ax.set_ylabel(ylabel)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, ncol=2)
+        else:
+            note(ax, "no %s series in these runs" % ylabel.split()[0])
+    fig.suptitle("Relaxation after the quench (lines: the better of the exponential and Haff fits)")
     return save(fig, stem)
 
 
@@ -228,7 +223,8 @@ def correlation_series(run, stem, r_min=1.0, curves=8):
     """The baseline h_I(r) and the change Delta h(r, t) = h(r, t) - h_I(r) after the quench on the
     wide bins, at up to `curves` times spread in log t, with the front's r_E marked; runs without
     a baseline: h(r, t) with its offset removed, as before."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw=dict(width_ratios=[1, 1.6], wspace=0.3))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), layout="constrained",
+                             gridspec_kw=dict(width_ratios=[1, 1.6]))
     if run.h is None:
         note(axes[0], "no h(r, t) in this run")
         note(axes[1], "no h(r, t) in this run")
@@ -246,7 +242,7 @@ def correlation_series(run, stem, r_min=1.0, curves=8):
             axes[1].fill_between(rb, hb - eb, hb + eb, color=c, alpha=0.2, lw=0)
         axes[0].set_xlim(0, min(10, r[-1]))
         axes[0].set_ylabel("h(r, t) − offset")
-        axes[1].set_ylabel("h(r, t) − offset, r ≥ 3σ (0.5σ bins)")
+        axes[1].set_ylabel("h(r, t) − offset (r ≥ 3σ, 0.5σ bins)")
     else:
         if "baseline" in run.h:
             axes[0].plot(r, run.h["baseline"], color="k", lw=0.9, label="h_I(r) before the quench")
@@ -302,7 +298,7 @@ def correlation_series(run, stem, r_min=1.0, curves=8):
 
 def extremum_scaling(runs, stem):
     """r_E versus t A_F ω and |h_E| versus r_E (log-log), with the Brownian lines."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
     drawn = False
     markers = "osD^vP*X"
     for k, r in enumerate(runs):
@@ -327,10 +323,10 @@ def extremum_scaling(runs, stem):
     for ax in axes:
         ax.set_xscale("log")
         ax.set_yscale("log")
-    axes[0].set_xlabel("t A_F ω")
-    axes[0].set_ylabel("r_E / σ (dashed: r_D = (4 D_F t)^½)")
-    axes[1].set_xlabel("r_E / σ")
-    axes[1].set_ylabel("|h_E| (dashed: h_D(r_D))")
+    axes[0].set_xlabel("t A_F ω (σ, the plate's travel since the quench)")
+    axes[0].set_ylabel("r_E (σ); dashed: r_D = (4 D_F t)^½")
+    axes[1].set_xlabel("r_E (σ)")
+    axes[1].set_ylabel("|h_E| (dimensionless); dashed: h_D(r_D)")
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=6, ncol=2)
@@ -344,7 +340,7 @@ def collapse(runs, stem):
     n = max(1, len(runs))
     cols = min(3, n)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.3 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.3 * rows), squeeze=False, layout="constrained")
     for k, r in enumerate(runs):
         ax = axes[k // cols][k % cols]
         a = r.analysis_arrays
@@ -359,11 +355,11 @@ def collapse(runs, stem):
             ax.set_ylim(-1.5, 1.5)
             ax.legend(fontsize=6)
         else:
-            note(ax, "no extremum to rescale")
+            note(ax, "no significant extremum of h beyond 5σ\nin this run: nothing to rescale\n(more realizations or a larger box)")
         ax.axhline(0, color="0.5", lw=0.5)
         ax.set_title(r.label, fontsize=9)
-        ax.set_xlabel("r / r_E")
-        ax.set_ylabel("h / |h_E|")
+        ax.set_xlabel("r / r_E (dimensionless)")
+        ax.set_ylabel("h / |h_E| (dimensionless)")
     for k in range(len(runs), rows * cols):
         axes[k // cols][k % cols].axis("off")
     return save(fig, stem)
@@ -373,7 +369,7 @@ def collapse(runs, stem):
 
 def steady_profiles(runs, stem):
     """Steady-state rho_z(z) and h(r) (time-averaged) at A1, A2, A3."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4), layout="constrained")
     for k, r in enumerate(runs):
         c = "C%d" % (k % 10)
         if r.rho_z is not None:
@@ -385,23 +381,28 @@ def steady_profiles(runs, stem):
             rb, hb, eb = rebin(r.h["r"], h, e, 0.5, 3.0)
             axes[2].plot(rb, hb, "-", color=c, lw=0.8)
             axes[2].fill_between(rb, hb - eb, hb + eb, color=c, alpha=0.2, lw=0)
-    axes[0].set_xlabel("z / σ (centre height relative to the plates' midplane)")
+    axes[0].set_xlabel("z (σ): centre height above the bottom plate")
     axes[0].set_ylabel("ρ_z(z) (σ⁻²)")
-    axes[0].legend(fontsize=8)
     axes[1].set_xlim(0, 8)
-    axes[1].set_xlabel("r / σ")
-    axes[1].set_ylabel("h(r)")
-    axes[1].legend(fontsize=8)
+    axes[1].set_xlabel("r (σ)")
+    axes[1].set_ylabel("h(r) (dimensionless)")
     axes[2].axhline(0, color="0.5", lw=0.5)
-    axes[2].set_xlabel("r / σ")
-    axes[2].set_ylabel("h(r), r ≥ 3σ, 0.5σ bins")
+    axes[2].set_xlabel("r (σ), r ≥ 3σ in 0.5σ bins")
+    axes[2].set_ylabel("h(r) (dimensionless)")
+    for ax, what in zip(axes, ("no ρ_z(z) in these runs\n(observers.density_profile_bins = 0)",
+                               "no h(r) in these runs\n(observers.correlation_times empty)",
+                               "no h(r) in these runs")):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+        elif not ax.lines:
+            note(ax, what)
     fig.suptitle("Steady states")
     return save(fig, stem)
 
 
 def steady_dynamics(runs, stem):
     """S(k), S(k, omega) at the smallest k, and the MSD, at A1, A2, A3."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), layout="constrained")
     for k, r in enumerate(runs):
         c = "C%d" % (k % 10)
         if r.sk is not None:
@@ -418,18 +419,21 @@ def steady_dynamics(runs, stem):
             t, m, e, d = r.msd
             axes[2].plot(t[1:], m[1:], "-", color=c, label="%s, D = %.3g" % (r.label, d))
             axes[2].plot(t[1:], 4 * d * t[1:], ":", color=c, lw=0.8)
-    axes[0].set_xlabel("k σ")
-    axes[0].set_ylabel("S(k)")
-    axes[0].legend(fontsize=8)
+    axes[0].set_xlabel("k σ (dimensionless)")
+    axes[0].set_ylabel("S(k) (dimensionless)")
     axes[1].set_xlim(0, 8)
-    axes[1].set_xlabel("ω / (k v_T)")
-    axes[1].set_ylabel("S(k, ω) k v_T at the smallest k (dotted: c_s / v_T)")
-    axes[1].legend(fontsize=7)
+    axes[1].set_xlabel("ω / (k v_T) (dimensionless)")
+    axes[1].set_ylabel("S(k, ω) k v_T, smallest k")
+    axes[1].set_title("dotted: the Brillouin peak, c_s / v_T", fontsize=8)
     axes[2].set_xscale("log")
     axes[2].set_yscale("log")
-    axes[2].set_xlabel("t / τ0")
-    axes[2].set_ylabel("MSD / σ² (dotted: 4 D t)")
-    axes[2].legend(fontsize=7)
+    axes[2].set_xlabel("t (τ0)")
+    axes[2].set_ylabel("MSD (σ²); dotted: 4 D t")
+    for ax, what in zip(axes, ("no S(k) in these runs", "no S(k, ω) in these runs", "no MSD in these runs")):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        else:
+            note(ax, what)
     return save(fig, stem)
 
 
@@ -437,7 +441,7 @@ def steady_dynamics(runs, stem):
 
 def slit_steady(runs, bulk_runs, stem):
     """T, P_int, P_wall versus 1/Lx with the fits Y_bulk (1 + a_Y/Lx); bulk runs at 1/Lx = 0."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4), layout="constrained")
     groups = {}
     for r in runs:
         groups.setdefault(r.a_i, []).append(r)
@@ -459,11 +463,15 @@ def slit_steady(runs, bulk_runs, stem):
                 if abs(b.a_i - a) < 1e-12 and name in b.series and name != "pressure_wall":
                     t, bv, be = b.series[name]
                     ax.errorbar([0], [bv.mean()], yerr=[bv.std() / np.sqrt(len(bv))], fmt="s", color=c, mfc="none")
-    for ax, name in zip(axes, ("T", "P_int", "P_wall")):
+    # Linear axes: the slit's effect is a few per cent of Y_bulk, which a log axis flattens;
+    # amplitudes far apart in scale share a panel as Y / Y_bulk.
+    for ax, name in zip(axes, ("T (m σ²/τ0²)", "P_int (m/τ0²)", "P_wall (m/τ0²)")):
         ax.set_xlabel("σ / Lx")
         ax.set_ylabel(name)
-        ax.set_yscale("log")
-    axes[0].legend(fontsize=8)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=8)
+    else:
+        note(axes[0], "no slit fits in these runs (run shaker analyze)")
     fig.suptitle("Slit steady states (lines: Y_bulk (1 + a_Y σ/Lx); open squares: bulk runs)")
     return save(fig, stem)
 
@@ -471,18 +479,18 @@ def slit_steady(runs, bulk_runs, stem):
 def slit_quench_series(runs, stem):
     """T, P_wall, Delta T, Delta P_wall versus t for several Lx (one quench protocol)."""
     runs = sorted(runs, key=lambda r: r.lx)
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), layout="constrained")
     a = runs[0].analysis_arrays if runs else {}
     for k, r in enumerate(runs):
         c = plt.get_cmap("viridis")(k / max(1, len(runs) - 1))
         for ax, name in ((axes[0][0], "temperature"), (axes[0][1], "pressure_wall")):
             if name in r.series:
                 t, v, e = r.series[name]
-                ax.plot(t, v, "-", color=c, lw=0.8, label="Lx = %g" % r.lx)
+                ax.plot(t, v, "-", color=c, lw=0.8, label="Lx = %gσ" % r.lx)
         for ax, name in ((axes[1][0], "temperature"), (axes[1][1], "pressure_wall")):
             key = "slit_quench/delta_" + name
             if key in a and k < len(a[key]):
-                ax.plot(a["slit_quench/t"], a[key][k], "-", color=c, lw=0.8, label="Lx = %g" % r.lx)
+                ax.plot(a["slit_quench/t"], a[key][k], "-", color=c, lw=0.8, label="Lx = %gσ" % r.lx)
     for ax, name in ((axes[0][0], "temperature"), (axes[0][1], "pressure_wall")):
         key = "slit_quench/%s_inf" % name
         if key in a:
@@ -493,10 +501,15 @@ def slit_quench_series(runs, stem):
         for e in item["extrema"]:
             if e["t_E"] is not None:
                 axes[1][1].axvline(e["t_E"], color=c, ls=":", lw=0.8)
-    for ax, name in zip(axes.flat, ("T", "P_wall", "ΔT = T(∞) − T(Lx)", "ΔP_wall = P_wall(∞) − P_wall(Lx)")):
-        ax.set_xlabel("t / τ0")
+    for ax, name in zip(axes.flat, ("T (m σ²/τ0²)", "P_wall (m/τ0²)", "ΔT = T(∞) − T(Lx) (m σ²/τ0²)",
+                                    "ΔP_wall = P_wall(∞) − P_wall(Lx) (m/τ0²)")):
+        ax.set_xlabel("t (τ0, log scale)")
+        ax.set_xscale("log")  # the quench's early times
         ax.set_ylabel(name)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        else:
+            note(ax, "no data (run shaker analyze on the slit runs)")
     for ax in axes[0]:
         ax.set_yscale("log")
     for ax in axes[1]:
@@ -508,13 +521,18 @@ def slit_quench_series(runs, stem):
 
 def slit_quench_scaling(groups, stem):
     """s_t, s_Y versus 1/Lx (per protocol and quantity) and a_Y versus a_t."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4), layout="constrained")
     k = 0
+    markers = "os^vD<>pPX*h"
+    n_series = sum(1 for _, res in groups for q in ("temperature", "pressure_wall") if q in res)
+    cmap = plt.get_cmap("tab20" if n_series > 10 else "tab10")
     for label, res in groups:
-        for q, marker in (("temperature", "o"), ("pressure_wall", "s")):
+        for q in ("temperature", "pressure_wall"):
             if q not in res:
                 continue
-            c = "C%d" % (k % 10)
+            # One colour and one marker per series (protocol and quantity).
+            c = cmap(k % cmap.N)
+            marker = markers[k % len(markers)]
             k += 1
             col = res[q].get("collapse", [])
             lx = np.array([x["lx"] for x in col])
@@ -537,23 +555,25 @@ def slit_quench_scaling(groups, stem):
                 axes[2].errorbar([at["value"]], [ay["value"]], xerr=[at["error"] or 0], yerr=[ay["error"] or 0],
                                  fmt=marker, color=c, label=name)
     axes[0].set_xlabel("σ / Lx")
-    axes[0].set_ylabel("s_t")
+    axes[0].set_ylabel("s_t (dimensionless)")
     axes[1].set_xlabel("σ / Lx")
-    axes[1].set_ylabel("s_Y")
-    axes[2].set_xlabel("a_t")
-    axes[2].set_ylabel("a_Y")
+    axes[1].set_ylabel("s_Y (dimensionless)")
+    axes[2].set_xlabel("a_t (σ)")
+    axes[2].set_ylabel("a_Y (σ)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:  # one legend for all panels, beside them, not over the data
+        axes[2].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
+                       frameon=False)
     for ax in axes:
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-    if k == 0:
-        note(axes[0], "no collapse fits")
+        if not ax.get_legend_handles_labels()[0] and not ax.lines:
+            note(ax, "no collapse fits (too few Lx or no significant signal)")
     fig.suptitle("Scaling collapse Y(t/s_t, Lx) = s_Y Y(t, ∞)")
     return save(fig, stem)
 
 
 def slit_quench_te(groups, stem):
     """Times t_E of the extrema of Delta P_wall versus Lx."""
-    fig, ax = plt.subplots(figsize=(5.5, 4))
+    fig, ax = plt.subplots(figsize=(5.5, 4), layout="constrained")
     drawn = False
     for k, (label, res) in enumerate(groups):
         c = "C%d" % (k % 10)
@@ -568,8 +588,8 @@ def slit_quench_te(groups, stem):
             ax.errorbar(xs, ys, yerr=es, fmt="o", color=c, label=label)
             drawn = True
     ax.set_xscale("log")
-    ax.set_xlabel("Lx / σ")
-    ax.set_ylabel("t_E / τ0 (extrema of ΔP_wall)")
+    ax.set_xlabel("Lx (σ)")
+    ax.set_ylabel("t_E (τ0): extrema of ΔP_wall")
     if drawn:
         ax.legend(fontsize=8)
     else:
@@ -581,9 +601,10 @@ def slit_quench_te(groups, stem):
 def _stress_profile(path):
     """The stress profile of one run file (docs/analysis.md, stress profile), or None."""
     with h5py.File(path, "r") as f:
-        if "results/stress_profile/x" not in f:
+        R = "results/" if "results" in f else "observables/"  # files before /results
+        if R + "stress_profile/x" not in f:
             return None
-        g = f["results/stress_profile"]
+        g = f[R + "stress_profile"]
         p = {k: g[k][()] for k in g if isinstance(g[k], h5py.Dataset)}
         p["balance"] = {k: float(g["balance"][k][()]) for k in g["balance"]} if "balance" in g else {}
         return p
