@@ -454,25 +454,31 @@ def slit_steady(runs, bulk_runs, stem):
             if key + "lx" not in arr:
                 continue
             lx, v, e = arr[key + "lx"], arr[key + "value"], arr[key + "error"]
-            ax.errorbar(1 / lx, v, yerr=e, fmt="o", ms=4, color=c, label=amp_label(a))
             fit = res.get(name)
-            if fit and fit["Y_bulk"]["value"] is not None and fit["a"]["value"] is not None:
+            # Each amplitude relative to its own bulk limit: A1 and A3 differ by 10^2 in T, the
+            # slit's effect is a few per cent, so Y / Y_bulk on a linear axis shows it for all.
+            ok = fit and fit["Y_bulk"]["value"] is not None
+            y0 = fit["Y_bulk"]["value"] if ok else 1.0
+            ax.errorbar(1 / lx, v / y0, yerr=e / y0, fmt="o", ms=4, color=c, label=amp_label(a))
+            if ok and fit["a"]["value"] is not None:
                 u = np.linspace(0, 1 / lx.min(), 50)
-                ax.plot(u, fit["Y_bulk"]["value"] * (1 + fit["a"]["value"] * u), "-", color=c, lw=0.8)
+                ax.plot(u, 1 + fit["a"]["value"] * u, "-", color=c, lw=0.8)
             for b in bulk_runs:
                 if abs(b.a_i - a) < 1e-12 and name in b.series and name != "pressure_wall":
                     t, bv, be = b.series[name]
-                    ax.errorbar([0], [bv.mean()], yerr=[bv.std() / np.sqrt(len(bv))], fmt="s", color=c, mfc="none")
+                    ax.errorbar([0], [bv.mean() / y0], yerr=[bv.std() / np.sqrt(len(bv)) / y0], fmt="s",
+                                color=c, mfc="none")
     # Linear axes: the slit's effect is a few per cent of Y_bulk, which a log axis flattens;
     # amplitudes far apart in scale share a panel as Y / Y_bulk.
-    for ax, name in zip(axes, ("T (m σ²/τ0²)", "P_int (m/τ0²)", "P_wall (m/τ0²)")):
+    for ax, name in zip(axes, ("T / T_bulk", "P_int / P_int,bulk", "P_wall / P_wall,bulk")):
         ax.set_xlabel("σ / Lx")
-        ax.set_ylabel(name)
+        ax.set_ylabel(name + " (dimensionless)")
+        ax.axhline(1, color="0.6", lw=0.5)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize=8)
     else:
         note(axes[0], "no slit fits in these runs (run shaker analyze)")
-    fig.suptitle("Slit steady states (lines: Y_bulk (1 + a_Y σ/Lx); open squares: bulk runs)")
+    fig.suptitle("Slit steady states relative to the fitted bulk limit (lines: 1 + a_Y σ/Lx; open squares: bulk runs)")
     return save(fig, stem)
 
 
