@@ -336,7 +336,7 @@ def extremum_scaling(runs, stem):
 
 
 def collapse(runs, stem):
-    """Rescaled collapse h / |h_E| versus r / r_E, one panel per quench."""
+    """Rescaled collapse Δh / |h_E| versus r / r_E, one panel per quench."""
     n = max(1, len(runs))
     cols = min(3, n)
     rows = (n + cols - 1) // cols
@@ -347,19 +347,28 @@ def collapse(runs, stem):
         pre = "combined/" if "combined/collapse/x" in a else ""
         if pre + "collapse/x" in a and a[pre + "collapse/x"].size > 0:
             cmap = plt.get_cmap("viridis")
-            nt = len(a[pre + "collapse/t"])
+            ts = a[pre + "collapse/t"]
+            nt = len(ts)
             for i in range(nt):
                 ax.plot(a[pre + "collapse/x"][i], a[pre + "collapse/y"][i], lw=0.8,
-                        color=cmap(i / max(1, nt - 1)), label="t = %.3g" % a[pre + "collapse/t"][i])
+                        color=cmap(i / max(1, nt - 1)), label="t = %.3g τ0" % ts[i])
             ax.set_xlim(0, 3)
             ax.set_ylim(-1.5, 1.5)
-            ax.legend(fontsize=6)
+            if nt <= 6:
+                ax.legend(fontsize=6)
+            else:  # a legend of a dozen times hides the curves: the colour scale in words
+                ax.text(0.98, 0.04, "%d times, t = %.3g (dark) … %.3g τ0 (light)" % (nt, ts[0], ts[-1]),
+                        transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="0.25")
+            front = r.analysis.get("correlation", {}).get("front")
+            if front:
+                ax.text(0.98, 0.96, "front: %s of Δh" % front, transform=ax.transAxes, ha="right",
+                        va="top", fontsize=7, color="0.25")
         else:
             note(ax, "no significant extremum of h beyond 5σ\nin this run: nothing to rescale\n(more realizations or a larger box)")
         ax.axhline(0, color="0.5", lw=0.5)
         ax.set_title(r.label, fontsize=9)
         ax.set_xlabel("r / r_E (dimensionless)")
-        ax.set_ylabel("h / |h_E| (dimensionless)")
+        ax.set_ylabel("Δh / |h_E| (dimensionless)")
     for k in range(len(runs), rows * cols):
         axes[k // cols][k % cols].axis("off")
     return save(fig, stem)
