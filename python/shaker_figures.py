@@ -153,7 +153,10 @@ def relaxation(runs, stem):
             model = rel.get("model")
             key = "relaxation/%s/%s" % (name, model)
             if model and key in r.analysis_arrays:
-                ax.plot(r.analysis_arrays["relaxation/%s/t" % name], r.analysis_arrays[key], "-", color=c, lw=1)
+                # The law only where it was fitted (after a heating quench: from half the jump).
+                tf = r.analysis_arrays["relaxation/%s/t" % name]
+                keep = tf >= (rel.get("fit_from") or 0.0)
+                ax.plot(tf[keep], r.analysis_arrays[key][keep], "-", color=c, lw=1)
         ax.set_yscale("log")
         ax.set_xscale("log")  # the early relaxation is fast: t < 5 would be squeezed on a linear axis
         ax.set_xlabel("t (τ0, log scale)")
@@ -162,7 +165,7 @@ def relaxation(runs, stem):
             ax.legend(fontsize=7, ncol=2)
         else:
             note(ax, "no %s series in these runs" % ylabel.split()[0])
-    fig.suptitle("Relaxation after the quench (lines: the better of the exponential and Haff fits)")
+    fig.suptitle("Relaxation after the quench (lines: the better of the exponential and Haff fits, over the range fitted)")
     return save(fig, stem)
 
 
