@@ -76,29 +76,37 @@ RelaxationResult analyse_relaxation(const Series& s, double t_min) {
   return out;
 }
 
+namespace {
+/// Every significant extremum of Delta h at correlation time i (rightmost first).
+std::vector<analysis::ProfileExtremum> extrema_of_delta(const CorrelationData& c, std::size_t i,
+                                                        const ExtremumOptions& o) {
+  analysis::ExtremumSearch search;
+  search.r_min = o.r_min;
+  search.n_sigma = o.n_sigma;
+  search.curvature_sigma = o.curvature_sigma;
+  search.width_factor = o.width_factor;
+  // A bin with no spread at all (identical realizations) would get infinite weight: it gets
+  // the smallest variance of the row.
+  std::vector<double> cov = c.delta_covariance[i];
+  const std::size_t nw = c.wide_r.size();
+  double floor = std::numeric_limits<double>::infinity();
+  for (std::size_t j = 0; j < nw; ++j)
+    if (cov[j * nw + j] > 0) floor = std::min(floor, cov[j * nw + j]);
+  if (!std::isfinite(floor)) return {};
+  for (std::size_t j = 0; j < nw; ++j)
+    if (!(cov[j * nw + j] > 0)) cov[j * nw + j] = floor;
+  return analysis::significant_extrema(c.wide_r, c.delta[i], cov, search);
+}
+}  // namespace
+
 ExtremumTrack track_extremum(const CorrelationData& c, const ExtremumOptions& o,
                              ExtremumKind kind) {
   ExtremumTrack e;
   e.searched = c.t.size();
   if (c.has_delta()) {
     e.method = "delta_wide";
-    analysis::ExtremumSearch search;
-    search.r_min = o.r_min;
-    search.n_sigma = o.n_sigma;
-    search.curvature_sigma = o.curvature_sigma;
-    search.width_factor = o.width_factor;
     for (std::size_t i = 0; i < c.t.size(); ++i) {
-      std::vector<double> cov = c.delta_covariance[i];
-      // A bin with no spread at all (identical realizations) would get infinite weight.
-      const std::size_t nw = c.wide_r.size();
-      double floor = std::numeric_limits<double>::infinity();
-      for (std::size_t j = 0; j < nw; ++j)
-        if (cov[j * nw + j] > 0) floor = std::min(floor, cov[j * nw + j]);
-      if (!std::isfinite(floor)) continue;
-      for (std::size_t j = 0; j < nw; ++j)
-        if (!(cov[j * nw + j] > 0)) cov[j * nw + j] = floor;
-      const std::vector<analysis::ProfileExtremum> x =
-          analysis::significant_extrema(c.wide_r, c.delta[i], cov, search);
+      const std::vector<analysis::ProfileExtremum> x = extrema_of_delta(c, i, o);
       const auto it = std::find_if(x.begin(), x.end(), [&](const analysis::ProfileExtremum& p) {
         return kind == ExtremumKind::any || p.is_maximum == (kind == ExtremumKind::maximum);
       });
@@ -149,11 +157,6 @@ ExtremumTrack track_front(const CorrelationData& c, const ExtremumOptions& o, bo
   e.searched = c.t.size();
   e.method = c.has_delta() ? "delta_wide" : "fine_offset";
   if (!c.has_delta()) return track_extremum(c, o, maxima ? ExtremumKind::maximum : ExtremumKind::minimum);
-  analysis::ExtremumSearch search;
-  search.r_min = o.r_min;
-  search.n_sigma = o.n_sigma;
-  search.curvature_sigma = o.curvature_sigma;
-  search.width_factor = o.width_factor;
   struct Node {
     std::size_t time;
     analysis::ProfileExtremum x;
@@ -162,18 +165,9 @@ ExtremumTrack track_front(const CorrelationData& c, const ExtremumOptions& o, bo
     int prev;
   };
   std::vector<Node> nodes;
-  const std::size_t nw = c.wide_r.size();
-  for (std::size_t i = 0; i < c.t.size(); ++i) {
-    std::vector<double> cov = c.delta_covariance[i];
-    double floor = std::numeric_limits<double>::infinity();
-    for (std::size_t j = 0; j < nw; ++j)
-      if (cov[j * nw + j] > 0) floor = std::min(floor, cov[j * nw + j]);
-    if (!std::isfinite(floor)) continue;
-    for (std::size_t j = 0; j < nw; ++j)
-      if (!(cov[j * nw + j] > 0)) cov[j * nw + j] = floor;
-    for (const auto& x : analysis::significant_extrema(c.wide_r, c.delta[i], cov, search))
+  for (std::size_t i = 0; i < c.t.size(); ++i)
+    for (const auto& x : extrema_of_delta(c, i, o))
       if (x.is_maximum == maxima) nodes.push_back({i, x, 1, x.significance, -1});
-  }
   // Longest path through the nodes in time order (nodes are in time order already).
   int best = -1;
   for (std::size_t b = 0; b < nodes.size(); ++b) {
