@@ -4,7 +4,6 @@
 #include <cmath>
 #include <limits>
 
-#include "core/analysis/profile_extremum.hpp"
 #include "core/observe/observer.hpp"
 
 namespace shaker::study {
