@@ -1,13 +1,13 @@
 #pragma once
 /// \file
 /// Sphere-sphere collision rate per particle and mean projected contact distance
-/// (PHYSICS.md "Measurements"), from the engine's tallies over the production window:
+/// (docs/model.md "Measurements"), from the engine's tallies over the production window:
 ///   r_c = 2 n_pair / (N t),        s = (1/n_pair) sum_PP |r_ij|_xy,
 /// (every pair collision involves two spheres; |r_ij|_xy < sigma is the distance of the centres
 /// projected on the xy plane). Errors: production is cut into `blocks` equal time blocks per
 /// realization; all K x blocks block values are treated as independent samples (blocks much
 /// longer than the collision time), r_c error = sd(r_c,b)/sqrt(K blocks), and the same for s.
-/// Writes /observables/collisions/{rate, rate_error, contact_distance, contact_distance_error}
+/// Writes /results/collisions/{rate, rate_error, contact_distance, contact_distance_error}
 /// (scalars) and adds collision_rate_error, contact_distance_error to the summary.
 
 #include "core/observe/observer.hpp"

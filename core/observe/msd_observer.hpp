@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Mean-squared displacement of the projected motion and the long-time diffusion coefficient
-/// (PHYSICS.md "Measurements"): frames every observers.msd_interval over [0, protocol.time] of
+/// (docs/model.md "Measurements"): frames every observers.msd_interval over [0, protocol.time] of
 /// the unwrapped positions of spheres 0 .. M-1 (M = min(N, observers.msd_particles); the
 /// initial placement is random, so this is a random subset), every frame a time origin,
 /// lags up to half the frames (core/analysis/msd.hpp, FFT algorithm). MSD(t) -> 4 D t:
@@ -9,7 +9,7 @@
 /// the intercept absorbs the ballistic start). Assumes a steady state (time-origin average).
 /// Ensemble: mean MSD over realizations, error sqrt(sum_k err_k^2)/K with err_k the particle
 /// standard error of realization k; D = mean_k D_k with the same error rule.
-/// Output: /observables/msd/{time, value, error, d, d_error, fit_t_min, fit_t_max};
+/// Output: /results/msd/{time, value, error, d, d_error, fit_t_min, fit_t_max};
 /// summary diffusion {mean, stderr}.
 
 #include "core/analysis/fft_support.hpp"

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The measurements of one run (PHYSICS.md "Measurements"), one observer per file in
+/// The measurements of one run (docs/model.md "Measurements"), one observer per file in
 /// core/observe/. The protocol runner (core/run/protocol.cpp) drives each observer through one
 /// realization, then the ensemble is reduced through EnsembleData:
 ///
@@ -71,6 +71,10 @@ class Observer {
   virtual void write(const ensemble::EnsembleData& data, int realizations, io::H5mdWriter& writer,
                      nlohmann::json& summary) const = 0;
 };
+
+/// Production times of the frames that realization 0 stores (/particles/all): the scene's
+/// protocol.snapshots and always the final time protocol.time, ascending and distinct.
+std::vector<double> stored_frames(const Scene& scene);
 
 /// Every observer the scene switches on, in a fixed order (the one registration table).
 std::vector<std::unique_ptr<Observer>> make_observers(const Scene& scene);

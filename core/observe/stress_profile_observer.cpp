@@ -147,7 +147,7 @@ StressProfileObserver::Blocks StressProfileObserver::blocks_of(const Scene& scen
 void StressProfileObserver::write(const ensemble::EnsembleData& data, int, io::H5mdWriter& w,
                                   nlohmann::json& summary) const {
   const Blocks B = blocks_of(scene_, data.at("stress_profile/blocks").data);
-  const std::string g = "/observables/stress_profile/";
+  const std::string g = "/results/stress_profile/";
   const double h = scene_.Lx / static_cast<double>(bins_);
   std::vector<double> x(bins_);
   for (std::size_t b = 0; b < bins_; ++b) x[b] = (b + 0.5) * h;

@@ -79,7 +79,7 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
     const Tally& t = tallies_[b];
     v["temperature"].push_back(temperature_[b]);
     v["temperature_z"].push_back(temperature_z_[b]);
-    // P_int = sum dp_i . r_ij / (d A dt); P_wall = sum dp . n_w / (2 Ly dt) (PHYSICS.md).
+    // P_int = sum dp_i . r_ij / (d A dt); P_wall = sum dp . n_w / (2 Ly dt) (docs/model.md).
     v["pressure_internal"].push_back(t.virial / (2.0 * area * dt_));
     if (slit) v["pressure_wall"].push_back(t.wall_impulse / (2.0 * scene_.Ly * dt_));
     v["events/pair"].push_back(static_cast<double>(t.pair));
@@ -107,6 +107,11 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
 void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5mdWriter& w,
                                nlohmann::json& summary) const {
   const std::vector<double> time = bin_centres(scene_);
+  // The event counts as one vector-valued element, /results/events value [bins][kinds]
+  // (a nested group of elements is H5MD, but readers such as MDAnalysis take every child of
+  // /results for an element).
+  std::vector<std::string> kinds;
+  std::vector<std::vector<double>> counts, count_errors;
   for (const auto& [name, unit] : series(scene_)) {
     const auto& sum = data.at(name + "/sum").data;
     const auto& sum2 = data.at(name + "/sum_squares").data;
@@ -117,6 +122,12 @@ void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5
       m[b] = sum[b] / K;
       if (K > 1) err[b] = std::sqrt(std::max(0.0, (sum2[b] / K - m[b] * m[b]) / (K - 1)));
     }
+    if (name.rfind("events/", 0) == 0) {
+      kinds.push_back(name.substr(7));
+      counts.push_back(m);
+      count_errors.push_back(err);
+      continue;
+    }
     w.write_observable_series(name, time, m, err, unit);
     if (name == "temperature" || name == "temperature_z" || name == "pressure_internal" ||
         name == "pressure_wall") {
@@ -124,9 +135,25 @@ void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5
       summary[name] = {{"mean", json_number(me.mean)}, {"stderr", json_number(me.stderr_)}};
     }
   }
-  w.set_attribute("/observables/temperature/value", "definition",
+  if (!kinds.empty()) {
+    const std::size_t nb = time.size(), nk = kinds.size();
+    std::vector<double> v(nb * nk), e(K > 1 ? nb * nk : 0);
+    std::string columns;
+    for (std::size_t k = 0; k < nk; ++k) {
+      columns += (k ? ", " : "") + kinds[k];
+      for (std::size_t b = 0; b < nb; ++b) {
+        v[b * nk + k] = counts[k][b];
+        if (K > 1) e[b * nk + k] = count_errors[k][b];
+      }
+    }
+    w.write_observable_series("events", time, v, e, "1", nk);
+    w.set_attribute("/results/events/value", "columns", columns);
+    w.set_attribute("/results/events/value", "definition",
+                    "events of each kind in the time bin (cell: crossings of cell faces)");
+  }
+  w.set_attribute("/results/temperature/value", "definition",
                   "equipartition temperature of the projected motion, T = m <vx^2 + vy^2> / 2");
-  w.set_attribute("/observables/temperature_z/value", "definition",
+  w.set_attribute("/results/temperature_z/value", "definition",
                   "T_z = m <vz^2> (z components)");
 }
 
@@ -169,11 +196,11 @@ void DensityProfileObserver::write(const ensemble::EnsembleData& data, int, io::
   const double band = scene_.Lz - scene_.diameter, dz = band / static_cast<double>(zb);
   std::vector<double> z(zb), rho(zb);
   for (std::size_t b = 0; b < zb; ++b) {
-    z[b] = -0.5 * band + (b + 0.5) * dz;
+    z[b] = 0.5 * scene_.diameter + (b + 0.5) * dz;  // box frame: above the bottom plate
     rho[b] = samples > 0 ? counts[b] / samples / dz * scene_.Lz / scene_.area() : 0.0;
   }
-  w.write_array("/observables/density_profile/z", z, {zb}, "sigma");
-  w.write_array("/observables/density_profile/value", rho, {zb}, "1 / sigma^2");
+  w.write_array("/results/density_profile/z", z, {zb}, "sigma");
+  w.write_array("/results/density_profile/value", rho, {zb}, "1 / sigma^2");
 }
 
 }  // namespace shaker::observe

@@ -1,14 +1,14 @@
 #pragma once
 /// \file
 /// Time series in bins of width dt = protocol.sample_interval over [0, protocol.time]
-/// (PHYSICS.md "Measurements"): at each bin centre the instantaneous
+/// (docs/model.md "Measurements"): at each bin centre the instantaneous
 ///   T   = m <vx^2 + vy^2> / 2   (equipartition temperature of the projected motion, d = 2),
 ///   T_z = m <vz^2>;
 /// over each bin the collision sums
 ///   P_int  = sum_PP dp_i . r_ij / (d Lx Ly dt),   P_wall = sum_PW dp . n_w / (2 Ly dt) (slit),
 ///   events/{pair, plate, wall, cell} (counts), collision_rate = 2 n_pair / (N dt),
 ///   contact_distance s = mean projected distance of the pairs colliding in the bin.
-/// Ensemble: /observables/<name>/{time, value, error} with the mean over realizations and its
+/// Ensemble: /results/<name>/{time, value, error} with the mean over realizations and its
 /// standard error (error only for K > 1); /ensemble/<name>/{sum, sum_squares}, and T(t) of
 /// every realization in /ensemble/temperature/realizations [K][bins].
 
