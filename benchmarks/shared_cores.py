@@ -76,7 +76,7 @@ def main():
                         got[name] = j["events_per_second"]
                         rates[name].append(got[name])
                         notes[name] = (j["parallelism"], j.get("parallel_efficiency"),
-                                       j.get("seconds_engine"), j.get("seconds_sync"),
+                                       j.get("seconds_engine"), j.get("seconds_one_thread"),
                                        j.get("barrier_sleeps"))
                 finally:
                     for h in hogs:
@@ -87,8 +87,10 @@ def main():
                 print(f"L = {L:g}, {c} competing: " + ", ".join(
                     f"{k} {v:.3g}/s" for k, v in got.items()) + f"  (load {loadavg()})", flush=True)
             for name, rs in ratios.items():
-                mode, eff, eng, sync, sleeps = notes[name]
+                mode, eff, eng, solo, sleeps = notes[name]
                 extra = f", engine efficiency {eff:.2f}" if eff is not None else ""
+                if solo is not None and eng:
+                    extra += f", one thread {solo:.1f} of {eng:.1f} s"
                 print(f"  L = {L:g}, {c} competing, {name}: {statistics.median(rs):.2f}x serial "
                       f"(range {min(rs):.2f}-{max(rs):.2f}; serial median "
                       f"{statistics.median(rates['serial']):.3g}/s; last run: {mode}{extra})",
