@@ -230,6 +230,6 @@ TEST(Merge, DirectoriesAndGlobsGiveTheFilesInStreamOrder) {
   }
   const io::H5mdReader m(out), ref(f.merged);
   EXPECT_EQ(m.read_doubles("/ensemble/realizations/stream"), (std::vector<double>{0, 1, 2, 3}));
-  EXPECT_EQ(m.read_doubles("/observables/temperature/value"),
-            ref.read_doubles("/observables/temperature/value"));
+  EXPECT_EQ(m.read_doubles("/results/temperature/value"),
+            ref.read_doubles("/results/temperature/value"));
 }

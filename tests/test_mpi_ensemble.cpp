@@ -77,7 +77,8 @@ std::string mpirun(int ranks) {
     EXPECT_EQ(ja[key], jb[key]) << key;
   // Every dataset was compared: make sure there are some of each kind.
   EXPECT_TRUE(ra.exists("/ensemble/realizations/stream"));
-  EXPECT_TRUE(ra.exists("/observables/temperature/value"));
+  EXPECT_TRUE(ra.exists("/results/temperature/value"));
+  EXPECT_TRUE(ra.exists("/observables/temperature/value"));  // the frames' own
 }
 
 /// A quench A3 -> A1 with every kind of ensemble record: time series, h(r, t) at two times
