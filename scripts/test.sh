@@ -13,6 +13,7 @@ if [ -n "$nvcc" ]; then
   cmake --build build-cuda -j"$jobs" --target test_soft_cuda
   ctest --test-dir build-cuda --output-on-failure -R SoftCuda
 fi
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
+# SHAKER_MPI=ON: the MPI tests (mpirun -np 2 against the serial file) must run, not skip.
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSHAKER_MPI=ON
 cmake --build build -j"$jobs"
 ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900

@@ -228,23 +228,35 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
   return out;
 }
 
-/// One independent realization (stream `stream`): equilibrate at A_I from a random start
-/// (with the pre-quench snapshots), then production.
-RealizationResult run_realization(const Scene& scene, const RunOptions& options,
-                                  std::uint64_t stream, io::H5mdWriter* writer, Progress& progress) {
-  std::mt19937_64 rng(stream_seed(scene.seed, stream));
-  const double phase = scene.driving.phase
-                           ? *scene.driving.phase
-                           : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
+/// The fresh start of a realization or a chain from its random stream `rng`: the plate phase
+/// (the scene's, or drawn), a random initial state at protocol time -equilibrate, the engine,
+/// equilibrated at A_I up to protocol time 0 (with the pre-quench snapshots of `obs`, may be
+/// null). `rng` goes on from there (a chain draws its branch points from it).
+std::unique_ptr<Engine> fresh_start(const Scene& scene, const RunOptions& options,
+                                    std::mt19937_64& rng, RealizationObservers* obs,
+                                    Progress& progress, double& phase) {
+  phase = scene.driving.phase
+              ? *scene.driving.phase
+              : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
   const double t0 = -scene.protocol.equilibrate;
   ParticleSnapshot init =
       initial_state(scene, plate_offset(scene, scene.driving.amplitude, phase, t0),
                     options.initial_temperature, rng());
   init.time = t0;
   std::unique_ptr<Engine> engine = make_engine(scene, init, phase, options);
-  RealizationObservers obs(scene);
   ParticleSnapshot snap;
-  equilibrate(*engine, t0, &obs, snap, progress);
+  equilibrate(*engine, t0, obs, snap, progress);
+  return engine;
+}
+
+/// One independent realization (stream `stream`): equilibrate at A_I from a random start
+/// (with the pre-quench snapshots), then production.
+RealizationResult run_realization(const Scene& scene, const RunOptions& options,
+                                  std::uint64_t stream, io::H5mdWriter* writer, Progress& progress) {
+  std::mt19937_64 rng(stream_seed(scene.seed, stream));
+  RealizationObservers obs(scene);
+  double phase = 0;
+  std::unique_ptr<Engine> engine = fresh_start(scene, options, rng, &obs, progress, phase);
   const observe::RealizationInfo info{scene.seed, stream, phase};
   RealizationResult r = run_production(scene, *engine, obs, info, writer, progress);
   r.data.append_row("realizations/branch", std::vector<double>{-1.0, 0.0, 0.0}, "1");
@@ -266,22 +278,15 @@ void run_chain(const Scene& scene, const RunOptions& options, int chain, int fir
                io::H5mdWriter* writer, bool progress_on, const EmitResult& done) {
   const int C = scene.protocol.branch_chains;
   std::mt19937_64 rng(stream_seed(scene.seed, chain_stream_base + static_cast<std::uint64_t>(chain)));
-  const double phase = scene.driving.phase
-                           ? *scene.driving.phase
-                           : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
-  const double t0 = -scene.protocol.equilibrate;
-  ParticleSnapshot init =
-      initial_state(scene, plate_offset(scene, scene.driving.amplitude, phase, t0),
-                    options.initial_temperature, rng());
-  init.time = t0;
   Scene chain_scene = scene;
   chain_scene.driving.quench_amplitude.reset();  // the chain stays at A_I
-  std::unique_ptr<Engine> parent = make_engine(chain_scene, init, phase, options);
-  ParticleSnapshot snap;
+  std::unique_ptr<Engine> parent;
   {
     Progress progress(progress_on);
-    equilibrate(*parent, t0, nullptr, snap, progress);
+    double phase = 0;
+    parent = fresh_start(chain_scene, options, rng, nullptr, progress, phase);
   }
+  ParticleSnapshot snap;
   const double period = 2 * std::numbers::pi / scene.driving.omega;
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   double t_branch = -scene.protocol.branch_interval;
