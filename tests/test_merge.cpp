@@ -175,24 +175,26 @@ TEST(Merge, DifferentSeedsAreIndependentRealizations) {
   EXPECT_EQ(r.read_doubles("/ensemble/realizations/seed"), (std::vector<double>{1, 1, 2, 2}));
 }
 
-TEST(Merge, CommandLine) {
-  const Files& f = files();
-  const auto out = scratch("cli.h5").string();
-  const std::string cmd = std::string(SHAKER_BINARY) + " merge " + f.a + " " + f.b + " -o " + out +
-                          " --overwrite --json 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
+/// Runs a command line; its exit status and what it printed (stdout and stderr).
+std::pair<int, std::string> capture(const std::string& cmd) {
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
   std::string text;
   std::array<char, 4096> buf{};
   while (std::fgets(buf.data(), buf.size(), p)) text += buf.data();
-  ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << text;
+  return {WEXITSTATUS(pclose(p)), text};
+}
+
+TEST(Merge, CommandLine) {
+  const Files& f = files();
+  const auto out = scratch("cli.h5").string();
+  const auto [status, text] = capture(std::string(SHAKER_BINARY) + " merge " + f.a + " " + f.b +
+                                     " -o " + out + " --overwrite --json");
+  ASSERT_EQ(status, 0) << text;
   EXPECT_EQ(nlohmann::json::parse(text)["realizations"], 4);
-  const std::string bad = std::string(SHAKER_BINARY) + " merge " + f.a + " " + f.a + " -o " +
-                          scratch("x.h5").string() + " 2>&1";
-  p = popen(bad.c_str(), "r");
-  text.clear();
-  while (std::fgets(buf.data(), buf.size(), p)) text += buf.data();
-  EXPECT_NE(WEXITSTATUS(pclose(p)), 0);
-  EXPECT_NE(text.find("in both"), std::string::npos) << text;
+  const auto [bad_status, bad_text] = capture(std::string(SHAKER_BINARY) + " merge " + f.a + " " +
+                                              f.a + " -o " + scratch("x.h5").string());
+  EXPECT_NE(bad_status, 0);
+  EXPECT_NE(bad_text.find("in both"), std::string::npos) << bad_text;
 }
 
 TEST(Merge, DirectoriesAndGlobsGiveTheFilesInStreamOrder) {
@@ -220,13 +222,9 @@ TEST(Merge, DirectoriesAndGlobsGiveTheFilesInStreamOrder) {
   // The command line merges a directory into a file inside it, then again with the output
   // present (left out of the inputs), into what merging the two files gives.
   for (int pass = 0; pass < 2; ++pass) {
-    const std::string cmd = std::string(SHAKER_BINARY) + " merge " + dir.string() + " -o " + out +
-                            " --overwrite --quiet 2>&1";
-    FILE* p = popen(cmd.c_str(), "r");
-    std::string text;
-    std::array<char, 4096> buf{};
-    while (std::fgets(buf.data(), buf.size(), p)) text += buf.data();
-    ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << text;
+    const auto [status, text] = capture(std::string(SHAKER_BINARY) + " merge " + dir.string() +
+                                       " -o " + out + " --overwrite --quiet");
+    ASSERT_EQ(status, 0) << text;
   }
   const io::H5mdReader m(out), ref(f.merged);
   EXPECT_EQ(m.read_doubles("/ensemble/realizations/stream"), (std::vector<double>{0, 1, 2, 3}));

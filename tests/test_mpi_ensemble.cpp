@@ -81,6 +81,21 @@ std::string mpirun(int ranks) {
   EXPECT_TRUE(ra.exists("/observables/temperature/value"));  // the frames' own
 }
 
+#ifdef SHAKER_MPIEXEC
+/// Runs `shaker ARGS` in one process and under mpirun -np 2, each in its own directory, and
+/// expects the same file; returns the path of the MPI job's.
+fs::path expect_two_ranks_write_the_one_process_file(const std::string& name, const std::string& args) {
+  const fs::path one = scratch(name + "_one"), two = scratch(name + "_two");
+  const std::string bin = SHAKER_BINARY;
+  const Result a = shell("cd '" + one.string() + "' && " + bin + " " + args);
+  EXPECT_EQ(a.status, 0) << a.text;
+  const Result b = shell("cd '" + two.string() + "' && " + mpirun(2) + bin + " " + args);
+  EXPECT_EQ(b.status, 0) << b.text;
+  if (a.status == 0 && b.status == 0) expect_identical(one / "run.h5", two / "run.h5");
+  return two / "run.h5";
+}
+#endif
+
 /// A quench A3 -> A1 with every kind of ensemble record: time series, h(r, t) at two times
 /// with its covariance, S(k), MSD, snapshots of realization 0.
 [[maybe_unused]] std::string quench_args(int realizations) {
@@ -142,14 +157,9 @@ TEST(MpiEnsemble, TwoRanksWriteTheOneProcessFileBitForBit) {
   GTEST_SKIP() << "shaker was built without MPI (SHAKER_MPI=OFF, or AUTO without libopenmpi-dev): "
                   "no mpirun test";
 #else
-  const fs::path one = scratch("independent_one"), two = scratch("independent_two");
-  const std::string bin = SHAKER_BINARY, args = quench_args(5);
-  const Result a = shell("cd '" + one.string() + "' && " + bin + " " + args);
-  ASSERT_EQ(a.status, 0) << a.text;
-  const Result b = shell("cd '" + two.string() + "' && " + mpirun(2) + bin + " " + args);
-  ASSERT_EQ(b.status, 0) << b.text;
-  expect_identical(one / "run.h5", two / "run.h5");
-  const io::H5mdReader r((two / "run.h5").string());
+  const fs::path two = expect_two_ranks_write_the_one_process_file("independent", quench_args(5));
+  if (HasFailure()) return;
+  const io::H5mdReader r(two.string());
   EXPECT_EQ(r.read_doubles("/ensemble/realizations/stream"), (std::vector<double>{0, 1, 2, 3, 4}));
   EXPECT_TRUE(r.exists("/particles/all/position/value"));
   EXPECT_EQ(nlohmann::json::parse(r.read_string_attribute("/", "summary_json"))["mpi_ranks"], 2);
@@ -161,20 +171,15 @@ TEST(MpiEnsemble, BranchedChainsOnTwoRanksWithTwoThreadsEachMatchOneProcess) {
   GTEST_SKIP() << "shaker was built without MPI: no mpirun test";
 #else
   // Chains 0 and 2 on rank 0, chain 1 on rank 1; realization s is branch s / 3 of chain s mod 3.
-  const fs::path one = scratch("branched_one"), two = scratch("branched_two");
-  const std::string bin = SHAKER_BINARY;
   const std::string args =
       "bulk --L 16 --amplitude 0.005 --quench-to 0.05 --equilibrate 5 --time 1 "
       "--sample-interval 0.25 --realizations 8 --threads 2 --set protocol.branch_interval=2 "
       "--set protocol.branch_chains=3 --set 'observers.correlation_grid=\"fronts\"' "
       "--set observers.correlation_points_per_decade=4 --set observers.correlation_wide_from=2 "
       "--quiet -o run.h5 --first-realization 1";
-  const Result a = shell("cd '" + one.string() + "' && " + bin + " " + args);
-  ASSERT_EQ(a.status, 0) << a.text;
-  const Result b = shell("cd '" + two.string() + "' && " + mpirun(2) + bin + " " + args);
-  ASSERT_EQ(b.status, 0) << b.text;
-  expect_identical(one / "run.h5", two / "run.h5");
-  const io::H5mdReader r((two / "run.h5").string());
+  const fs::path two = expect_two_ranks_write_the_one_process_file("branched", args);
+  if (HasFailure()) return;
+  const io::H5mdReader r(two.string());
   EXPECT_EQ(r.read_doubles("/ensemble/realizations/stream"),
             (std::vector<double>{1, 2, 3, 4, 5, 6, 7, 8}));
 #endif
