@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -150,6 +151,21 @@ TEST(MpiEnsemble, TasksGoRoundRobinWithTaskZeroOnRankZero) {
   EXPECT_EQ(tasks_of_rank(7, 0, 3), (std::vector<int>{0, 3, 6}));
   EXPECT_EQ(tasks_of_rank(7, 2, 3), (std::vector<int>{2, 5}));
   EXPECT_TRUE(tasks_of_rank(1, 1, 2).empty());
+  // One run of equal tasks: round robin, as tasks_of_rank.
+  const std::vector<std::vector<double>> one = {std::vector<double>(7, 1.0)};
+  for (int rank = 0; rank < 3; ++rank) {
+    std::vector<int> got;
+    for (const TaskRef& t : assign_tasks(one, rank, 3)) got.push_back(t.task);
+    EXPECT_EQ(got, tasks_of_rank(7, rank, 3)) << rank;
+  }
+  // Several runs (a study's): task 0 of each on rank 0 (it writes the frames), the others to
+  // the least loaded rank by cost. Run 0: one long task 0 (cost 6) and three of cost 1; run 1:
+  // tasks of cost 2.
+  const std::vector<std::vector<double>> runs = {{6, 1, 1, 1}, {2, 2, 2}};
+  EXPECT_EQ(task_ranks(runs, 2), (std::vector<std::vector<int>>{{0, 1, 1, 1}, {0, 1, 1}}));
+  EXPECT_EQ(assign_tasks(runs, 0, 2), (std::vector<TaskRef>{{0, 0}, {1, 0}}));
+  EXPECT_EQ(assign_tasks(runs, 1, 2).size(), 5u);
+  EXPECT_EQ(task_ranks(runs, 3), (std::vector<std::vector<int>>{{0, 1, 2, 1}, {0, 2, 1}}));
 }
 
 TEST(MpiEnsemble, TwoRanksWriteTheOneProcessFileBitForBit) {
@@ -220,5 +236,30 @@ TEST(MpiEnsemble, ARealizationFailingOnAnotherRankEndsTheJobWithItsError) {
   EXPECT_NE(e.status, 0) << e.text;
   EXPECT_NE(e.text.find("rank 1 of 2: realization of stream 1 failed"), std::string::npos) << e.text;
   EXPECT_FALSE(fs::exists(dir / "run.h5"));
+#endif
+}
+
+TEST(MpiEnsemble, AStudyOnTwoRanksWritesTheOneProcessRunsAndAnalysis) {
+#ifndef SHAKER_MPIEXEC
+  GTEST_SKIP() << "shaker was built without MPI: no mpirun test";
+#else
+  // The study's runs go together over the ranks (run_scenes); each run file and the analysis
+  // are those of the one-process study, which runs them one after the other.
+  const fs::path one = scratch("study_one"), two = scratch("study_two");
+  const std::string args = std::string(SHAKER_BINARY) +
+                           " study slit-quench --budget tiny --threads 2 --no-figures --quiet --out s";
+  const Result a = shell("cd '" + one.string() + "' && " + args);
+  ASSERT_EQ(a.status, 0) << a.text;
+  const Result b = shell("cd '" + two.string() + "' && " + mpirun(2) + args);
+  ASSERT_EQ(b.status, 0) << b.text;
+  int runs = 0;
+  for (const auto& e : fs::directory_iterator(one / "s" / "runs")) {
+    ++runs;
+    expect_identical(e.path(), two / "s" / "runs" / e.path().filename());
+  }
+  EXPECT_EQ(runs, 6);
+  const auto ja = nlohmann::json::parse(std::ifstream(one / "s" / "analysis.json"));
+  const auto jb = nlohmann::json::parse(std::ifstream(two / "s" / "analysis.json"));
+  EXPECT_EQ(ja, jb);
 #endif
 }

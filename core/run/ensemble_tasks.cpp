@@ -108,26 +108,51 @@ std::vector<int> tasks_of_rank(int tasks, int rank, int size) {
   return t;
 }
 
-void run_ensemble_tasks(int tasks, int realizations, int threads,
-                        const std::function<void(int task, const EmitResult& emit)>& run_task,
-                        OrderedCombiner& combiner) {
+std::vector<std::vector<int>> task_ranks(const std::vector<std::vector<double>>& costs, int size) {
+  std::vector<double> load(static_cast<std::size_t>(std::max(1, size)), 0.0);
+  std::vector<std::vector<int>> where(costs.size());
+  for (std::size_t i = 0; i < costs.size(); ++i)
+    for (std::size_t t = 0; t < costs[i].size(); ++t) {
+      const auto to = t == 0 ? load.begin() : std::min_element(load.begin(), load.end());
+      *to += costs[i][t];
+      where[i].push_back(static_cast<int>(to - load.begin()));
+    }
+  return where;
+}
+
+std::vector<TaskRef> assign_tasks(const std::vector<std::vector<double>>& costs, int rank, int size) {
+  const std::vector<std::vector<int>> where = task_ranks(costs, size);
+  std::vector<TaskRef> mine;
+  for (std::size_t i = 0; i < where.size(); ++i)
+    for (std::size_t t = 0; t < where[i].size(); ++t)
+      if (where[i][t] == rank) mine.push_back({static_cast<int>(i), static_cast<int>(t)});
+  return mine;
+}
+
+void run_ensemble_tasks(const std::vector<TaskRef>& mine, const std::vector<int>& realizations,
+                        int threads,
+                        const std::function<void(int run, int task, const EmitResult& emit)>& run_task,
+                        const std::vector<OrderedCombiner*>& combiners) {
   const int R = ranks::size(), me = ranks::rank();
-  const std::vector<int> mine = tasks_of_rank(tasks, me, R);
   std::exception_ptr failure;
   std::mutex failure_mutex;
-  auto run_mine = [&](const EmitResult& emit) {
+  // Where run i's results go on this rank.
+  using Sink = std::function<EmitResult(int run)>;
+  auto run_mine = [&](const Sink& sink) {
     const int n = static_cast<int>(mine.size());
 #pragma omp parallel for schedule(dynamic, 1) num_threads(std::max(1, threads))
     for (int i = 0; i < n; ++i) {
       try {
-        run_task(mine[i], emit);
+        run_task(mine[i].run, mine[i].task, sink(mine[i].run));
       } catch (...) {
         std::lock_guard<std::mutex> lock(failure_mutex);
         if (!failure) failure = std::current_exception();
       }
     }
   };
-  const EmitResult submit = [&](int k, RealizationResult&& r) { combiner.submit(k, std::move(r)); };
+  const Sink submit = [&](int run) -> EmitResult {
+    return [&, run](int k, RealizationResult&& r) { combiners[run]->submit(k, std::move(r)); };
+  };
   if (R == 1) {
     run_mine(submit);
     if (failure) std::rethrow_exception(failure);
@@ -135,13 +160,19 @@ void run_ensemble_tasks(int tasks, int realizations, int threads,
   }
 
   // An MPI job: the worker threads run the tasks; this thread (the only one that calls MPI)
-  // receives on rank 0, sends elsewhere, and ends the job when a task fails.
+  // receives on rank 0, sends elsewhere, and ends the job when a task fails. A message is
+  // the run's index, then the packed result.
   std::mutex outbox_mutex;
   std::vector<std::vector<char>> outbox;
-  const EmitResult post = [&](int k, RealizationResult&& r) {
-    std::vector<char> bytes = pack_result(k, r);
-    std::lock_guard<std::mutex> lock(outbox_mutex);
-    outbox.push_back(std::move(bytes));
+  const Sink post = [&](int run) -> EmitResult {
+    return [&, run](int k, RealizationResult&& r) {
+      std::vector<char> bytes;
+      put<std::int32_t>(bytes, run);
+      const std::vector<char> packed = pack_result(k, r);
+      bytes.insert(bytes.end(), packed.begin(), packed.end());
+      std::lock_guard<std::mutex> lock(outbox_mutex);
+      outbox.push_back(std::move(bytes));
+    };
   };
   std::atomic<bool> done{false};
   std::thread workers([&] {
@@ -159,12 +190,24 @@ void run_ensemble_tasks(int tasks, int realizations, int threads,
       ranks::abort_job(message, code);
     }
   };
+  auto all_combined = [&] {
+    for (std::size_t i = 0; i < combiners.size(); ++i)
+      if (combiners[i]->combined() < realizations[i]) return false;
+    return true;
+  };
   if (me == 0) {
-    while (combiner.combined() < realizations) {
+    while (!all_combined()) {
       fail_if_failed();
       if (auto m = ranks::try_receive(result_tag)) {
-        auto [k, r] = unpack_result(m->bytes);
-        combiner.submit(k, std::move(r));
+        const std::span<const char> b(m->bytes);
+        std::size_t at = 0;
+        const int run = get<std::int32_t>(b, at);
+        if (run < 0 || run >= static_cast<int>(combiners.size()))
+          ranks::abort_job("a result for run " + std::to_string(run) + " of " +
+                               std::to_string(combiners.size()) + " arrived",
+                           1);
+        auto [k, r] = unpack_result(b.subspan(at));
+        combiners[run]->submit(k, std::move(r));
         continue;
       }
       ranks::pause();

@@ -57,16 +57,32 @@ class OrderedCombiner {
 /// Hands one realization's result (index k) on.
 using EmitResult = std::function<void(int k, RealizationResult&&)>;
 
-/// Which of `tasks` tasks this rank runs (t mod size == rank).
+/// Which of `tasks` tasks this rank runs (t mod size == rank): assign_tasks for one run of
+/// equal tasks.
 std::vector<int> tasks_of_rank(int tasks, int rank, int size);
 
-/// Runs this rank's tasks (run_task(t, emit) emits the realizations of task t) on `threads`
-/// threads; the `realizations` results of all ranks end in `combiner` on rank 0 (on other
-/// ranks it stays empty). A task that throws: in a one-process run the first exception is
-/// rethrown once every task has ended; in an MPI job the failing rank prints it and ends the
-/// job (ranks::abort_job), since the other ranks cannot finish the ensemble without it.
-void run_ensemble_tasks(int tasks, int realizations, int threads,
-                        const std::function<void(int task, const EmitResult& emit)>& run_task,
-                        OrderedCombiner& combiner);
+/// One task of one of several runs.
+struct TaskRef {
+  int run = 0, task = 0;
+  bool operator==(const TaskRef&) const = default;
+};
+/// The ranks of the tasks of several runs run together (a study's runs in an MPI job):
+/// `costs[i][t]` is the estimated cost of task t of run i. Task 0 of every run goes to rank 0
+/// (it writes the run's frames), every other task in order to the rank with the least cost so
+/// far (the lowest such rank), so that one run of equal tasks goes round robin, t mod size.
+/// task_ranks gives every task's rank, assign_tasks this rank's tasks in run and task order.
+std::vector<std::vector<int>> task_ranks(const std::vector<std::vector<double>>& costs, int size);
+std::vector<TaskRef> assign_tasks(const std::vector<std::vector<double>>& costs, int rank, int size);
+
+/// Runs this rank's tasks (run_task(run, t, emit) emits the realizations of task t of run
+/// `run`) on `threads` threads; the `realizations[i]` results of run i from all ranks end in
+/// `*combiners[i]` on rank 0 (on other ranks they stay empty). A task that throws: in a
+/// one-process run the first exception is rethrown once every task has ended; in an MPI job
+/// the failing rank prints it and ends the job (ranks::abort_job), since the other ranks
+/// cannot finish the ensemble without it.
+void run_ensemble_tasks(const std::vector<TaskRef>& mine, const std::vector<int>& realizations,
+                        int threads,
+                        const std::function<void(int run, int task, const EmitResult& emit)>& run_task,
+                        const std::vector<OrderedCombiner*>& combiners);
 
 }  // namespace shaker

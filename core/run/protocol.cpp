@@ -329,12 +329,14 @@ Parallelism choose_parallelism(const Scene& scene, const ParallelContext& ctx) {
   Parallelism p;
   const int threads = std::max(1, scene.threads);
   const int tasks = ensemble_tasks(scene);
-  const int local = static_cast<int>(tasks_of_rank(tasks, ctx.rank, std::max(1, ctx.ranks)).size());
+  const bool pooled = ctx.local_tasks >= 0;  // several runs' tasks share the threads
+  const int local = pooled ? ctx.local_tasks
+                           : static_cast<int>(tasks_of_rank(tasks, ctx.rank, std::max(1, ctx.ranks)).size());
   // Whole cores this process may use (affinity mask, cgroup quota), and of those the ones
   // other work leaves idle when that was measured.
   const int limit = ctx.cores > 0 ? std::max(1, static_cast<int>(std::floor(ctx.cores + 1e-9))) : threads;
   char why[160] = "";
-  if (tasks > 1) {
+  if (tasks > 1 || pooled) {
     // Several realizations (or chains): one per thread, each on the serial engine, whatever
     // the rank and thread counts, so the output does not depend on them.
     p.mode = local > 1 && threads > 1 ? "realizations" : "serial";
@@ -433,16 +435,25 @@ void agree(const std::function<void()>& step_on_root) {
 
 }  // namespace
 
-nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
-  const double t_start = now_seconds();
-  if (options.first_realization < 0) throw SceneError("first realization must be >= 0");
-  // Open (and so check) the output before any work: an existing file is never overwritten
-  // without --overwrite, and a failure late in a run must not cost the user their old data.
-  // In an MPI job rank 0 alone writes it; the others only compute.
+namespace {
+
+/// One run of run_scenes: its output (rank 0), its threads, its results combined.
+struct PreparedRun {
+  Scene scene, engine_scene;
   std::unique_ptr<io::H5mdWriter> writer;
+  Parallelism plan;
+  OrderedCombiner combined;
+  int tasks = 1;
+};
+
+/// Opens (and so checks) run's output before any work: an existing file is never overwritten
+/// without --overwrite, and a failure late in a run must not cost the user their old data.
+/// In an MPI job rank 0 alone writes it; the others only compute.
+void open_output(PreparedRun& run, const RunOptions& options) {
+  const Scene& scene = run.scene;
   agree([&] {
-    writer = std::make_unique<io::H5mdWriter>(scene.output, options.overwrite, "shaker", "0.1.0");
-    writer->write_parameters(scene_to_toml(scene), scene_parameters(scene));
+    run.writer = std::make_unique<io::H5mdWriter>(scene.output, options.overwrite, "shaker", "0.1.0");
+    run.writer->write_parameters(scene_to_toml(scene), scene_parameters(scene));
     // What the frames cost on disk: positions and velocities (6 doubles per sphere), per
     // frame, plus the per-particle fields; said up front when it is large.
     const double frames = static_cast<double>(observe::stored_frames(scene).size());
@@ -451,39 +462,93 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
     if (bytes > 256.0 * 1024 * 1024 && options.verbose)
       std::fprintf(stderr, "shaker: %.0f frames of %zu spheres: about %.2g GB of particle data in %s\n",
                    frames, scene.N, bytes / 1e9, scene.output.c_str());
-    writer->write_box("all", {scene.Lx, scene.Ly, scene.Lz, scene.periodic_x(), true});
+    run.writer->write_box("all", {scene.Lx, scene.Ly, scene.Lz, scene.periodic_x(), true});
   });
+}
+
+/// Estimated cost of each task of a run (sphere-times; the realizations of a chain and its
+/// branch intervals counted), for spreading several runs' tasks over ranks.
+std::vector<double> task_costs(const Scene& scene, int first) {
+  const int tasks = ensemble_tasks(scene);
+  const double N = static_cast<double>(scene.N);
+  std::vector<double> c(static_cast<std::size_t>(tasks));
+  const int K = scene.protocol.realizations;
+  for (int t = 0; t < tasks; ++t) {
+    double realizations = 1, extra = 0;
+    if (scene.protocol.branch_interval > 0) {
+      const int C = scene.protocol.branch_chains;
+      const int chain = (first + t) % C;
+      realizations = 0;
+      for (int s = first; s < first + K; ++s) realizations += s % C == chain;
+      extra = (first + K) / C * scene.protocol.branch_interval;  // the chain's way to its last branch
+    }
+    c[t] = N * (scene.protocol.equilibrate + extra + realizations * scene.protocol.time);
+  }
+  return c;
+}
+
+}  // namespace
+
+nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
+  return run_scenes({scene}, options).front();
+}
+
+std::vector<nlohmann::json> run_scenes(const std::vector<Scene>& scenes, const RunOptions& options) {
+  const double t_start = now_seconds();
+  if (options.first_realization < 0) throw SceneError("first realization must be >= 0");
+  if (scenes.empty()) return {};
+  const bool pooled = scenes.size() > 1;
+  std::vector<std::unique_ptr<PreparedRun>> runs;
+  for (const Scene& scene : scenes) {
+    auto& run = *runs.emplace_back(std::make_unique<PreparedRun>());
+    run.scene = scene;
+    run.tasks = ensemble_tasks(scene);
+    open_output(run, options);
+  }
+
+  // Which tasks this rank runs: one run's go round robin (task t on rank t mod R); several
+  // runs' are spread by their estimated cost, task 0 of each on rank 0.
+  std::vector<std::vector<double>> costs;
+  for (const auto& run : runs)
+    costs.push_back(pooled ? task_costs(run->scene, options.first_realization)
+                           : std::vector<double>(static_cast<std::size_t>(run->tasks), 1.0));
+  const std::vector<TaskRef> mine = assign_tasks(costs, ranks::rank(), ranks::size());
 
   // Parallelism: many realizations run one per thread (each a serial engine, stream k for
   // realization k whatever the thread and rank counts, so results do not depend on them); a
-  // single realization gives its threads to the engine, as far as the cores allow.
-  const int K = scene.protocol.realizations;
+  // single realization gives its threads to the engine, as far as the cores allow. Pooled
+  // runs share this rank's threads, one task per thread.
   ParallelContext ctx;
   ctx.ranks = ranks::size();
   ctx.rank = ranks::rank();
+  if (pooled) ctx.local_tasks = static_cast<int>(mine.size());
   if (options.core_check != CoreCheck::off) {
     const CoreLimit limit = core_limit();
     ctx.cores = limit.cores();
     ctx.limit_text = limit.describe();
   }
-  Parallelism plan = choose_parallelism(scene, ctx);
-  if (plan.mode == "engine" && options.core_check == CoreCheck::load) {
-    ctx.idle = idle_cores();
-    plan = choose_parallelism(scene, ctx);
+  int pool_threads = 1;
+  for (auto& run : runs) {
+    const Scene& scene = run->scene;
+    run->plan = choose_parallelism(scene, ctx);
+    if (run->plan.mode == "engine" && options.core_check == CoreCheck::load) {
+      if (ctx.idle < 0) ctx.idle = idle_cores();
+      run->plan = choose_parallelism(scene, ctx);
+    }
+    pool_threads = std::max(pool_threads, run->plan.realization_threads);
+    run->engine_scene = scene;
+    run->engine_scene.threads = run->plan.engine_threads;
+    const int K = scene.protocol.realizations;
+    if (ranks::root() && (options.verbose || (options.warnings && !run->plan.note.empty() &&
+                                              run->plan.note.find("run.threads") != std::string::npos))) {
+      std::string where;
+      if (ranks::distributed()) where = " on " + std::to_string(ranks::size()) + " MPI ranks";
+      std::fprintf(stderr, "shaker: %s%d realization%s%s, %s%s\n",
+                   pooled ? (scene.output + ": ").c_str() : "", K, K > 1 ? "s" : "", where.c_str(),
+                   ranks::distributed() ? "rank 0: " : "", run->plan.describe().c_str());
+    }
   }
-  if (ranks::root() && (options.verbose || (options.warnings && !plan.note.empty() &&
-                                            plan.note.find("run.threads") != std::string::npos))) {
-    std::string where;
-    if (ranks::distributed()) where = " on " + std::to_string(ranks::size()) + " MPI ranks";
-    std::fprintf(stderr, "shaker: %d realization%s%s, %s%s\n", K, K > 1 ? "s" : "", where.c_str(),
-                 ranks::distributed() ? "rank 0: " : "", plan.describe().c_str());
-  }
-  OrderedCombiner combined;
-  Scene engine_scene = scene;
-  engine_scene.threads = plan.engine_threads;
-  const bool branched = scene.protocol.branch_interval > 0;
-  const int tasks = ensemble_tasks(scene);
-  io::H5mdWriter* const out = writer.get();  // rank 0 only (task 0 and so realization 0 run there)
+
   const double t_sim = now_seconds(), cpu_sim = process_cpu_seconds();
   // SHAKER_FAIL_STREAM=s makes the realization of stream s fail (tests of the failure path
   // of an MPI job: tests/test_mpi_ensemble.cpp).
@@ -494,90 +559,115 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
       throw std::runtime_error("realization of stream " + std::to_string(stream) +
                                " failed on purpose (SHAKER_FAIL_STREAM)");
   };
+  std::vector<int> realizations;
+  std::vector<OrderedCombiner*> combiners;
+  for (auto& run : runs) {
+    realizations.push_back(run->scene.protocol.realizations);
+    combiners.push_back(&run->combined);
+  }
   run_ensemble_tasks(
-      tasks, K, plan.realization_threads,
-      [&](int task, const EmitResult& emit_result) {
+      mine, realizations, pool_threads,
+      [&](int i, int task, const EmitResult& emit_result) {
+        const PreparedRun& run = *runs[i];
+        const Scene& engine_scene = run.engine_scene;
+        // rank 0 only (task 0 and so realization 0 run there)
+        io::H5mdWriter* const out = run.writer.get();
         const EmitResult emit = [&](int k, RealizationResult&& r) {
           fail_if_asked(options.first_realization + k);
           emit_result(k, std::move(r));
         };
-        if (!branched) fail_if_asked(options.first_realization + task);
-        if (branched) {
+        const bool progress = options.progress && task == 0 && !pooled;
+        if (run.scene.protocol.branch_interval > 0) {
           // The chains holding streams first .. first + K - 1, in order of their first stream.
-          const int C = scene.protocol.branch_chains;
+          const int C = run.scene.protocol.branch_chains;
           const int chain = (options.first_realization + task) % C;
-          run_chain(engine_scene, options, chain, options.first_realization, K, out,
-                    options.progress && task == 0, emit);
+          run_chain(engine_scene, options, chain, options.first_realization,
+                    run.scene.protocol.realizations, out, progress, emit);
         } else {
+          fail_if_asked(options.first_realization + task);
           const int k = task;
-          Progress progress(options.progress && k == 0);
+          Progress line(progress);
           const auto stream = static_cast<std::uint64_t>(options.first_realization + k);
-          emit(k, run_realization(engine_scene, options, stream, k == 0 ? out : nullptr, progress));
+          emit(k, run_realization(engine_scene, options, stream, k == 0 ? out : nullptr, line));
         }
       },
-      combined);
+      combiners);
   const double t_out = now_seconds(), cpu_out = process_cpu_seconds();
 
-  nlohmann::json j;
-  agree([&] {
-    // Combined in stream order (thread- and rank-count independent), then the ensemble results.
-    ensemble::EnsembleData& data = combined.data();
-    j = observe::write_ensemble_results(scene, data, *writer);
-    j["peak_memory_bytes"] = peak_memory_bytes();
-    j["threads"] = plan.realization_threads * combined.threads();
-    j["domains"] = combined.domains();
-    j["parallelism"] = plan.mode;
-    if (!plan.note.empty()) j["parallelism_note"] = plan.note;
-    j["mpi_ranks"] = ranks::size();
-    j["output"] = scene.output;
-    j["first_realization"] = options.first_realization;
-    for (const auto& [key, value] : combined.extra()) j[key] = value;
-    j["initial_states"] = branched ? "branched" : "independent";
-    // How well the threads were used: the engine's own measure when it ran in parallel, else
-    // the CPU time of this process over the realization threads' wall time.
-    double efficiency = -1;
-    if (j.contains("parallel_efficiency")) {
-      efficiency = j["parallel_efficiency"].get<double>();
-    } else if (plan.realization_threads > 1 && t_out > t_sim) {
-      efficiency = (cpu_out - cpu_sim) / (plan.realization_threads * (t_out - t_sim));
-      j["parallel_efficiency"] = efficiency;
-    }
-    const double t_end = now_seconds();
-    // The run's wall-clock time, in consecutive parts: wall = setup + simulation + output.
-    j["timing"] = {{"wall_seconds", t_end - t_start},
-                   {"setup_seconds", t_sim - t_start},
-                   {"simulation_seconds", t_out - t_sim},
-                   {"output_seconds", t_end - t_out}};
-    // Warned about only when measurable: a run of seconds is dominated by the spread of its
-    // few tasks' ends and by start-up.
-    if (options.warnings && efficiency >= 0 && efficiency < 0.5 && t_out - t_sim >= 10.0) {
-      const int used = plan.mode == "engine" ? combined.threads() : plan.realization_threads;
-      std::fprintf(stderr,
-                   "shaker: warning: parallel efficiency %.2f: the %d threads were busy %.0f %% of "
-                   "the time%s; other work shares these cores, and fewer threads (--threads) "
-                   "would be faster\n",
-                   efficiency, used, 100 * efficiency,
-                   j.contains("seconds_sync")
-                       ? (" (engine " + std::to_string(j["seconds_engine"].get<double>()) +
-                          " s: run " + std::to_string(j["seconds_run"].get<double>()) +
-                          " s, waiting at barriers and syncing the rest)")
-                             .c_str()
-                       : "");
-    }
-    const double max_overlap = j["max_overlap"].get<double>();
-    writer->set_attribute("/", "summary_json", j.dump());
-    const bool overlap_ok =
-        scene.engine != EngineKind::event_driven || max_overlap <= overlap_tolerance;
-    writer->set_attribute("/", "validator",
-                          overlap_ok ? "passed" : "FAILED: overlap beyond 1e-9 sigma");
-    writer->finalize();
-    if (!overlap_ok)
-      throw std::runtime_error("overlap validator: pair overlap or plate/wall penetration of " +
-                               std::to_string(max_overlap) + " sigma exceeds 1e-9 sigma (output " +
-                               scene.output + " kept for inspection)");
-  });
-  if (!ranks::root()) j = {{"rank", ranks::rank()}, {"mpi_ranks", ranks::size()}, {"parallelism", plan.mode}};
-  return j;
+  std::vector<nlohmann::json> summaries;
+  for (auto& run_ptr : runs) {
+    PreparedRun& run = *run_ptr;
+    const Scene& scene = run.scene;
+    const Parallelism& plan = run.plan;
+    OrderedCombiner& combined = run.combined;
+    const bool branched = scene.protocol.branch_interval > 0;
+    nlohmann::json j;
+    agree([&] {
+      io::H5mdWriter& writer = *run.writer;
+      // Combined in stream order (thread- and rank-count independent), then the ensemble results.
+      ensemble::EnsembleData& data = combined.data();
+      j = observe::write_ensemble_results(scene, data, writer);
+      j["peak_memory_bytes"] = peak_memory_bytes();
+      j["threads"] = plan.realization_threads * combined.threads();
+      j["domains"] = combined.domains();
+      j["parallelism"] = plan.mode;
+      if (!plan.note.empty()) j["parallelism_note"] = plan.note;
+      j["mpi_ranks"] = ranks::size();
+      j["output"] = scene.output;
+      j["first_realization"] = options.first_realization;
+      for (const auto& [key, value] : combined.extra()) j[key] = value;
+      j["initial_states"] = branched ? "branched" : "independent";
+      // Run together with others (run_scenes): the simulation time and the threads' use are
+      // the pool's.
+      if (pooled) j["pooled_runs"] = runs.size();
+      // How well the threads were used: the engine's own measure when it ran in parallel, else
+      // the CPU time of this process over the realization threads' wall time.
+      double efficiency = -1;
+      if (j.contains("parallel_efficiency")) {
+        efficiency = j["parallel_efficiency"].get<double>();
+      } else if (plan.realization_threads > 1 && t_out > t_sim) {
+        efficiency = (cpu_out - cpu_sim) / (plan.realization_threads * (t_out - t_sim));
+        j["parallel_efficiency"] = efficiency;
+      }
+      const double t_end = now_seconds();
+      // The run's wall-clock time, in consecutive parts: wall = setup + simulation + output.
+      j["timing"] = {{"wall_seconds", t_end - t_start},
+                     {"setup_seconds", t_sim - t_start},
+                     {"simulation_seconds", t_out - t_sim},
+                     {"output_seconds", t_end - t_out}};
+      // Warned about only when measurable: a run of seconds is dominated by the spread of its
+      // few tasks' ends and by start-up.
+      if (options.warnings && efficiency >= 0 && efficiency < 0.5 && t_out - t_sim >= 10.0 &&
+          &run == runs.front().get()) {
+        const int used = plan.mode == "engine" ? combined.threads() : plan.realization_threads;
+        std::fprintf(stderr,
+                     "shaker: warning: parallel efficiency %.2f: the %d threads were busy %.0f %% of "
+                     "the time%s; other work shares these cores, and fewer threads (--threads) "
+                     "would be faster\n",
+                     efficiency, used, 100 * efficiency,
+                     j.contains("seconds_sync")
+                         ? (" (engine " + std::to_string(j["seconds_engine"].get<double>()) +
+                            " s: run " + std::to_string(j["seconds_run"].get<double>()) +
+                            " s, waiting at barriers and syncing the rest)")
+                               .c_str()
+                         : "");
+      }
+      const double max_overlap = j["max_overlap"].get<double>();
+      writer.set_attribute("/", "summary_json", j.dump());
+      const bool overlap_ok =
+          scene.engine != EngineKind::event_driven || max_overlap <= overlap_tolerance;
+      writer.set_attribute("/", "validator",
+                            overlap_ok ? "passed" : "FAILED: overlap beyond 1e-9 sigma");
+      writer.finalize();
+      if (!overlap_ok)
+        throw std::runtime_error("overlap validator: pair overlap or plate/wall penetration of " +
+                                 std::to_string(max_overlap) + " sigma exceeds 1e-9 sigma (output " +
+                                 scene.output + " kept for inspection)");
+    });
+    if (!ranks::root()) j = {{"rank", ranks::rank()}, {"mpi_ranks", ranks::size()}, {"parallelism", plan.mode}};
+    summaries.push_back(std::move(j));
+  }
+  return summaries;
 }
 
 }  // namespace shaker

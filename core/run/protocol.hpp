@@ -8,6 +8,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "core/engine/engine.hpp"
 #include "core/scene/scene.hpp"
@@ -57,6 +58,9 @@ struct ParallelContext {
   double cores = 0;        ///< cores this process may use (CoreLimit); 0: as many as threads
   std::string limit_text;  ///< what limits them, for the note ("1 core (affinity mask)")
   double idle = -1;        ///< of those, idle ones measured at the start; < 0: not measured
+  /// Tasks this rank runs when several runs share its threads (run_scenes); < 0: one run,
+  /// its own tasks round robin over the ranks.
+  int local_tasks = -1;
 };
 /// Independent realizations, or the chains of branched ones: the tasks spread over threads
 /// and ranks (task t on rank t mod ranks).
@@ -75,5 +79,11 @@ std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& 
 /// Throws SceneError for bad input before anything is written, std::runtime_error when the
 /// overlap validator fails (the output is still written, with the failure recorded).
 nlohmann::json run_scene(const Scene& scene, const RunOptions& options);
+/// Runs several scenes together (a study's runs in an MPI job, docs/cluster.md): all their
+/// tasks are spread over the ranks at once by estimated cost (task 0 of each on rank 0) and
+/// share each rank's threads, one task per thread; each output is the file run_scene writes
+/// (bit-identical: realization k uses stream k whatever ran it). Returns the summaries in
+/// the scenes' order (rank 0; elsewhere a rank's note each).
+std::vector<nlohmann::json> run_scenes(const std::vector<Scene>& scenes, const RunOptions& options);
 
 }  // namespace shaker

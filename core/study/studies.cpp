@@ -11,8 +11,10 @@
 #include <fstream>
 #include <iomanip>
 #include <sstream>
+#include <map>
 #include <stdexcept>
 
+#include "core/run/ensemble_tasks.hpp"
 #include "core/run/protocol.hpp"
 #include "core/run/ranks.hpp"
 #include "core/scene/scene_toml.hpp"
@@ -422,22 +424,29 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
       break;
   }
   double parallel = 0.0;  // realizations (or chains) run one per thread
+  std::vector<std::vector<double>> task_cpu;  // each run's tasks' shares of its cost
   for (const auto& r : plan.runs) {
     const Scene& s = r.scene;
     const double cpu = estimate_cpu_seconds(s);
     plan.estimated_cpu_seconds += cpu;
     plan.estimated_events += cpu * events_per_second_per_thread;
-    const int tasks = s.protocol.branch_interval > 0
-                          ? std::min(s.protocol.realizations, s.protocol.branch_chains)
-                          : s.protocol.realizations;
-    if (plan.ranks == 1) {
-      parallel += cpu / std::max(1, std::min(plan.threads, tasks));
-    } else {
-      // Task t on rank t mod R, each rank's tasks one per thread: the busiest rank's waves.
-      const int per_rank = (std::max(1, tasks) + plan.ranks - 1) / plan.ranks;
-      const int waves = (per_rank + plan.threads - 1) / plan.threads;
-      parallel += cpu / std::max(1, tasks) * waves;
-    }
+    const int tasks = std::max(1, ensemble_tasks(s));
+    if (plan.ranks == 1) parallel += cpu / std::min(plan.threads, tasks);
+    task_cpu.emplace_back(static_cast<std::size_t>(tasks), cpu / tasks);
+  }
+  if (plan.ranks > 1) {
+    // The runs go together (run_scenes): their tasks spread over the ranks by cost, each
+    // rank's on its threads; the job lasts as long as the busiest rank, or its longest task.
+    const std::vector<std::vector<int>> where = task_ranks(task_cpu, plan.ranks);
+    std::map<int, std::pair<double, double>> rank_load;  // rank -> (sum, longest task)
+    for (std::size_t i = 0; i < where.size(); ++i)
+      for (std::size_t t = 0; t < where[i].size(); ++t) {
+        auto& [sum, longest] = rank_load[where[i][t]];
+        sum += task_cpu[i][t];
+        longest = std::max(longest, task_cpu[i][t]);
+      }
+    for (const auto& [rank, load] : rank_load)
+      parallel = std::max(parallel, std::max(load.first / plan.threads, load.second));
   }
   plan.estimated_seconds = parallel;
   return plan;
@@ -670,14 +679,18 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
 }
 
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
+  // In an MPI job the study's runs go together: all their realizations (or chains) spread
+  // over the ranks at once, each rank's threads busy with whichever run's (run_scenes).
+  auto run_all_together = [&] {
+    std::vector<Scene> scenes;
+    for (const StudyRun& r : plan.runs) scenes.push_back(r.scene);
+    RunOptions ro;
+    ro.overwrite = true;
+    run_scenes(scenes, ro);
+  };
   if (!ranks::root()) {
-    // Another rank of an MPI job: its share of every run's realizations, nothing else.
-    if (options.analyze_only) return nlohmann::json::object();
-    for (const StudyRun& r : plan.runs) {
-      RunOptions ro;
-      ro.overwrite = true;
-      run_scene(r.scene, ro);
-    }
+    // Another rank of an MPI job: its share of the runs' realizations, nothing else.
+    if (!options.analyze_only) run_all_together();
     return nlohmann::json::object();
   }
   const fs::path dir(plan.out_dir);
@@ -706,16 +719,23 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
   }
   if (!options.analyze_only) std::ofstream(dir / "study.json") << manifest.dump(2) << "\n";
 
+  const bool together = ranks::distributed() && !options.analyze_only;
+  if (together) {
+    if (!options.quiet)
+      std::fprintf(stderr, "shaker study: the %zu runs together on %d MPI ranks\n", plan.runs.size(),
+                   ranks::size());
+    run_all_together();
+  }
   std::vector<std::string> main, refs;
   for (std::size_t i = 0; i < plan.runs.size(); ++i) {
     const StudyRun& r = plan.runs[i];
-    if (!options.quiet)
+    if (!options.quiet && !together)
       std::fprintf(stderr, "shaker study: [%zu/%zu] %s\n", i + 1, plan.runs.size(), r.name.c_str());
     if (options.analyze_only) {
       if (!fs::exists(r.scene.output))
         throw std::runtime_error("--analyze-only: run output '" + r.scene.output +
                                  "' is missing (run the study without --analyze-only first)");
-    } else {
+    } else if (!together) {
       RunOptions ro;
       ro.overwrite = true;
       run_scene(r.scene, ro);

@@ -55,9 +55,9 @@ struct StudyPlan {
                                    ///< of each of `ranks` MPI ranks
   double estimated_cpu_seconds = 0.0;  ///< thread-seconds, whatever the thread count
   int threads = 1;
-  /// MPI ranks (docs/cluster.md): each run's realizations (or chains) are spread over all
-  /// ranks' threads, task t on rank t mod ranks; a run with fewer tasks than ranks x threads
-  /// leaves the rest idle while it runs.
+  /// MPI ranks (docs/cluster.md): the study's runs go together, all their realizations (or
+  /// chains) spread over the ranks by estimated cost and run one per thread; the job lasts
+  /// as long as its busiest rank, or that rank's longest task.
   int ranks = 1;
   /// estimated_cpu_seconds / (ranks x threads x estimated_seconds): the share of the job's
   /// threads kept busy.
@@ -86,8 +86,9 @@ struct StudyOptions {
 
 /// Runs the plan, analyses, draws the figures; returns the headline JSON (also written to
 /// DIR/headline.json). Throws std::runtime_error when a run, the analysis or a plot fails.
-/// In an MPI job every rank calls it: each run's realizations are spread over the ranks, and
-/// rank 0 alone writes the runs, analyses and draws (elsewhere it returns an empty object).
+/// In an MPI job every rank calls it: the runs go together, their realizations spread over the
+/// ranks (run_scenes), and rank 0 alone writes the runs, analyses and draws (elsewhere it
+/// returns an empty object).
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options);
 
 /// The headline numbers of a study from the output of analyze_files (see the list).
