@@ -163,3 +163,21 @@ TEST(CoreLimits, TheSummarysTimesAddUp) {
   EXPECT_GE(t["simulation_seconds"].get<double>(), engine);
   fs::remove(out);
 }
+
+TEST(CoreLimits, ARunWhoseThreadsIdleHalfTheTimeSaysSo) {
+  // The case: 67 s with 52.7 s waiting at barriers and syncing, on two threads.
+  const nlohmann::json engine = {{"seconds_engine", 67.0}, {"seconds_run", 9.0}, {"seconds_sync", 52.7}};
+  const std::string w = efficiency_warning(0.13, 67.0, 2, engine);
+  EXPECT_NE(w.find("parallel efficiency 0.13"), std::string::npos) << w;
+  EXPECT_NE(w.find("the 2 threads were busy 13 %"), std::string::npos) << w;
+  EXPECT_NE(w.find("run 9.0"), std::string::npos) << w;
+  EXPECT_NE(w.find("fewer threads (--threads)"), std::string::npos) << w;
+  // Realizations one per thread: no engine times to name.
+  const std::string r = efficiency_warning(0.4, 30.0, 4, nlohmann::json::object());
+  EXPECT_NE(r.find("the 4 threads were busy 40 %"), std::string::npos) << r;
+  EXPECT_EQ(r.find("engine"), std::string::npos) << r;
+  // Not below one half, too short to judge, or not measured: nothing.
+  EXPECT_EQ(efficiency_warning(0.5, 67.0, 2, engine), "");
+  EXPECT_EQ(efficiency_warning(0.2, 9.9, 2, engine), "");
+  EXPECT_EQ(efficiency_warning(-1.0, 67.0, 2, engine), "");
+}

@@ -435,6 +435,25 @@ void agree(const std::function<void()>& step_on_root) {
 
 }  // namespace
 
+std::string efficiency_warning(double efficiency, double simulation_seconds, int threads,
+                               const nlohmann::json& summary) {
+  // Warned about only when measurable: a run of seconds is dominated by the spread of its
+  // few tasks' ends and by start-up.
+  if (efficiency < 0 || efficiency >= 0.5 || simulation_seconds < 10.0) return {};
+  char text[400];
+  std::string engine;
+  if (summary.contains("seconds_sync"))
+    engine = " (engine " + std::to_string(summary["seconds_engine"].get<double>()) + " s: run " +
+             std::to_string(summary["seconds_run"].get<double>()) +
+             " s, waiting at barriers and syncing the rest)";
+  std::snprintf(text, sizeof text,
+                "shaker: warning: parallel efficiency %.2f: the %d threads were busy %.0f %% of the "
+                "time%s; other work shares these cores, and fewer threads (--threads) would be "
+                "faster",
+                efficiency, threads, 100 * efficiency, engine.c_str());
+  return text;
+}
+
 namespace {
 
 /// One run of run_scenes: its output (rank 0), its threads, its results combined.
@@ -635,22 +654,10 @@ std::vector<nlohmann::json> run_scenes(const std::vector<Scene>& scenes, const R
                      {"setup_seconds", t_sim - t_start},
                      {"simulation_seconds", t_out - t_sim},
                      {"output_seconds", t_end - t_out}};
-      // Warned about only when measurable: a run of seconds is dominated by the spread of its
-      // few tasks' ends and by start-up.
-      if (options.warnings && efficiency >= 0 && efficiency < 0.5 && t_out - t_sim >= 10.0 &&
-          &run == runs.front().get()) {
+      if (options.warnings && &run == runs.front().get()) {
         const int used = plan.mode == "engine" ? combined.threads() : plan.realization_threads;
-        std::fprintf(stderr,
-                     "shaker: warning: parallel efficiency %.2f: the %d threads were busy %.0f %% of "
-                     "the time%s; other work shares these cores, and fewer threads (--threads) "
-                     "would be faster\n",
-                     efficiency, used, 100 * efficiency,
-                     j.contains("seconds_sync")
-                         ? (" (engine " + std::to_string(j["seconds_engine"].get<double>()) +
-                            " s: run " + std::to_string(j["seconds_run"].get<double>()) +
-                            " s, waiting at barriers and syncing the rest)")
-                               .c_str()
-                         : "");
+        const std::string w = efficiency_warning(efficiency, t_out - t_sim, used, j);
+        if (!w.empty()) std::fprintf(stderr, "%s\n", w.c_str());
       }
       const double max_overlap = j["max_overlap"].get<double>();
       writer.set_attribute("/", "summary_json", j.dump());

@@ -71,6 +71,13 @@ int ensemble_tasks(const Scene& scene);
 /// measured, the idle ones: then fewer (the serial engine for one), and `note` says why.
 Parallelism choose_parallelism(const Scene& scene, const ParallelContext& context = {});
 
+/// The stderr warning of a run whose threads were busy less than half the time
+/// (`efficiency` = parallel_efficiency; < 0: not measured), from `summary`'s engine times when
+/// it ran the parallel engine; empty when efficiency >= 0.5 or the simulation took less than
+/// 10 s (then start-up and the spread of a few tasks' ends dominate).
+std::string efficiency_warning(double efficiency, double simulation_seconds, int threads,
+                               const nlohmann::json& summary);
+
 /// The engine the scene asks for, started from `initial` with plate phase `phase`.
 std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& initial,
                                     double phase, const RunOptions& options);
