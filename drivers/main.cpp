@@ -12,6 +12,7 @@
 #include "core/io/h5md_reader.hpp"
 #include "core/run/protocol.hpp"
 #include "core/run/ranks.hpp"
+#include "core/run/stop_signal.hpp"
 #include "core/scene/scene_schema.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "drivers/commands.hpp"
@@ -201,6 +202,9 @@ int main(int argc, char** argv) {
     return 1;
   }
   const bool root = ranks::root();
+  // SIGTERM / SIGINT: a checkpoint at the next safe point, then exit status 3 (a second
+  // signal: at once).
+  stop_signal::install();
   CLI::App app{"shaker: event-driven and soft-sphere simulations of vibrated quasi-2D granular layers"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "shaker 0.1.0");
@@ -275,6 +279,10 @@ int main(int argc, char** argv) {
       return execute(scene, f);
     }
     return shaker::run_commands(app);
+  } catch (const RunStopped& e) {
+    // A signal stopped the run at a safe point, after its checkpoint (docs/cluster.md).
+    if (root) std::fprintf(stderr, "shaker: %s\n", e.what());
+    return stop_signal::stopped_exit_code;
   } catch (const SceneError& e) {
     // Every rank fails alike (same input, or rank 0's outcome shared); rank 0 says why.
     if (root) std::fprintf(stderr, "shaker: error: %s\n", e.what());

@@ -24,6 +24,17 @@ void CollisionObserver::on_tally(double t_begin, double t_end, const Tally& tall
   distance_[b] += tally.contact_distance;
 }
 
+bool CollisionObserver::save_progress(io::ByteSink& out) const {
+  out.put_vector(pairs_);
+  out.put_vector(distance_);
+  return true;
+}
+
+void CollisionObserver::restore_progress(io::ByteSource& in) {
+  in.get_vector(pairs_);
+  in.get_vector(distance_);
+}
+
 void CollisionObserver::save(ensemble::EnsembleData& out) const {
   std::vector<double> row;
   const double dt = scene_.protocol.time / blocks;

@@ -22,6 +22,8 @@ class CollisionObserver final : public Observer {
   std::vector<double> tally_times() const override;
   void on_tally(double t_begin, double t_end, const Tally& tally) override;
   void save(ensemble::EnsembleData& out) const override;
+  bool save_progress(io::ByteSink& out) const override;
+  void restore_progress(io::ByteSource& in) override;
   void write(const ensemble::EnsembleData& data, int realizations, io::H5mdWriter& writer,
              nlohmann::json& summary) const override;
 

@@ -31,6 +31,7 @@
 
 #include "core/engine/engine.hpp"
 #include "core/ensemble/ensemble_data.hpp"
+#include "core/io/byte_stream.hpp"
 #include "core/scene/scene.hpp"
 
 namespace shaker::io {
@@ -68,6 +69,12 @@ class Observer {
     return {};
   }
   virtual void save(ensemble::EnsembleData& out) const = 0;
+  /// Checkpoints (core/run/checkpoint.hpp): everything this observer has accumulated of its
+  /// realization so far, bit for bit, so that a resumed realization continues its sums
+  /// exactly (restore_progress on a fresh observer after begin()). false: this observer
+  /// cannot; its realization then restarts from the beginning on resume.
+  virtual bool save_progress(io::ByteSink& /*out*/) const { return false; }
+  virtual void restore_progress(io::ByteSource& /*in*/) {}
   virtual void write(const ensemble::EnsembleData& data, int realizations, io::H5mdWriter& writer,
                      nlohmann::json& summary) const = 0;
 };

@@ -71,6 +71,21 @@ void TimeSeriesObserver::on_snapshot(const ParticleSnapshot& snap) {
   ++next_;
 }
 
+bool TimeSeriesObserver::save_progress(io::ByteSink& out) const {
+  out.put_vector(temperature_);
+  out.put_vector(temperature_z_);
+  out.put_vector(tallies_);
+  out.put<std::uint64_t>(next_);
+  return true;
+}
+
+void TimeSeriesObserver::restore_progress(io::ByteSource& in) {
+  in.get_vector(temperature_);
+  in.get_vector(temperature_z_);
+  in.get_vector(tallies_);
+  next_ = in.get<std::uint64_t>();
+}
+
 void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
   const double n = static_cast<double>(scene_.N), area = scene_.area();
   const bool slit = scene_.geometry == Geometry::slit;
@@ -181,6 +196,17 @@ void DensityProfileObserver::on_snapshot(const ParticleSnapshot& snap) {
   }
   for (std::size_t i = 0; i < n; ++i) counts_[static_cast<std::size_t>(bins[i])] += 1.0;
   samples_ += 1.0;
+}
+
+bool DensityProfileObserver::save_progress(io::ByteSink& out) const {
+  out.put_vector(counts_);
+  out.put(samples_);
+  return true;
+}
+
+void DensityProfileObserver::restore_progress(io::ByteSource& in) {
+  in.get_vector(counts_);
+  samples_ = in.get<double>();
 }
 
 void DensityProfileObserver::save(ensemble::EnsembleData& out) const {

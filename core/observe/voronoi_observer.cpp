@@ -50,6 +50,22 @@ VoronoiObserver::particle_fields(const ParticleSnapshot& snap) {
   return {{"voronoi_density", {"1 / sigma^2", last_}}};
 }
 
+bool VoronoiObserver::save_progress(io::ByteSink& out) const {
+  out.put<std::uint64_t>(next_);
+  out.put_vector(hist_);
+  out.put_vector(sum_);
+  out.put_vector(sum2_);
+  // The latest densities are recomputed from the next snapshot (the cache only saves work).
+  return true;
+}
+
+void VoronoiObserver::restore_progress(io::ByteSource& in) {
+  next_ = in.get<std::uint64_t>();
+  in.get_vector(hist_);
+  in.get_vector(sum_);
+  in.get_vector(sum2_);
+}
+
 void VoronoiObserver::save(ensemble::EnsembleData& out) const {
   const std::size_t n = sum_.size();
   out.add_sum("voronoi_density/histogram", hist_, {n, bins}, "1");

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "core/run/ranks.hpp"
+#include "core/run/stop_signal.hpp"
 #include "core/scene/scene_toml.hpp"
 
 namespace shaker {
@@ -39,6 +40,8 @@ std::pair<std::string, int> describe(const std::exception_ptr& e) {
     std::rethrow_exception(e);
   } catch (const SceneError& x) {
     return {x.what(), 2};
+  } catch (const RunStopped& x) {
+    return {x.what(), stop_signal::stopped_exit_code};
   } catch (const std::exception& x) {
     return {x.what(), 1};
   } catch (...) {
@@ -97,6 +100,49 @@ void OrderedCombiner::submit(int k, RealizationResult&& r) {
   }
 }
 
+bool OrderedCombiner::has(int k) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return k < next_ || pending_.count(k) > 0;
+}
+
+void OrderedCombiner::save(io::ByteSink& out) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  out.put<std::int32_t>(next_);
+  out.put<std::int32_t>(threads_);
+  out.put<std::int32_t>(domains_);
+  out.put<std::uint64_t>(extra_.size());
+  for (const auto& [name, value] : extra_) {
+    out.put_string(name);
+    out.put(value);
+  }
+  out.put_bytes(data_.pack());
+  out.put<std::uint64_t>(pending_.size());
+  for (const auto& [k, d] : pending_) {
+    out.put<std::int32_t>(k);
+    out.put_bytes(d.pack());
+  }
+}
+
+void OrderedCombiner::restore(io::ByteSource& in) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  next_ = in.get<std::int32_t>();
+  threads_ = in.get<std::int32_t>();
+  domains_ = in.get<std::int32_t>();
+  extra_.clear();
+  const auto n = in.get<std::uint64_t>();
+  for (std::uint64_t i = 0; i < n; ++i) {
+    std::string name = in.get_string();
+    extra_.emplace_back(std::move(name), in.get<double>());
+  }
+  data_ = ensemble::EnsembleData::unpack(in.get_bytes());
+  pending_.clear();
+  const auto m = in.get<std::uint64_t>();
+  for (std::uint64_t i = 0; i < m; ++i) {
+    const int k = in.get<std::int32_t>();
+    pending_.emplace(k, ensemble::EnsembleData::unpack(in.get_bytes()));
+  }
+}
+
 int OrderedCombiner::combined() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return next_;
@@ -110,7 +156,7 @@ std::vector<int> tasks_of_rank(int tasks, int rank, int size) {
 
 void run_ensemble_tasks(int tasks, int realizations, int threads,
                         const std::function<void(int task, const EmitResult& emit)>& run_task,
-                        OrderedCombiner& combiner) {
+                        OrderedCombiner& combiner, const std::function<void()>& at_stop) {
   const int R = ranks::size(), me = ranks::rank();
   const std::vector<int> mine = tasks_of_rank(tasks, me, R);
   std::exception_ptr failure;
@@ -161,6 +207,7 @@ void run_ensemble_tasks(int tasks, int realizations, int threads,
   };
   if (me == 0) {
     while (combiner.combined() < realizations) {
+      if (at_stop && stop_signal::requested()) at_stop();
       fail_if_failed();
       if (auto m = ranks::try_receive(result_tag)) {
         auto [k, r] = unpack_result(m->bytes);

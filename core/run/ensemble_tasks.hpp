@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "core/ensemble/ensemble_data.hpp"
+#include "core/io/byte_stream.hpp"
 
 namespace shaker {
 
@@ -27,6 +28,9 @@ struct RealizationResult {
   ensemble::EnsembleData data;  ///< this realization's observer sums and run-record rows
   int threads = 1, domains = 1;
   std::vector<std::pair<std::string, double>> extra;
+  /// Realization 0 of a run with checkpoints: the frames it wrote (core/run/checkpoint.hpp);
+  /// stays in this process.
+  std::vector<char> stored_frames;
 };
 
 /// Bytes of (k, result) for an MPI message, and back (exact).
@@ -44,6 +48,12 @@ class OrderedCombiner {
   int threads() const { return threads_; }
   int domains() const { return domains_; }
   const std::vector<std::pair<std::string, double>>& extra() const { return extra_; }
+  /// Whether realization k has been submitted (combined, or waiting for a predecessor).
+  bool has(int k) const;
+  /// Checkpoints: the combined prefix, the realizations waiting for a predecessor and the
+  /// engine figures, bit for bit; restore() into an empty combiner continues it exactly.
+  void save(io::ByteSink& out) const;
+  void restore(io::ByteSource& in);
 
  private:
   mutable std::mutex mutex_;
@@ -65,8 +75,10 @@ std::vector<int> tasks_of_rank(int tasks, int rank, int size);
 /// ranks it stays empty). A task that throws: in a one-process run the first exception is
 /// rethrown once every task has ended; in an MPI job the failing rank prints it and ends the
 /// job (ranks::abort_job), since the other ranks cannot finish the ensemble without it.
+/// `at_stop` (may be empty): in an MPI job, what rank 0 does when a stop signal came (write
+/// the checkpoint and end the job: the other ranks go on until then, core/run/checkpoint.hpp).
 void run_ensemble_tasks(int tasks, int realizations, int threads,
                         const std::function<void(int task, const EmitResult& emit)>& run_task,
-                        OrderedCombiner& combiner);
+                        OrderedCombiner& combiner, const std::function<void()>& at_stop = {});
 
 }  // namespace shaker

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <filesystem>
+#include <optional>
 #include <functional>
 #include <memory>
 #include <chrono>
@@ -19,10 +21,13 @@
 #include "core/ensemble/ensemble_data.hpp"
 #include "core/io/h5md_writer.hpp"
 #include "core/observe/observer.hpp"
+#include "core/run/checkpoint.hpp"
 #include "core/run/ensemble_tasks.hpp"
 #include "core/run/progress.hpp"
 #include "core/run/ranks.hpp"
 #include "core/run/resources.hpp"
+#include "core/run/restarted_engine.hpp"
+#include "core/run/stop_signal.hpp"
 #include "core/run/statistics.hpp"
 #include "core/scene/scene_toml.hpp"
 
@@ -64,6 +69,26 @@ struct RealizationObservers {
       if (cursor[o] < wants[o].size() && wants[o][cursor[o]] == t) return true;
     return false;
   }
+  /// Checkpoints: every observer's sums and cursor into p; false if one cannot save its sums.
+  bool save(RealizationProgress& p) const {
+    p.observers.clear();
+    p.cursors.assign(cursor.begin(), cursor.end());
+    for (const auto& o : list) {
+      io::ByteSink b;
+      if (!o->save_progress(b)) return false;
+      p.observers.push_back(std::move(b.bytes()));
+    }
+    return true;
+  }
+  void restore(const RealizationProgress& p) {
+    if (p.observers.size() != list.size() || p.cursors.size() != list.size())
+      throw std::runtime_error("checkpoint: the realization's observers differ from the scene's");
+    for (std::size_t o = 0; o < list.size(); ++o) {
+      cursor[o] = p.cursors[o];
+      io::ByteSource in(p.observers[o], "checkpoint: observer " + list[o]->name());
+      list[o]->restore_progress(in);
+    }
+  }
   /// Hands `snap` to every observer that asked for time t (protocol time).
   void feed(double t, const ParticleSnapshot& snap) {
     for (std::size_t o = 0; o < list.size(); ++o)
@@ -74,59 +99,171 @@ struct RealizationObservers {
   }
 };
 
+/// A realization's part in the run's checkpoints (core/run/checkpoint.hpp): the keeper, the
+/// realization's index and, when resumed, its saved state. A default slot (chain parents,
+/// runs without checkpoints) has no checkpoint times.
+struct CheckpointSlot {
+  Checkpointer* keeper = nullptr;
+  int k = 0;
+  bool grid = true;  ///< false: stops at a signal only (a chain's long run)
+  std::optional<RealizationProgress> restored;
+  /// Checkpoint times (protocol time) in (from, to], ascending: k * run.checkpoint_every.
+  std::vector<double> times(double from, double to) const {
+    std::vector<double> t;
+    const double dt = keeper && grid ? keeper->every() : 0.0;
+    if (dt <= 0) return t;
+    for (double j = std::floor(from / dt) + 1; j * dt <= to; j += 1)
+      if (j * dt > from) t.push_back(j * dt);
+    return t;
+  }
+};
+
+/// Raised at a safe point when a stop signal came: the realization's latest progress is in
+/// the checkpoint keeper (or it has none and starts again on resume).
+struct StopAtSafePoint {};
+
+void stop_if_asked() {
+  // In an MPI job rank 0 alone acts on the signal (it holds every finished realization and
+  // writes the checkpoint); the other ranks go on until it ends the job.
+  if (stop_signal::requested() && ranks::root()) throw StopAtSafePoint{};
+}
+
+/// Rebuilds `engine` from its own state at its current time (a checkpoint time) and returns
+/// that state in p (restarted_engine.hpp): the fresh engine re-predicts every event.
+void restart_engine(std::unique_ptr<Engine>& engine, const Scene& scene, const RunOptions& options,
+                    double amplitude, RealizationProgress& p) {
+  p.time = engine->time();
+  p.plate_phase = engine->plate_phase();
+  p.amplitude = amplitude;
+  engine->snapshot(p.spheres);
+  p.spheres.time = p.time;
+  engine.reset();
+  ParticleSnapshot start = p.spheres;
+  start.time = 0.0;
+  Scene at = scene;
+  at.driving.amplitude = amplitude;
+  engine = std::make_unique<RestartedEngine>(make_engine(at, start, p.plate_phase, options), p.time);
+}
+
+/// The engine of a resumed realization: rebuilt from its saved state exactly as the
+/// uninterrupted run rebuilt it at that time.
+std::unique_ptr<Engine> engine_from(const Scene& scene, const RunOptions& options,
+                                    const RealizationProgress& p) {
+  ParticleSnapshot start = p.spheres;
+  start.time = 0.0;
+  Scene at = scene;
+  at.driving.amplitude = p.amplitude;
+  return std::make_unique<RestartedEngine>(make_engine(at, start, p.plate_phase, options), p.time);
+}
+
 /// Runs `engine` to engine time `t_end`, stopping at every pre-quench time tau (protocol
-/// time, engine time t_quench + tau) on the way for the observers' snapshots.
-void run_before_quench(Engine& engine, double t_quench, double t_end, RealizationObservers& obs,
+/// time, engine time t_quench + tau) on the way for the observers' snapshots (obs null: the
+/// same stops, nothing fed: a chain replaying a branch point it does not run).
+void run_before_quench(Engine& engine, double t_quench, double t_end, RealizationObservers* obs,
                        const std::vector<double>& pre, ParticleSnapshot& snap) {
   for (double tau : pre) {
     const double t = t_quench + tau;
     if (t > t_end) break;
     if (t < engine.time()) continue;  // validated against: a baseline before the branch's start
     engine.advance_to(t);
+    if (!obs) continue;
     engine.snapshot(snap);
-    obs.feed(tau, snap);
+    obs->feed(tau, snap);
   }
   engine.advance_to(t_end);
 }
 
-/// Equilibration of a fresh engine from protocol time t0 to 0 in slices of 1 tau0 (so that
-/// the progress line moves), with the pre-quench snapshots of `obs` (may be null).
-void equilibrate(Engine& engine, double t0, RealizationObservers* obs, ParticleSnapshot& snap,
-                 Progress& progress) {
+/// Equilibration of an engine from protocol time `from` (t0, or a checkpoint time of a
+/// resumed realization) to 0 in slices of 1 tau0 (so that the progress line moves) and at the
+/// checkpoint times, with the pre-quench snapshots of `obs` (may be null). At each checkpoint
+/// time the engine is rebuilt and, if the observers can save theirs, the state handed to the
+/// keeper.
+void equilibrate(std::unique_ptr<Engine>& engine, const Scene& scene, const RunOptions& options,
+                 double from, RealizationObservers* obs, ParticleSnapshot& snap,
+                 Progress& progress, CheckpointSlot& slot, RealizationProgress& p) {
   const std::vector<double> pre = obs ? obs->pre_quench() : std::vector<double>{};
+  const std::vector<double> checkpoints = slot.times(from, 0.0);
+  std::size_t next_checkpoint = 0;
   std::uint64_t events = 0;
-  progress.begin("equilibrate", t0, 0.0);
-  for (double t = t0; t < 0.0;) {
-    const double next = std::min(0.0, t + 1.0);
+  progress.begin("equilibrate", from, 0.0);
+  for (double t = from; t < 0.0;) {
+    double next = std::min(0.0, t + 1.0);
+    const bool at_checkpoint =
+        next_checkpoint < checkpoints.size() && checkpoints[next_checkpoint] <= next;
+    if (at_checkpoint) next = checkpoints[next_checkpoint++];
     if (obs) {
       std::vector<double> here;
       for (double tau : pre)
         if (tau >= t && tau < next) here.push_back(tau);
-      run_before_quench(engine, 0.0, next, *obs, here, snap);
+      run_before_quench(*engine, 0.0, next, obs, here, snap);
     } else {
-      engine.advance_to(next);
+      engine->advance_to(next);
     }
     t = next;
-    const Tally d = engine.take_tally();
+    const Tally d = engine->take_tally();
     events += d.pair + d.plate + d.wall;
     progress.update(t, events);
+    if (at_checkpoint) {
+      p.stage = RealizationProgress::equilibration;
+      restart_engine(engine, scene, options, scene.driving.amplitude, p);
+      if (!obs || obs->save(p)) slot.keeper->progress(slot.k, p);
+      stop_if_asked();
+    } else if (slot.keeper && (slot.keeper->every() <= 0 || !slot.grid)) {
+      stop_if_asked();
+    }
   }
+  // A checkpoint time at 0 (the end of equilibration) is handled by the loop above: the
+  // quench follows from the rebuilt engine.
   progress.finish();
+}
+
+/// Writes one stored frame of realization 0 (positions, velocities, per-particle fields, the
+/// frame's temperatures).
+void write_frame(const Scene& scene, io::H5mdWriter& writer, const StoredFrame& frame) {
+  const ParticleSnapshot& snap = frame.snapshot;
+#pragma omp critical(shaker_hdf5)
+  {
+    // z in the box's own frame: measured from the bottom plate's rest position, so
+    // that the plates sit at A sin(omega t + phi) and Lz + A sin(omega t + phi) and the
+    // box's edges [0, Lx] x [0, Ly] x [0, Lz] hold every sphere.
+    std::vector<double> z_box(snap.z.size());
+    for (std::size_t i = 0; i < snap.z.size(); ++i) z_box[i] = snap.z[i] + 0.5 * scene.Lz;
+    const std::int64_t step_id = io::step_of(snap.time);
+    writer.append_snapshot("all", step_id, snap.time, snap.x, snap.y, z_box, snap.vx, snap.vy,
+                           snap.vz);
+    for (const auto& [name, f] : frame.fields)
+      writer.append_particle_scalar("all", name, step_id, snap.time, f.second, f.first);
+    // The frame's own temperatures (equipartition, projected motion; z motion).
+    double sxy = 0, sz = 0;
+    for (std::size_t i = 0; i < snap.size(); ++i) {
+      sxy += snap.vx[i] * snap.vx[i] + snap.vy[i] * snap.vy[i];
+      sz += snap.vz[i] * snap.vz[i];
+    }
+    const double n = static_cast<double>(snap.size());
+    writer.append_frame_observable("temperature", step_id, snap.time, scene.mass * sxy / (2 * n),
+                                   "m sigma^2 / tau0^2");
+    writer.append_frame_observable("temperature_z", step_id, snap.time, scene.mass * sz / n,
+                                   "m sigma^2 / tau0^2");
+  }
 }
 
 /// Production of one realization on `engine`, which stands at protocol time 0 at A_I in a
 /// steady state: the quench at t = 0, then stops at the union of every observer's sample and
-/// tally times, the snapshot times and the end (docs/model.md "Protocols"). Snapshots (and their
-/// per-particle fields) are written by the realization that holds `writer`.
-RealizationResult run_production(const Scene& scene, Engine& engine, RealizationObservers& obs,
+/// tally times, the snapshot times, the checkpoint times and the end (docs/model.md
+/// "Protocols"). Snapshots (and their per-particle fields) are written by the realization that
+/// holds `writer`. Resumed (slot.restored at production): the engine and observers stand at
+/// the saved checkpoint time, past the quench, and production continues from there.
+RealizationResult run_production(const Scene& scene, const RunOptions& options,
+                                 std::unique_ptr<Engine>& engine, RealizationObservers& obs,
                                  const observe::RealizationInfo& info, io::H5mdWriter* writer,
-                                 Progress& progress) {
+                                 Progress& progress, CheckpointSlot& slot, RealizationProgress& p) {
   RealizationResult out;
-  out.threads = engine.threads();
-  out.domains = engine.domains();
-  if (scene.driving.quench_amplitude) engine.set_amplitude(*scene.driving.quench_amplitude);
-
+  const bool resumed = slot.restored && slot.restored->stage == RealizationProgress::production;
   const double T = scene.protocol.time;
+  const double t_from = resumed ? slot.restored->time : 0.0;
+  const double A = scene.driving.quench_amplitude.value_or(scene.driving.amplitude);
+  if (!resumed && scene.driving.quench_amplitude) engine->set_amplitude(*scene.driving.quench_amplitude);
+
   const std::vector<double> frames = observe::stored_frames(scene);
   std::vector<double> stops = frames;
   stops.push_back(T);
@@ -136,28 +273,59 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
     const std::vector<double> tt = obs.list[o]->tally_times();
     stops.insert(stops.end(), tt.begin(), tt.end());
   }
-  // The stress profile's collisional part: the engine deposits every production collision.
-  // Attached after equilibration, so only production collisions count.
-  for (auto& o : obs.list)
-    if (CollisionalStressBins* bins = o->collisional_stress()) engine.collect_collisional_stress(bins);
+  std::vector<double> checkpoints = slot.times(0.0, T);
+  if (!checkpoints.empty() && checkpoints.back() >= T) checkpoints.pop_back();  // the end needs none
+  stops.insert(stops.end(), checkpoints.begin(), checkpoints.end());
   std::sort(stops.begin(), stops.end());
   stops.erase(std::unique(stops.begin(), stops.end()), stops.end());
+  stops.erase(std::remove_if(stops.begin(), stops.end(),
+                             [&](double t) { return t <= t_from && !(t == 0 && !resumed); }),
+              stops.end());
   stops.erase(std::remove_if(stops.begin(), stops.end(), [&](double t) { return t < 0 || t > T; }),
               stops.end());
 
-  ParticleSnapshot snap;
-  std::vector<double> z_box;
-  std::size_t next_snapshot = 0;
-  const auto wall_start = std::chrono::steady_clock::now();
-  progress.begin("production", 0.0, T);
-  engine.take_tally();
   Tally production;
+  double wall_before = 0.0;
+  std::size_t step = 0, next_snapshot = 0;
+  std::vector<StoredFrame> frame_log;  // realization 0 with checkpoints: frames written so far
+  // Kept in memory (their size on disk) whenever this process writes: a stop writes them
+  // into the checkpoint, since the partial output is not kept.
+  const bool keep_frames = writer && slot.keeper;
+  if (resumed) {
+    const RealizationProgress& r = *slot.restored;
+    obs.restore(r);
+    production = r.tally;
+    wall_before = r.wall_seconds;
+    step = r.stops;
+    next_snapshot = r.frames_written;
+    if (writer) {
+      frame_log = unpack_frames(r.frame_log);
+      for (const StoredFrame& f : frame_log) write_frame(scene, *writer, f);
+    }
+  }
+  // The stress profile's collisional part: the engine deposits every production collision.
+  // Attached after equilibration, so only production collisions count.
+  auto attach_deposits = [&] {
+    for (auto& o : obs.list)
+      if (CollisionalStressBins* bins = o->collisional_stress()) engine->collect_collisional_stress(bins);
+  };
+  attach_deposits();
+
+  ParticleSnapshot snap;
+  std::size_t next_checkpoint = 0;
+  while (next_checkpoint < checkpoints.size() && checkpoints[next_checkpoint] <= t_from) ++next_checkpoint;
+  const auto wall_start = std::chrono::steady_clock::now();
+  auto wall_so_far = [&] {
+    return wall_before +
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  };
+  progress.begin("production", t_from, T);
+  engine->take_tally();
   std::uint64_t events = 0;
-  double t_prev = 0.0;
-  std::size_t step = 0;
+  double t_prev = t_from;
   for (const double t : stops) {
-    engine.advance_to(t);
-    const Tally d = engine.take_tally();
+    engine->advance_to(t);
+    const Tally d = engine->take_tally();
     if (t > t_prev)
       for (auto& o : obs.list) o->on_tally(t_prev, t, d);
     production += d;
@@ -165,37 +333,15 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
     const bool need =
         (next_snapshot < frames.size() && frames[next_snapshot] == t) || obs.wants_snapshot(t);
     if (need) {
-      engine.snapshot(snap);
+      engine->snapshot(snap);
       obs.feed(t, snap);
       while (next_snapshot < frames.size() && frames[next_snapshot] == t) {
         if (writer) {
-          std::vector<std::pair<std::string, std::pair<std::string, std::vector<double>>>> fields;
+          StoredFrame frame{snap, {}};
           for (auto& o : obs.list)
-            for (auto& f : o->particle_fields(snap)) fields.push_back(std::move(f));
-#pragma omp critical(shaker_hdf5)
-          {
-            // z in the box's own frame: measured from the bottom plate's rest position, so
-            // that the plates sit at A sin(omega t + phi) and Lz + A sin(omega t + phi) and the
-            // box's edges [0, Lx] x [0, Ly] x [0, Lz] hold every sphere.
-            z_box.resize(snap.z.size());
-            for (std::size_t i = 0; i < snap.z.size(); ++i) z_box[i] = snap.z[i] + 0.5 * scene.Lz;
-            const std::int64_t step_id = io::step_of(snap.time);
-            writer->append_snapshot("all", step_id, snap.time, snap.x, snap.y, z_box, snap.vx,
-                                    snap.vy, snap.vz);
-            for (const auto& [name, f] : fields)
-              writer->append_particle_scalar("all", name, step_id, snap.time, f.second, f.first);
-            // The frame's own temperatures (equipartition, projected motion; z motion).
-            double sxy = 0, sz = 0;
-            for (std::size_t i = 0; i < snap.size(); ++i) {
-              sxy += snap.vx[i] * snap.vx[i] + snap.vy[i] * snap.vy[i];
-              sz += snap.vz[i] * snap.vz[i];
-            }
-            const double n = static_cast<double>(snap.size());
-            writer->append_frame_observable("temperature", step_id, snap.time,
-                                            scene.mass * sxy / (2 * n), "m sigma^2 / tau0^2");
-            writer->append_frame_observable("temperature_z", step_id, snap.time,
-                                            scene.mass * sz / n, "m sigma^2 / tau0^2");
-          }
+            for (auto& f : o->particle_fields(snap)) frame.fields.push_back(std::move(f));
+          write_frame(scene, *writer, frame);
+          if (keep_frames) frame_log.push_back(std::move(frame));
         }
         ++next_snapshot;
       }
@@ -206,48 +352,88 @@ RealizationResult run_production(const Scene& scene, Engine& engine, Realization
       writer->flush();
     }
     t_prev = t;
+    if (next_checkpoint < checkpoints.size() && checkpoints[next_checkpoint] == t) {
+      // A checkpoint time: rebuild the engine from its state here (whether or not the
+      // checkpoint is written), and hand the state to the keeper.
+      ++next_checkpoint;
+      p.stage = RealizationProgress::production;
+      engine->collect_collisional_stress(nullptr);
+      restart_engine(engine, scene, options, A, p);
+      attach_deposits();
+      p.tally = production;
+      p.wall_seconds = wall_so_far();
+      p.stops = step;
+      p.frames_written = next_snapshot;
+      p.frame_log = keep_frames ? pack_frames(frame_log) : std::vector<char>{};
+      if (obs.save(p)) slot.keeper->progress(slot.k, p);
+      stop_if_asked();
+    } else if (slot.keeper && slot.keeper->every() <= 0 && t < T) {
+      stop_if_asked();
+    }
   }
   progress.finish();
-  const double wall_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  const double wall_seconds = wall_so_far();
 
-  engine.collect_collisional_stress(nullptr);  // the observers' deposits go with them
+  engine->collect_collisional_stress(nullptr);  // the observers' deposits go with them
+  out.threads = engine->threads();
+  out.domains = engine->domains();
   for (const auto& o : obs.list) o->save(out.data);
   ensemble::EnsembleData& d = out.data;
   d.append_row("realizations/seed", std::vector<double>{static_cast<double>(info.seed)}, "1");
   d.append_row("realizations/stream", std::vector<double>{static_cast<double>(info.stream)}, "1");
   d.append_row("realizations/phase", std::vector<double>{info.phase}, "rad");
   d.append_row("realizations/wall_seconds", std::vector<double>{wall_seconds}, "s");
-  d.append_row("realizations/max_overlap", std::vector<double>{engine.max_overlap()}, "sigma");
-  const Tally& p = production;
+  d.append_row("realizations/max_overlap", std::vector<double>{engine->max_overlap()}, "sigma");
+  const Tally& pt = production;
   d.append_row("realizations/tally",
-               std::vector<double>{double(p.pair), double(p.plate), double(p.wall), double(p.cell),
-                                   double(p.collapse), p.virial, p.wall_impulse, p.contact_distance},
+               std::vector<double>{double(pt.pair), double(pt.plate), double(pt.wall), double(pt.cell),
+                                   double(pt.collapse), pt.virial, pt.wall_impulse, pt.contact_distance},
                "1");
-  out.extra = engine.extra_stats();
+  out.extra = engine->extra_stats();
+  if (keep_frames) out.stored_frames = pack_frames(frame_log);
   return out;
 }
 
 /// One independent realization (stream `stream`): equilibrate at A_I from a random start
-/// (with the pre-quench snapshots), then production.
+/// (with the pre-quench snapshots), then production; a resumed one continues from its saved
+/// state.
 RealizationResult run_realization(const Scene& scene, const RunOptions& options,
-                                  std::uint64_t stream, io::H5mdWriter* writer, Progress& progress) {
-  std::mt19937_64 rng(stream_seed(scene.seed, stream));
-  const double phase = scene.driving.phase
-                           ? *scene.driving.phase
-                           : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
-  const double t0 = -scene.protocol.equilibrate;
-  ParticleSnapshot init =
-      initial_state(scene, plate_offset(scene, scene.driving.amplitude, phase, t0),
-                    options.initial_temperature, rng());
-  init.time = t0;
-  std::unique_ptr<Engine> engine = make_engine(scene, init, phase, options);
+                                  std::uint64_t stream, io::H5mdWriter* writer, Progress& progress,
+                                  CheckpointSlot& slot) {
   RealizationObservers obs(scene);
   ParticleSnapshot snap;
-  equilibrate(*engine, t0, &obs, snap, progress);
-  const observe::RealizationInfo info{scene.seed, stream, phase};
-  RealizationResult r = run_production(scene, *engine, obs, info, writer, progress);
-  r.data.append_row("realizations/branch", std::vector<double>{-1.0, 0.0, 0.0}, "1");
+  RealizationProgress p;
+  p.seed = scene.seed;
+  p.stream = stream;
+  std::unique_ptr<Engine> engine;
+  double from = -scene.protocol.equilibrate;
+  if (slot.restored) {
+    const RealizationProgress& r = *slot.restored;
+    engine = engine_from(scene, options, r);
+    p.phase = r.phase;
+    if (r.stage == RealizationProgress::equilibration) {
+      obs.restore(r);
+      from = r.time;
+    }
+  } else {
+    if (slot.keeper) slot.keeper->started();
+    std::mt19937_64 rng(stream_seed(scene.seed, stream));
+    p.phase = scene.driving.phase
+                  ? *scene.driving.phase
+                  : std::uniform_real_distribution<double>(0.0, 2 * std::numbers::pi)(rng);
+    ParticleSnapshot init =
+        initial_state(scene, plate_offset(scene, scene.driving.amplitude, p.phase, from),
+                      options.initial_temperature, rng());
+    init.time = from;
+    engine = make_engine(scene, init, p.phase, options);
+  }
+  if (!slot.restored || slot.restored->stage == RealizationProgress::equilibration)
+    equilibrate(engine, scene, options, from, &obs, snap, progress, slot, p);
+  const observe::RealizationInfo info{scene.seed, stream, p.phase};
+  p.branch = {-1.0, 0.0, 0.0};
+  RealizationResult r =
+      run_production(scene, options, engine, obs, info, writer, progress, slot, p);
+  r.data.append_row("realizations/branch", p.branch, "1");
   return r;
 }
 
@@ -262,8 +448,12 @@ RealizationResult run_realization(const Scene& scene, const RunOptions& options,
 /// run of streams f .. f + K - 1 replays the branch points before f, and merges stay exact.
 constexpr std::uint64_t chain_stream_base = std::uint64_t{1} << 40;
 
+/// `slot_of(k)`: realization k's checkpoint slot; `finished(k)`: k is already in the
+/// combined results (a resumed run), so only its branch point is replayed.
 void run_chain(const Scene& scene, const RunOptions& options, int chain, int first, int K,
-               io::H5mdWriter* writer, bool progress_on, const EmitResult& done) {
+               io::H5mdWriter* writer, bool progress_on, const EmitResult& done,
+               const std::function<CheckpointSlot(int)>& slot_of,
+               const std::function<bool(int)>& finished) {
   const int C = scene.protocol.branch_chains;
   std::mt19937_64 rng(stream_seed(scene.seed, chain_stream_base + static_cast<std::uint64_t>(chain)));
   const double phase = scene.driving.phase
@@ -279,8 +469,12 @@ void run_chain(const Scene& scene, const RunOptions& options, int chain, int fir
   std::unique_ptr<Engine> parent = make_engine(chain_scene, init, phase, options);
   ParticleSnapshot snap;
   {
+    // The chain itself has no checkpoint times (a resumed run replays it; its realizations
+    // are not run again), but stops at a signal.
+    CheckpointSlot stops_only = slot_of(-1);
+    RealizationProgress unused;
     Progress progress(progress_on);
-    equilibrate(*parent, t0, nullptr, snap, progress);
+    equilibrate(parent, chain_scene, options, t0, nullptr, snap, progress, stops_only, unused);
   }
   const double period = 2 * std::numbers::pi / scene.driving.omega;
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -293,20 +487,38 @@ void run_chain(const Scene& scene, const RunOptions& options, int chain, int fir
       parent->advance_to(t_branch);
       continue;
     }
-    RealizationObservers obs(scene);
-    run_before_quench(*parent, t_branch, t_branch, obs, obs.pre_quench(), snap);
-    parent->snapshot(snap);
-    snap.time = 0.0;
-    const double psi = parent->plate_phase();
-    std::unique_ptr<Engine> child = make_engine(scene, snap, psi, options);
     const int k = static_cast<int>(s - first);
+    RealizationObservers obs(scene);
+    CheckpointSlot slot = slot_of(k);
+    if (finished(k) || slot.restored) {
+      // The same stops as the run that ran it, nothing fed: the chain goes on unchanged.
+      run_before_quench(*parent, t_branch, t_branch, nullptr, obs.pre_quench(), snap);
+      if (finished(k)) continue;
+    } else {
+      if (slot.keeper) slot.keeper->started();
+      run_before_quench(*parent, t_branch, t_branch, &obs, obs.pre_quench(), snap);
+    }
+    stop_if_asked();
+    std::unique_ptr<Engine> child;
+    RealizationProgress p;
+    p.seed = scene.seed;
+    p.stream = static_cast<std::uint64_t>(s);
+    if (slot.restored) {
+      child = engine_from(scene, options, *slot.restored);
+      p.phase = slot.restored->phase;
+    } else {
+      parent->snapshot(snap);
+      snap.time = 0.0;
+      const double psi = parent->plate_phase();
+      child = make_engine(scene, snap, psi, options);
+      p.phase = std::remainder(psi, 2 * std::numbers::pi);
+    }
+    p.branch = {double(chain), double(j), t_branch};
     Progress progress(progress_on && k == 0);
-    const observe::RealizationInfo info{scene.seed, static_cast<std::uint64_t>(s),
-                                        std::remainder(psi, 2 * std::numbers::pi)};
-    RealizationResult r =
-        run_production(scene, *child, obs, info, k == 0 ? writer : nullptr, progress);
-    r.data.append_row("realizations/branch",
-                      std::vector<double>{double(chain), double(j), t_branch}, "1");
+    const observe::RealizationInfo info{scene.seed, p.stream, p.phase};
+    RealizationResult r = run_production(scene, options, child, obs, info,
+                                         k == 0 ? writer : nullptr, progress, slot, p);
+    r.data.append_row("realizations/branch", p.branch, "1");
     done(k, std::move(r));
   }
 }
@@ -474,6 +686,17 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
                  ranks::distributed() ? "rank 0: " : "", plan.describe().c_str());
   }
   OrderedCombiner combined;
+  // Checkpoints (core/run/checkpoint.hpp): a resumed run starts from the finished
+  // realizations and the saved states of the checkpoint it continues.
+  Checkpointer keeper(scene, options, combined, options.resume.get());
+  const int restored = combined.combined();
+  if (options.resume && ranks::root() && options.verbose)
+    std::fprintf(stderr, "shaker: resuming %s: %d of %d realizations finished, %zu in progress\n",
+                 scene.output.c_str(), restored, K, options.resume->in_progress.size());
+  if (writer && options.resume && !options.resume->first_frames.empty())
+    for (const StoredFrame& f : unpack_frames(options.resume->first_frames))
+      write_frame(scene, *writer, f);
+  stop_signal::set_partial_output(writer ? scene.output + ".tmp" : std::string());
   Scene engine_scene = scene;
   engine_scene.threads = plan.engine_threads;
   const bool branched = scene.protocol.branch_interval > 0;
@@ -489,28 +712,76 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
       throw std::runtime_error("realization of stream " + std::to_string(stream) +
                                " failed on purpose (SHAKER_FAIL_STREAM)");
   };
-  run_ensemble_tasks(
-      tasks, K, plan.realization_threads,
-      [&](int task, const EmitResult& emit_result) {
-        const EmitResult emit = [&](int k, RealizationResult&& r) {
-          fail_if_asked(options.first_realization + k);
-          emit_result(k, std::move(r));
-        };
-        if (!branched) fail_if_asked(options.first_realization + task);
-        if (branched) {
-          // The chains holding streams first .. first + K - 1, in order of their first stream.
-          const int C = scene.protocol.branch_chains;
-          const int chain = (options.first_realization + task) % C;
-          run_chain(engine_scene, options, chain, options.first_realization, K, out,
-                    options.progress && task == 0, emit);
-        } else {
-          const int k = task;
-          Progress progress(options.progress && k == 0);
-          const auto stream = static_cast<std::uint64_t>(options.first_realization + k);
-          emit(k, run_realization(engine_scene, options, stream, k == 0 ? out : nullptr, progress));
-        }
-      },
-      combined);
+  auto slot_of = [&](int k) {
+    CheckpointSlot slot;
+    slot.keeper = &keeper;
+    slot.k = k;
+    if (k < 0) slot.grid = false;
+    else slot.restored = keeper.take_restored(k);
+    return slot;
+  };
+  auto finished = [&](int k) { return combined.has(k); };
+  // A stop: the checkpoint holds what is finished and each realization's latest state; the
+  // partial output is not needed to resume and goes.
+  auto close_stopped = [&] {
+    if (ranks::root()) keeper.write();
+    stop_signal::set_partial_output("");
+    if (writer) {
+      writer.reset();
+      std::error_code ec;
+      std::filesystem::remove(scene.output + ".tmp", ec);
+      std::fprintf(stderr,
+                   "shaker: stopped: %d of %d realizations finished; checkpoint written, partial "
+                   "output %s.tmp removed; continue with: shaker resume %s\n",
+                   combined.combined(), K, scene.output.c_str(), keeper.path().c_str());
+    }
+  };
+  try {
+    run_ensemble_tasks(
+        tasks, K, plan.realization_threads,
+        [&](int task, const EmitResult& emit_result) {
+          const EmitResult emit = [&](int k, RealizationResult&& r) {
+            fail_if_asked(options.first_realization + k);
+            std::vector<char> frames = std::move(r.stored_frames);
+            emit_result(k, std::move(r));
+            keeper.finished(k, std::move(frames));
+          };
+          if (branched) {
+            // The chains holding streams first .. first + K - 1, in order of their first stream.
+            const int C = scene.protocol.branch_chains;
+            const int chain = (options.first_realization + task) % C;
+            run_chain(engine_scene, options, chain, options.first_realization, K, out,
+                      options.progress && task == 0, emit, slot_of, finished);
+          } else {
+            const int k = task;
+            if (finished(k)) return;  // resumed: taken from the checkpoint
+            fail_if_asked(options.first_realization + k);
+            stop_if_asked();
+            Progress progress(options.progress && k == 0);
+            const auto stream = static_cast<std::uint64_t>(options.first_realization + k);
+            CheckpointSlot slot = slot_of(k);
+            emit(k, run_realization(engine_scene, options, stream, k == 0 ? out : nullptr,
+                                    progress, slot));
+          }
+        },
+        combined, [&] {
+          close_stopped();
+          ranks::abort_job(RunStopped(keeper.path()).what(), stop_signal::stopped_exit_code);
+        });
+  } catch (const StopAtSafePoint&) {
+    close_stopped();
+    throw RunStopped(keeper.path());
+  } catch (...) {
+    // A failure: what is finished survives in the checkpoint (when checkpoints are on).
+    if (keeper.enabled()) {
+      try {
+        keeper.write();
+      } catch (...) {
+      }
+    }
+    throw;
+  }
+  stop_signal::set_partial_output("");
   const double t_out = now_seconds(), cpu_out = process_cpu_seconds();
 
   nlohmann::json j;
@@ -528,6 +799,12 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
     j["first_realization"] = options.first_realization;
     for (const auto& [key, value] : combined.extra()) j[key] = value;
     j["initial_states"] = branched ? "branched" : "independent";
+    if (scene.checkpoints() || options.resume)
+      // Realizations begun from their stream over every session (K when none was run
+      // twice), and those taken finished from the checkpoint this session continued.
+      j["checkpoint"] = {{"realizations_started", keeper.realizations_started()},
+                         {"realizations_restored", restored},
+                         {"sessions", keeper.sessions()}};
     // How well the threads were used: the engine's own measure when it ran in parallel, else
     // the CPU time of this process over the realization threads' wall time.
     double efficiency = -1;
@@ -571,6 +848,11 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
                                std::to_string(max_overlap) + " sigma exceeds 1e-9 sigma (output " +
                                scene.output + " kept for inspection)");
   });
+  if (ranks::root()) {
+    // Complete: the checkpoint has done its work.
+    std::error_code ec;
+    std::filesystem::remove(keeper.path(), ec);
+  }
   if (!ranks::root()) j = {{"rank", ranks::rank()}, {"mpi_ranks", ranks::size()}, {"parallelism", plan.mode}};
   return j;
 }

@@ -24,6 +24,8 @@ enum class QueueKind { calendar, heap, reference };
 /// start (the command line's default); `off` takes run.threads as it is (benchmarks).
 enum class CoreCheck { off, limits, load };
 
+struct RunCheckpoint;
+
 struct RunOptions {
   bool overwrite = false;
   bool progress = false;          ///< progress line on stderr
@@ -39,6 +41,10 @@ struct RunOptions {
   /// Say on stderr when the threads are used otherwise than asked, and when the parallel
   /// efficiency of the run falls below 0.5 (rank 0 only).
   bool warnings = false;
+  /// Continue the run this checkpoint records (`shaker resume`, core/run/checkpoint.hpp):
+  /// finished realizations are taken from it, realizations in progress continue from their
+  /// saved state.
+  std::shared_ptr<const RunCheckpoint> resume;
 };
 
 /// How a run uses its threads (issue: parallel engine, "Choosing"): an ensemble runs one

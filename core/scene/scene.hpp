@@ -134,6 +134,14 @@ struct Scene {
   int threads = 1;
   std::string output = "shaker.h5";
   std::string name = "scene";
+  /// Checkpoints (docs/cluster.md "Checkpoints"): the engine is rebuilt from its own state at
+  /// every protocol time k * checkpoint_every (tau0; 0 = never), whether or not a checkpoint
+  /// is written there, so that a resumed run follows the same events as an uninterrupted one;
+  /// one is written there at most every checkpoint_wall seconds (0 = at every such time), and
+  /// at realization ends.
+  double checkpoint_every = 0.0;
+  double checkpoint_wall = 0.0;
+  bool checkpoints() const { return checkpoint_every > 0 || checkpoint_wall > 0; }
 
   double area() const { return Lx * Ly; }
   double density() const { return static_cast<double>(N) / area(); }

@@ -30,6 +30,12 @@ const std::vector<SceneKey> table = {
      "exact event-driven hard spheres, or time-stepped soft spheres (docs/soft.md)"},
     {"run.threads", K::integer, "1", lit, "[1, 1024]",
      "threads: one realization per thread, or the engine's domains for one large system"},
+    {"run.checkpoint_every", K::number, "0", lit, "0 (off) or [1e-3, 1e9] tau0",
+     "checkpoint times k x this (protocol time): the engine restarts from its state there, "
+     "and a checkpoint NAME.h5.ckpt is written for `shaker resume` (docs/cluster.md)"},
+    {"run.checkpoint_wall", K::number, "0", lit, "0 or (0, 1e9] seconds",
+     "write a checkpoint at most this often (wall seconds; 0 = at every checkpoint time); "
+     "alone: at realization ends"},
     {"geometry.kind", K::string, "\"bulk\"", lit, "\"bulk\", \"slit\"",
      "bulk: periodic in x and y; slit: side walls normal to x, periodic in y"},
     {"geometry.L", K::number, "100", lit, ">= 3 diameters",

@@ -280,6 +280,19 @@ Scene build(FieldReader& in) {
     throw SceneError("scene field 'run.engine' = '" + engine + "': allowed \"event-driven\" or \"soft\"");
   s.threads = static_cast<int>(in.integer("run.threads", 1));
   require(s.threads >= 1 && s.threads <= 1024, "run.threads", s.threads, "[1, 1024]");
+  s.checkpoint_every = in.number("run.checkpoint_every", 0.0);
+  require(s.checkpoint_every == 0 || (s.checkpoint_every >= 1e-3 && s.checkpoint_every <= 1e9),
+          "run.checkpoint_every", s.checkpoint_every, "0 (off) or [1e-3, 1e9] tau0");
+  s.checkpoint_wall = in.number("run.checkpoint_wall", 0.0);
+  require(s.checkpoint_wall >= 0 && s.checkpoint_wall <= 1e9, "run.checkpoint_wall",
+          s.checkpoint_wall, "0 (at every checkpoint time) or (0, 1e9] seconds");
+
+  if (s.engine == EngineKind::soft_sphere && s.checkpoint_every > 0)
+    throw SceneError("scene field 'run.checkpoint_every' = " + fmt(s.checkpoint_every) +
+                     ": checkpoint times need the event-driven engine (the soft engine's time "
+                     "step is derived from both amplitudes and is not rebuilt at a checkpoint "
+                     "time); allowed 0 with run.engine = \"soft\" (run.checkpoint_wall still "
+                     "checkpoints at realization ends)");
 
   SoftParams& so = s.soft;
   const std::string spring = in.string("soft.spring", "linear");
@@ -537,6 +550,8 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
   str("run.output", s.output);
   str("run.engine", to_string(s.engine));
   f.emplace_back("run.threads", std::to_string(s.threads));
+  num("run.checkpoint_every", s.checkpoint_every);
+  num("run.checkpoint_wall", s.checkpoint_wall);
   str("soft.spring", s.soft.spring == SoftSpring::linear ? "linear" : "hertz");
   if (s.soft.stiffness) num("soft.stiffness", *s.soft.stiffness);
   num("soft.max_overlap", s.soft.max_overlap);

@@ -13,6 +13,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/run/checkpoint.hpp"
 #include "core/run/protocol.hpp"
 #include "core/run/ranks.hpp"
 #include "core/scene/scene_toml.hpp"
@@ -669,15 +670,38 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
   return h;
 }
 
+namespace {
+
+/// One run of a study, with the study's checkpoint settings; resumed: continued from its
+/// checkpoint, or kept when its output is complete (core/run/checkpoint.hpp).
+void run_study_run(const StudyRun& r, const StudyOptions& options) {
+  Scene scene = r.scene;
+  scene.checkpoint_every = options.checkpoint_every;
+  scene.checkpoint_wall = options.checkpoint_wall;
+  RunOptions ro;
+  ro.overwrite = true;
+  if (options.resume) {
+    const std::string ckpt = checkpoint_path(scene);
+    if (fs::exists(ckpt)) {
+      resume_run(ckpt, ro);
+      return;
+    }
+    if (fs::exists(scene.output)) {
+      if (!options.quiet && ranks::root())
+        std::fprintf(stderr, "shaker study: %s is complete, kept\n", scene.output.c_str());
+      return;
+    }
+  }
+  run_scene(scene, ro);
+}
+
+}  // namespace
+
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
   if (!ranks::root()) {
     // Another rank of an MPI job: its share of every run's realizations, nothing else.
     if (options.analyze_only) return nlohmann::json::object();
-    for (const StudyRun& r : plan.runs) {
-      RunOptions ro;
-      ro.overwrite = true;
-      run_scene(r.scene, ro);
-    }
+    for (const StudyRun& r : plan.runs) run_study_run(r, options);
     return nlohmann::json::object();
   }
   const fs::path dir(plan.out_dir);
@@ -716,9 +740,7 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
         throw std::runtime_error("--analyze-only: run output '" + r.scene.output +
                                  "' is missing (run the study without --analyze-only first)");
     } else {
-      RunOptions ro;
-      ro.overwrite = true;
-      run_scene(r.scene, ro);
+      run_study_run(r, options);
     }
     (r.role == "main" ? main : refs).push_back(r.scene.output);
   }

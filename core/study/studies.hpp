@@ -82,6 +82,11 @@ struct StudyOptions {
   bool analyze_only = false;  ///< run nothing; every run's output must exist already
   std::string python = "/usr/bin/python3";
   std::string script_dir;  ///< holds plot_study.py; empty: found from the executable
+  /// Checkpoints of every run (run.checkpoint_every, run.checkpoint_wall; docs/cluster.md).
+  double checkpoint_every = 0.0, checkpoint_wall = 0.0;
+  /// Continue a stopped study (`shaker resume DIR`): a run with a checkpoint resumes from it,
+  /// a run whose output exists is finished and kept, the others run.
+  bool resume = false;
 };
 
 /// Runs the plan, analyses, draws the figures; returns the headline JSON (also written to
