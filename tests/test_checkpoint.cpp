@@ -200,8 +200,8 @@ bool any_file_ending(const fs::path& dir, const std::string& suffix) {
 TEST(Checkpoint, StudyStoppedBySigtermResumesWithoutRerunningARealization) {
   const fs::path dir = scratch("study");
   fs::remove_all(dir);
-  const pid_t pid = spawn({SHAKER_BINARY, "study", "bulk-steady", "--budget", "tiny", "--threads",
-                           "1", "--checkpoint-every", "0.25", "--no-figures", "--quiet", "-o",
+  const pid_t pid = spawn({SHAKER_BINARY, "study", "slit-quench", "--budget", "tiny", "--threads",
+                           "1", "--checkpoint-every", "1", "--no-figures", "--quiet", "-o",
                            dir.string()});
   // The scheduler's pre-kill signal, once the first run has written a checkpoint.
   while (!any_file_ending(dir / "runs", ".ckpt")) {
@@ -241,17 +241,19 @@ TEST(Checkpoint, SecondSignalEndsAtOnceAndRemovesThePartialOutput) {
   fs::remove(out);
   // No checkpoint time before the end: the first signal waits for one, the second ends it.
   const pid_t pid = spawn({SHAKER_BINARY, "bulk", "--L", "20", "--N", "200", "--equilibrate", "1",
-                           "--time", "400", "--quiet", "--set", "run.checkpoint_every=1000", "-o",
+                           "--time", "400", "--quiet", "--core-check", "off", "--set", "run.checkpoint_every=1000", "-o",
                            out.string()});
   while (!fs::exists(out.string() + ".tmp")) {
     int status = 0;
     ASSERT_EQ(::waitpid(pid, &status, WNOHANG), 0) << "ended before it opened its output";
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
+  // Back to back, before any safe point (the start of a realization is one); two different
+  // signals, since a second SIGTERM still pending would merge with the first.
   ::kill(pid, SIGTERM);
-  std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  ::kill(pid, SIGTERM);
-  EXPECT_EQ(wait_status(pid), 128 + SIGTERM);
+  ::kill(pid, SIGINT);
+  const int status = wait_status(pid);
+  EXPECT_TRUE(status == 128 + SIGTERM || status == 128 + SIGINT) << status;
   EXPECT_FALSE(fs::exists(out.string() + ".tmp"));
   EXPECT_FALSE(fs::exists(out));
 }

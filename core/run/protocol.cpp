@@ -648,6 +648,8 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   // In an MPI job rank 0 alone writes it; the others only compute.
   std::unique_ptr<io::H5mdWriter> writer;
   agree([&] {
+    // Named before it exists: a second signal removes it whenever it comes (stop_signal.hpp).
+    stop_signal::set_partial_output(scene.output + ".tmp");
     writer = std::make_unique<io::H5mdWriter>(scene.output, options.overwrite, "shaker", "0.1.0");
     writer->write_parameters(scene_to_toml(scene), scene_parameters(scene));
     // What the frames cost on disk: positions and velocities (6 doubles per sphere), per
@@ -696,7 +698,6 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   if (writer && options.resume && !options.resume->first_frames.empty())
     for (const StoredFrame& f : unpack_frames(options.resume->first_frames))
       write_frame(scene, *writer, f);
-  stop_signal::set_partial_output(writer ? scene.output + ".tmp" : std::string());
   Scene engine_scene = scene;
   engine_scene.threads = plan.engine_threads;
   const bool branched = scene.protocol.branch_interval > 0;
@@ -781,7 +782,6 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
     }
     throw;
   }
-  stop_signal::set_partial_output("");
   const double t_out = now_seconds(), cpu_out = process_cpu_seconds();
 
   nlohmann::json j;
@@ -848,6 +848,7 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
                                std::to_string(max_overlap) + " sigma exceeds 1e-9 sigma (output " +
                                scene.output + " kept for inspection)");
   });
+  stop_signal::set_partial_output("");  // renamed: nothing partial left
   if (ranks::root()) {
     // Complete: the checkpoint has done its work.
     std::error_code ec;
