@@ -257,3 +257,30 @@ TEST(Checkpoint, SecondSignalEndsAtOnceAndRemovesThePartialOutput) {
   EXPECT_FALSE(fs::exists(out.string() + ".tmp"));
   EXPECT_FALSE(fs::exists(out));
 }
+
+#ifdef SHAKER_MPIEXEC
+TEST(Checkpoint, MpiJobStoppedOnRankZeroResumesBitIdentical) {
+  // Rank 0 writes the checkpoint with every finished realization (those of rank 1 reach it as
+  // they finish) and ends the job with status 3; the resumed two-rank job writes the file a
+  // two-rank uninterrupted job writes (which is the one-process file: test_mpi_ensemble.cpp).
+  const std::string mpirun = std::string("OMPI_MCA_btl_vader_single_copy_mechanism=none ") +
+                             SHAKER_MPIEXEC + " --allow-run-as-root --oversubscribe --bind-to none -np 2 ";
+  const std::string out = scratch("mpi.h5").string(), ref = scratch("mpi_uninterrupted.h5").string();
+  const std::string run = std::string(SHAKER_BINARY) +
+                          " bulk --L 18 --N 150 --equilibrate 2 --time 3 --realizations 4 "
+                          "--quench-to 0.005 --set run.checkpoint_every=1 --quiet --core-check off -o " + out;
+  fs::remove(out);
+  ASSERT_EQ(WEXITSTATUS(std::system((mpirun + run + " > /dev/null 2>&1").c_str())), 0);
+  fs::rename(out, ref);
+  ASSERT_EQ(WEXITSTATUS(std::system(("SHAKER_STOP_AFTER_CHECKPOINTS=3 " + mpirun + run +
+                                     " > /dev/null 2>&1").c_str())),
+            stop_signal::stopped_exit_code);
+  ASSERT_TRUE(fs::exists(out + ".ckpt"));
+  EXPECT_FALSE(fs::exists(out + ".tmp"));
+  ASSERT_EQ(WEXITSTATUS(std::system((mpirun + SHAKER_BINARY + " resume " + out +
+                                     ".ckpt --quiet > /dev/null 2>&1").c_str())),
+            0);
+  EXPECT_FALSE(fs::exists(out + ".ckpt"));
+  EXPECT_EQ(h5cmp::compare_files(ref, out), "");
+}
+#endif

@@ -303,7 +303,23 @@ void Checkpointer::write() {
   write_locked();
 }
 
+void Checkpointer::rebuilt(double seconds) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++rebuilds_;
+  rebuild_seconds_ += seconds;
+}
+
+nlohmann::json Checkpointer::costs() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return {{"writes", writes_},
+          {"write_seconds", write_seconds_},
+          {"bytes", bytes_},
+          {"rebuilds", rebuilds_},
+          {"rebuild_seconds", rebuild_seconds_}};
+}
+
 void Checkpointer::write_locked() {
+  const double t0 = wall_now();
   RunCheckpoint c = base_;
   io::ByteSink finished;
   combiner_.save(finished);
@@ -314,6 +330,10 @@ void Checkpointer::write_locked() {
   c.sessions = sessions_;
   write_checkpoint(path_, c);
   last_write_ = wall_now();
+  ++writes_;
+  write_seconds_ += last_write_ - t0;
+  std::error_code ec;
+  bytes_ = std::filesystem::file_size(path_, ec);
 }
 
 }  // namespace shaker

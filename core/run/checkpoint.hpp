@@ -120,6 +120,11 @@ class Checkpointer {
   void write();
   const std::string& path() const { return path_; }
   std::uint64_t realizations_started() const;
+  /// Engine rebuilt at a checkpoint time, taking `seconds` (its cost, for the summary).
+  void rebuilt(double seconds);
+  /// What checkpoints cost this session: {writes, write_seconds, bytes of the latest,
+  /// rebuilds, rebuild_seconds}.
+  nlohmann::json costs() const;
   std::uint64_t sessions() const { return sessions_; }
 
  private:
@@ -135,6 +140,8 @@ class Checkpointer {
   std::vector<char> first_frames_;
   std::uint64_t started_ = 0, sessions_ = 1;
   long long checkpoint_times_ = 0;  ///< progress() calls in this process
+  std::uint64_t writes_ = 0, bytes_ = 0, rebuilds_ = 0;
+  double write_seconds_ = 0.0, rebuild_seconds_ = 0.0;
   double last_write_ = 0.0;
 };
 

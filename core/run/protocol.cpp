@@ -131,7 +131,8 @@ void stop_if_asked() {
 /// Rebuilds `engine` from its own state at its current time (a checkpoint time) and returns
 /// that state in p (restarted_engine.hpp): the fresh engine re-predicts every event.
 void restart_engine(std::unique_ptr<Engine>& engine, const Scene& scene, const RunOptions& options,
-                    double amplitude, RealizationProgress& p) {
+                    double amplitude, RealizationProgress& p, Checkpointer& keeper) {
+  const auto t_start = std::chrono::steady_clock::now();
   p.time = engine->time();
   p.plate_phase = engine->plate_phase();
   p.amplitude = amplitude;
@@ -143,6 +144,7 @@ void restart_engine(std::unique_ptr<Engine>& engine, const Scene& scene, const R
   Scene at = scene;
   at.driving.amplitude = amplitude;
   engine = std::make_unique<RestartedEngine>(make_engine(at, start, p.plate_phase, options), p.time);
+  keeper.rebuilt(std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
 }
 
 /// The engine of a resumed realization: rebuilt from its saved state exactly as the
@@ -205,7 +207,7 @@ void equilibrate(std::unique_ptr<Engine>& engine, const Scene& scene, const RunO
     progress.update(t, events);
     if (at_checkpoint) {
       p.stage = RealizationProgress::equilibration;
-      restart_engine(engine, scene, options, scene.driving.amplitude, p);
+      restart_engine(engine, scene, options, scene.driving.amplitude, p, *slot.keeper);
       if (!obs || obs->save(p)) slot.keeper->progress(slot.k, p);
       stop_if_asked();
     } else if (slot.keeper && (slot.keeper->every() <= 0 || !slot.grid)) {
@@ -358,7 +360,7 @@ RealizationResult run_production(const Scene& scene, const RunOptions& options,
       ++next_checkpoint;
       p.stage = RealizationProgress::production;
       engine->collect_collisional_stress(nullptr);
-      restart_engine(engine, scene, options, A, p);
+      restart_engine(engine, scene, options, A, p, *slot.keeper);
       attach_deposits();
       p.tally = production;
       p.wall_seconds = wall_so_far();
@@ -804,7 +806,8 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
       // twice), and those taken finished from the checkpoint this session continued.
       j["checkpoint"] = {{"realizations_started", keeper.realizations_started()},
                          {"realizations_restored", restored},
-                         {"sessions", keeper.sessions()}};
+                         {"sessions", keeper.sessions()},
+                         {"costs", keeper.costs()}};
     // How well the threads were used: the engine's own measure when it ran in parallel, else
     // the CPU time of this process over the realization threads' wall time.
     double efficiency = -1;
