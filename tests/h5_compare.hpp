@@ -61,10 +61,15 @@ inline std::string strip_wall_time(const std::string& text) {
                           "checkpoint", "seconds_engine", "seconds_run", "seconds_sync",
                           "parallelism_note", "wall_seconds"})
     j.erase(key);
-  // The parallel engine's own clocks (seconds_*, cpu_seconds_*) and barrier sleeps.
+  // The engines' own clocks (the parallel engine's seconds_*, cpu_seconds_*, barrier
+  // sleeps; the soft engine's step_seconds, rebuild_seconds, particle_steps_per_second).
+  auto ends_with = [](const std::string& k, const std::string& e) {
+    return k.size() >= e.size() && k.compare(k.size() - e.size(), e.size(), e) == 0;
+  };
   for (auto it = j.begin(); it != j.end();) {
     const std::string& k = it.key();
-    if (k.rfind("seconds_", 0) == 0 || k.rfind("cpu_seconds", 0) == 0 || k == "barrier_sleeps")
+    if (k.rfind("seconds_", 0) == 0 || k.rfind("cpu_seconds", 0) == 0 || k == "barrier_sleeps" ||
+        ends_with(k, "_seconds") || ends_with(k, "per_second"))
       it = j.erase(it);
     else
       ++it;

@@ -142,6 +142,33 @@ TEST(Checkpoint, BranchedChainsResumeBitIdentical) {
                       {{1}, {3}, {2, 1}});
 }
 
+TEST(Checkpoint, EnsembleWithoutCheckpointTimesKeepsItsFinishedRealizations) {
+  // No run.checkpoint_* at all: a signal still stops at the next realization end with a
+  // checkpoint of those finished, which are not run again (the ensemble killed in
+  // its 9th realization keeps 8). The soft engine takes the same path.
+  for (const std::string engine : {"event-driven", "soft"}) {
+    const std::vector<std::string> sets = {"particles.N=150", "geometry.L=18",
+                                           "protocol.equilibrate=1", "protocol.time=2",
+                                           "protocol.realizations=4", "run.engine=\"" + engine + "\""};
+    const std::string out = scratch("ends_" + engine + ".h5").string();
+    const std::string ref = scratch("ends_" + engine + "_uninterrupted.h5").string();
+    run_scene(scene_of(out, sets), quiet_options());
+    fs::rename(out, ref);
+    stop_signal::install();
+    ::setenv("SHAKER_STOP_AFTER_REALIZATIONS", "2", 1);
+    EXPECT_THROW(run_scene(scene_of(out, sets), quiet_options()), RunStopped) << engine;
+    ::unsetenv("SHAKER_STOP_AFTER_REALIZATIONS");
+    stop_signal::clear();
+    const RunCheckpoint c = read_checkpoint(out + ".ckpt");
+    EXPECT_EQ(c.realizations_started, 2u) << engine;
+    EXPECT_TRUE(c.in_progress.empty());
+    const nlohmann::json j = resume_run(out + ".ckpt", quiet_options());
+    EXPECT_EQ(j["checkpoint"]["realizations_restored"].get<int>(), 2) << engine;
+    EXPECT_EQ(j["checkpoint"]["realizations_started"].get<int>(), 4) << engine;
+    EXPECT_EQ(h5cmp::compare_files(ref, out), "") << engine;
+  }
+}
+
 TEST(Checkpoint, SoftEngineRefusesCheckpointTimes) {
   try {
     parse_scene("[run]\nengine = \"soft\"\ncheckpoint_every = 1.0\n", "t");

@@ -296,6 +296,10 @@ void Checkpointer::finished(int k, std::vector<char> frames) {
   progress_.erase(k);
   if (k == 0) first_frames_ = std::move(frames);
   if (enabled_ && (wall_ <= 0 || wall_now() - last_write_ >= wall_)) write_locked();
+  // SHAKER_STOP_AFTER_REALIZATIONS=n: SIGTERM to this process when its n-th realization ends
+  // (tests of a stop at a realization end).
+  const char* e = std::getenv("SHAKER_STOP_AFTER_REALIZATIONS");
+  if (e && ++realizations_ended_ == std::atoll(e)) std::raise(SIGTERM);
 }
 
 void Checkpointer::write() {

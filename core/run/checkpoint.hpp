@@ -140,6 +140,7 @@ class Checkpointer {
   std::vector<char> first_frames_;
   std::uint64_t started_ = 0, sessions_ = 1;
   long long checkpoint_times_ = 0;  ///< progress() calls in this process
+  long long realizations_ended_ = 0;  ///< finished() calls in this process
   std::uint64_t writes_ = 0, bytes_ = 0, rebuilds_ = 0;
   double write_seconds_ = 0.0, rebuild_seconds_ = 0.0;
   double last_write_ = 0.0;
