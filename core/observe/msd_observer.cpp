@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "core/analysis/fft_support.hpp"
 #include "core/analysis/msd.hpp"
@@ -49,6 +50,31 @@ void MsdObserver::on_snapshot(const ParticleSnapshot& snap) {
     y[i] = snap.y[i] + snap.image_y[i] * scene_.Ly;
   }
   ++next_;
+}
+
+bool MsdObserver::save_progress(io::ByteSink& out) const {
+  // The frames taken so far, x and y of each (the rest of the buffer is not yet written).
+  out.put<std::uint64_t>(next_);
+  std::vector<double> rows;
+  if (frames_buf_) {
+    const double* x = frames_buf_.get();
+    const double* y = x + frames_ * particles_;
+    rows.assign(x, x + next_ * particles_);
+    rows.insert(rows.end(), y, y + next_ * particles_);
+  }
+  out.put_vector(rows);
+  return true;
+}
+
+void MsdObserver::restore_progress(io::ByteSource& in) {
+  next_ = in.get<std::uint64_t>();
+  const std::vector<double> rows = in.get_vector<double>();
+  if (next_ == 0) return;
+  if (next_ > frames_ || rows.size() != 2 * next_ * particles_)
+    throw std::runtime_error("checkpoint: MSD frames do not match the scene");
+  frames_buf_ = analysis::detail::grid_buffer(2 * frames_ * particles_);
+  std::copy(rows.begin(), rows.begin() + next_ * particles_, frames_buf_.get());
+  std::copy(rows.begin() + next_ * particles_, rows.end(), frames_buf_.get() + frames_ * particles_);
 }
 
 void MsdObserver::save(ensemble::EnsembleData& out) const {

@@ -37,6 +37,23 @@ void StructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
   fft_->accumulate(snap.x, snap.y, sums_);
 }
 
+bool StructureFactorObserver::save_progress(io::ByteSink& out) const {
+  out.put_vector(sums_.sum_s);
+  out.put_vector(sums_.sum_s2);
+  out.put_vector(sums_.sum_k);
+  out.put_vector(sums_.modes);
+  out.put<std::uint64_t>(sums_.snapshots);
+  return true;
+}
+
+void StructureFactorObserver::restore_progress(io::ByteSource& in) {
+  in.get_vector(sums_.sum_s);
+  in.get_vector(sums_.sum_s2);
+  in.get_vector(sums_.sum_k);
+  in.get_vector(sums_.modes);
+  sums_.snapshots = in.get<std::uint64_t>();
+}
+
 void StructureFactorObserver::save(ensemble::EnsembleData& out) const {
   std::vector<double> modes(sums_.modes.begin(), sums_.modes.end());
   out.add_sum("structure_factor/sum_s", sums_.sum_s, "1");
@@ -204,6 +221,17 @@ void DynamicStructureFactorObserver::on_snapshot(const ParticleSnapshot& snap) {
     series_[(m * samples_ + next_) * 2 + 1] = sum[m].imag();
   }
   ++next_;
+}
+
+bool DynamicStructureFactorObserver::save_progress(io::ByteSink& out) const {
+  out.put_vector(series_);
+  out.put<std::uint64_t>(next_);
+  return true;
+}
+
+void DynamicStructureFactorObserver::restore_progress(io::ByteSource& in) {
+  in.get_vector(series_);
+  next_ = in.get<std::uint64_t>();
 }
 
 void DynamicStructureFactorObserver::save(ensemble::EnsembleData& out) const {

@@ -42,6 +42,8 @@ class StructureFactorObserver final : public Observer {
   std::vector<double> snapshot_times() const override;
   void on_snapshot(const ParticleSnapshot& snap) override;
   void save(ensemble::EnsembleData& out) const override;
+  bool save_progress(io::ByteSink& out) const override;
+  void restore_progress(io::ByteSource& in) override;
   void write(const ensemble::EnsembleData& data, int realizations, io::H5mdWriter& writer,
              nlohmann::json& summary) const override;
   static analysis::StructureFactorOptions options(const Scene& scene);
@@ -69,6 +71,8 @@ class DynamicStructureFactorObserver final : public Observer {
   std::vector<double> snapshot_times() const override;
   void on_snapshot(const ParticleSnapshot& snap) override;
   void save(ensemble::EnsembleData& out) const override;
+  bool save_progress(io::ByteSink& out) const override;
+  void restore_progress(io::ByteSource& in) override;
   void write(const ensemble::EnsembleData& data, int realizations, io::H5mdWriter& writer,
              nlohmann::json& summary) const override;
 
