@@ -129,10 +129,13 @@ TEST(Checkpoint, ParallelEngineRunResumesBitIdentical) {
 
 TEST(Checkpoint, EnsembleResumesWithItsFinishedRealizations) {
   // Four realizations on two threads: a stop finds some finished, some in progress.
+  // h(r, t) at two times with its baseline before the quench (fed in equilibration).
   expect_exact_resume("ensemble",
                       {"particles.N=150", "geometry.L=18", "protocol.equilibrate=2",
                        "protocol.time=3", "protocol.realizations=4", "run.threads=2",
-                       "driving.quench_to=0.005", "run.checkpoint_every=1"},
+                       "driving.quench_to=0.005", "observers.correlation_times=[0.5, 2.0]",
+                       "observers.correlation_baseline_samples=2",
+                       "observers.correlation_baseline_window=1.5", "run.checkpoint_every=1"},
                       {{3}, {9}, {4, 5}});
 }
 

@@ -1,6 +1,7 @@
 #include "core/observe/pair_correlation_observer.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 #include <cmath>
 #include <map>
 
@@ -148,6 +149,38 @@ void PairCorrelationObserver::on_snapshot(const ParticleSnapshot& snap) {
     counter_->accumulate_cells(x, snap.y, h);
   } else {
     counter_->accumulate(x, snap.y, h);
+  }
+}
+
+bool PairCorrelationObserver::save_progress(io::ByteSink& out) const {
+  out.put<std::uint64_t>(next_);
+  out.put<std::uint64_t>(hist_.size());
+  for (const analysis::PairHistogram& h : hist_) {
+    out.put(h.dr);
+    out.put_vector(h.pairs);
+    out.put_vector(h.ideal);
+    out.put_vector(h.variance);
+    out.put<std::uint64_t>(h.snapshots);
+    out.put(h.grid_spacing_x);
+    out.put(h.grid_spacing_y);
+    out.put(h.r_cut);
+  }
+  return true;
+}
+
+void PairCorrelationObserver::restore_progress(io::ByteSource& in) {
+  next_ = in.get<std::uint64_t>();
+  if (in.get<std::uint64_t>() != hist_.size())
+    throw std::runtime_error("checkpoint: h(r, t) times do not match the scene");
+  for (analysis::PairHistogram& h : hist_) {
+    h.dr = in.get<double>();
+    in.get_vector(h.pairs);
+    in.get_vector(h.ideal);
+    in.get_vector(h.variance);
+    h.snapshots = in.get<std::uint64_t>();
+    h.grid_spacing_x = in.get<double>();
+    h.grid_spacing_y = in.get<double>();
+    h.r_cut = in.get<double>();
   }
 }
 

@@ -51,6 +51,8 @@ class PairCorrelationObserver final : public Observer {
   std::vector<double> snapshot_times() const override;
   void on_snapshot(const ParticleSnapshot& snap) override;
   void save(ensemble::EnsembleData& out) const override;
+  bool save_progress(io::ByteSink& out) const override;
+  void restore_progress(io::ByteSource& in) override;
   void write(const ensemble::EnsembleData& data, int realizations, io::H5mdWriter& writer,
              nlohmann::json& summary) const override;
 
