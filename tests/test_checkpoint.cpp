@@ -89,13 +89,14 @@ TEST(Checkpoint, SerialRunResumesBitIdenticalFromAnyCheckpointTime) {
   // Checkpoint times -2, -1, 0 (equilibration; 0 just before the quench) and 1, 2, 3
   // (production), frames at 1 and 2.5 with a per-particle field, a quench, and every observer
   // that saves its sums mid-realization (time series, collisions, density profile, Voronoi,
-  // MSD, S(k), S(k, omega)).
+  // MSD, S(k), S(k, omega), the stress profile).
   expect_exact_resume("serial",
                       {"particles.N=200", "geometry.L=20", "protocol.equilibrate=3",
                        "protocol.time=4", "driving.quench_to=0.002", "protocol.snapshots=[1.0, 2.5]",
                        "observers.voronoi=true", "observers.density_profile_bins=8",
                        "observers.msd=true", "observers.structure_factor=true",
-                       "observers.dynamic_structure_factor=true", "run.checkpoint_every=1"},
+                       "observers.dynamic_structure_factor=true", "observers.stress_profile_bins=4",
+                       "run.checkpoint_every=1"},
                       {{1}, {3}, {5}, {2, 2}});
 }
 

@@ -102,6 +102,22 @@ void StressProfileObserver::on_snapshot(const ParticleSnapshot& snap) {
   }
 }
 
+bool StressProfileObserver::save_progress(io::ByteSink& out) const {
+  // Checkpoint times are tally boundaries: on_tally has just moved the deposit into rows_.
+  out.put_vector(pending_.xx());
+  out.put_vector(pending_.yy());
+  out.put_vector(rows_);
+  for (double v : pending_.xx()) if (v != 0) return false;
+  for (double v : pending_.yy()) if (v != 0) return false;
+  return true;
+}
+
+void StressProfileObserver::restore_progress(io::ByteSource& in) {
+  (void)in.get_vector<double>();
+  (void)in.get_vector<double>();
+  in.get_vector(rows_);
+}
+
 void StressProfileObserver::save(ensemble::EnsembleData& out) const {
   out.append_row("stress_profile/blocks", rows_, {blocks, stride(bins_)},
                  "per block: tau0, 1, m sigma / tau0, m sigma^2 / tau0; per bin: m sigma^2 / "

@@ -43,6 +43,8 @@ class StressProfileObserver final : public Observer {
   void on_tally(double t_begin, double t_end, const Tally& tally) override;
   void on_snapshot(const ParticleSnapshot& snap) override;
   void save(ensemble::EnsembleData& out) const override;
+  bool save_progress(io::ByteSink& out) const override;
+  void restore_progress(io::ByteSource& in) override;
   void write(const ensemble::EnsembleData& data, int realizations, io::H5mdWriter& writer,
              nlohmann::json& summary) const override;
 
