@@ -726,11 +726,14 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   auto finished = [&](int k) { return combined.has(k); };
   // A stop: the checkpoint holds what is finished and each realization's latest state; the
   // partial output is not needed to resume and goes.
-  auto close_stopped = [&] {
+  // `close`: the writer is closed first; not in an MPI job's receiving thread (at_stop),
+  // where realization 0 may be writing a frame: there the file is only unlinked, and the
+  // job's end closes it.
+  auto close_stopped = [&](bool close) {
     if (ranks::root()) keeper.write();
     stop_signal::set_partial_output("");
     if (writer) {
-      writer.reset();
+      if (close) writer.reset();
       std::error_code ec;
       std::filesystem::remove(scene.output + ".tmp", ec);
       std::fprintf(stderr,
@@ -768,11 +771,11 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
           }
         },
         combined, [&] {
-          close_stopped();
+          close_stopped(false);
           ranks::abort_job(RunStopped(keeper.path()).what(), stop_signal::stopped_exit_code);
         });
   } catch (const StopAtSafePoint&) {
-    close_stopped();
+    close_stopped(true);
     throw RunStopped(keeper.path());
   } catch (...) {
     // A failure: what is finished survives in the checkpoint (when checkpoints are on).
