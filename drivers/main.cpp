@@ -207,6 +207,9 @@ int main(int argc, char** argv) {
   stop_signal::install();
   CLI::App app{"shaker: event-driven and soft-sphere simulations of vibrated quasi-2D granular layers"};
   app.require_subcommand(1);
+  app.footer("Exit status: 0 done, 1 failure, 2 bad input, 3 stopped by SIGTERM/SIGINT after "
+             "writing a checkpoint (continue with `shaker resume NAME.h5.ckpt`; docs/cluster.md, "
+             "\"Checkpoints\"), 128 + signal after a second signal.");
   app.set_version_flag("--version", "shaker 0.1.0");
 
   CommonFlags run_flags, bulk_flags, slit_flags;
@@ -231,6 +234,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     if (!root) return e.get_exit_code();
     const int rc = app.exit(e);
+    if (rc == 0) return rc;  // --help, --version: nothing was mistyped
     // A mistyped flag or subcommand: name the nearest one.
     const CLI::App* sub = nullptr;
     for (const CLI::App* s : app.get_subcommands()) sub = s;

@@ -270,6 +270,36 @@ TEST(Checkpoint, StudyStoppedBySigtermResumesWithoutRerunningARealization) {
   EXPECT_EQ(resumed, 1) << "the run in progress at the signal was resumed";
 }
 
+TEST(Checkpoint, RunKilledAtRandomPointsResumesFromItsLastCheckpoint) {
+  // SIGKILL (no chance to stop) at arbitrary moments of a child process: the last checkpoint
+  // written (atomically) continues the run, and the output equals the uninterrupted run's.
+  const fs::path out = scratch("killed.h5"), ref = scratch("killed_uninterrupted.h5");
+  const std::vector<std::string> run = {SHAKER_BINARY, "bulk", "--L", "20", "--N", "200",
+                                        "--equilibrate", "2", "--time", "40", "--quench-to",
+                                        "0.005", "--quiet", "--core-check", "off", "--set",
+                                        "run.checkpoint_every=0.5", "-o", out.string()};
+  fs::remove(out);
+  ASSERT_EQ(wait_status(spawn(run)), 0);
+  fs::rename(out, ref);
+  int resumed = 0;
+  for (int delay_ms : {0, 7, 23}) {
+    fs::remove(out);
+    const pid_t pid = spawn(run);
+    while (!fs::exists(out.string() + ".ckpt")) {
+      int status = 0;
+      ASSERT_EQ(::waitpid(pid, &status, WNOHANG), 0) << "ended before its first checkpoint";
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    ::kill(pid, SIGKILL);
+    if (wait_status(pid) == 0) continue;  // finished first: nothing to resume
+    ASSERT_EQ(wait_status(spawn({SHAKER_BINARY, "resume", out.string() + ".ckpt", "--quiet"})), 0);
+    EXPECT_EQ(h5cmp::compare_files(ref.string(), out.string()), "") << "killed after " << delay_ms << " ms";
+    ++resumed;
+  }
+  EXPECT_GT(resumed, 0);
+}
+
 TEST(Checkpoint, SecondSignalEndsAtOnceAndRemovesThePartialOutput) {
   const fs::path out = scratch("second_signal.h5");
   fs::remove(out);
