@@ -254,7 +254,10 @@ Checkpointer::Checkpointer(const Scene& scene, const RunOptions& options,
       io::ByteSource in(restored->finished, "checkpoint: finished realizations");
       combiner_.restore(in);
     }
-    // What is still in progress stays in the checkpoint until it is replaced.
+    // A realization submitted just before the last write may also have left its progress
+    // there: finished wins. What is still in progress stays in the checkpoint until replaced.
+    for (auto it = restored_.begin(); it != restored_.end();)
+      it = combiner_.has(it->first) ? restored_.erase(it) : std::next(it);
     progress_ = restored_;
   }
 }
