@@ -12,6 +12,7 @@
 #include "core/io/h5md_reader.hpp"
 #include "core/run/protocol.hpp"
 #include "core/run/ranks.hpp"
+#include "core/run/stop_signal.hpp"
 #include "core/scene/scene_schema.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "drivers/commands.hpp"
@@ -201,8 +202,14 @@ int main(int argc, char** argv) {
     return 1;
   }
   const bool root = ranks::root();
+  // SIGTERM / SIGINT: a checkpoint at the next safe point, then exit status 3 (a second
+  // signal: at once).
+  stop_signal::install();
   CLI::App app{"shaker: event-driven and soft-sphere simulations of vibrated quasi-2D granular layers"};
   app.require_subcommand(1);
+  app.footer("Exit status: 0 done, 1 failure, 2 bad input, 3 stopped by SIGTERM/SIGINT after "
+             "writing a checkpoint (continue with `shaker resume NAME.h5.ckpt`; docs/cluster.md, "
+             "\"Checkpoints\"), 128 + signal after a second signal.");
   app.set_version_flag("--version", "shaker 0.1.0");
 
   CommonFlags run_flags, bulk_flags, slit_flags;
@@ -227,6 +234,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     if (!root) return e.get_exit_code();
     const int rc = app.exit(e);
+    if (rc == 0) return rc;  // --help, --version: nothing was mistyped
     // A mistyped flag or subcommand: name the nearest one.
     const CLI::App* sub = nullptr;
     for (const CLI::App* s : app.get_subcommands()) sub = s;
@@ -275,6 +283,10 @@ int main(int argc, char** argv) {
       return execute(scene, f);
     }
     return shaker::run_commands(app);
+  } catch (const RunStopped& e) {
+    // A signal stopped the run at a safe point, after its checkpoint (docs/cluster.md).
+    if (root) std::fprintf(stderr, "shaker: %s\n", e.what());
+    return stop_signal::stopped_exit_code;
   } catch (const SceneError& e) {
     // Every rank fails alike (same input, or rank 0's outcome shared); rank 0 says why.
     if (root) std::fprintf(stderr, "shaker: error: %s\n", e.what());

@@ -10,10 +10,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
-#include <sstream>
 #include <map>
+#include <sstream>
 #include <stdexcept>
 
+#include "core/run/checkpoint.hpp"
 #include "core/run/ensemble_tasks.hpp"
 #include "core/run/protocol.hpp"
 #include "core/run/ranks.hpp"
@@ -678,12 +679,53 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
   return h;
 }
 
+namespace {
+
+/// One run of a study, with the study's checkpoint settings; resumed: continued from its
+/// checkpoint, or kept when its output is complete (core/run/checkpoint.hpp).
+/// A study run's scene with the study's checkpoint settings.
+Scene with_checkpoints(const Scene& run_scene, const StudyOptions& options) {
+  Scene scene = run_scene;
+  scene.checkpoint_every = options.checkpoint_every;
+  scene.checkpoint_wall = options.checkpoint_wall;
+  return scene;
+}
+
+void run_study_run(const StudyRun& r, const StudyOptions& options) {
+  const Scene scene = with_checkpoints(r.scene, options);
+  RunOptions ro;
+  ro.overwrite = true;
+  if (options.resume) {
+    const std::string ckpt = checkpoint_path(scene);
+    if (fs::exists(ckpt)) {
+      resume_run(ckpt, ro);
+      return;
+    }
+    if (fs::exists(scene.output)) {
+      if (!options.quiet && ranks::root())
+        std::fprintf(stderr, "shaker study: %s is complete, kept\n", scene.output.c_str());
+      return;
+    }
+  }
+  run_scene(scene, ro);
+}
+
+}  // namespace
+
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
   // In an MPI job the study's runs go together: all their realizations (or chains) spread
   // over the ranks at once, each rank's threads busy with whichever run's (run_scenes).
+  // Resumed: a run with a checkpoint continues alone, a complete one is kept, the others
+  // go together.
   auto run_all_together = [&] {
     std::vector<Scene> scenes;
-    for (const StudyRun& r : plan.runs) scenes.push_back(r.scene);
+    for (const StudyRun& r : plan.runs) {
+      const Scene scene = with_checkpoints(r.scene, options);
+      if (options.resume && (fs::exists(checkpoint_path(scene)) || fs::exists(scene.output)))
+        run_study_run(r, options);
+      else
+        scenes.push_back(scene);
+    }
     RunOptions ro;
     ro.overwrite = true;
     run_scenes(scenes, ro);
@@ -736,9 +778,7 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
         throw std::runtime_error("--analyze-only: run output '" + r.scene.output +
                                  "' is missing (run the study without --analyze-only first)");
     } else if (!together) {
-      RunOptions ro;
-      ro.overwrite = true;
-      run_scene(r.scene, ro);
+      run_study_run(r, options);
     }
     (r.role == "main" ? main : refs).push_back(r.scene.output);
   }
