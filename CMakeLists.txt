@@ -17,12 +17,28 @@ option(SHAKER_CUDA "Build the soft-sphere kernels for NVIDIA GPUs" OFF)
 # Ensembles across the ranks of an MPI job (docs/cluster.md): ON requires MPI, AUTO uses it
 # when found (Debian: libopenmpi-dev), OFF builds without; without MPI everything else is
 # the same and `mpirun shaker ...` is refused with a message.
+# ASan + UBSan over the whole build (scripts/sanitize.sh: its own build directory).
+option(SHAKER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# The scene-parser fuzz target alone (clang + libFuzzer; scripts/fuzz.sh). The normal build is
+# unaffected.
+option(SHAKER_FUZZ "Build only the libFuzzer target of the scene parser (clang)" OFF)
 set(SHAKER_MPI AUTO CACHE STRING "MPI ensembles: ON, OFF or AUTO (when MPI is found)")
 set_property(CACHE SHAKER_MPI PROPERTY STRINGS AUTO ON OFF)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(SHAKER_NATIVE)
   add_compile_options(-march=native)
+endif()
+if(SHAKER_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(SHAKER_FUZZ)
+  find_package(tomlplusplus REQUIRED)
+  add_subdirectory(fuzz)
+  return()
 endif()
 
 find_package(OpenMP REQUIRED COMPONENTS CXX)

@@ -4,7 +4,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <memory>
+#include <stdexcept>
 
 #include "core/study/studies.hpp"
 #include "drivers/commands.hpp"
@@ -31,6 +33,20 @@ std::function<int()> add_export_command(CLI::App& app) {
   sub->add_option("--scripts", f->scripts,
                   "Directory of shaker_export.py (default: found from the executable)");
   return [f]() {
+    // Refused here, before Python starts: a directory as the output, an existing output
+    // without --overwrite (the script checks the same).
+    static const std::map<std::string, std::string> ext = {
+        {"gsd", ".gsd"}, {"xyz", ".xyz"}, {"lammps-dump", ".dump"}};
+    const std::filesystem::path target =
+        f->out.empty() ? std::filesystem::path(f->file).replace_extension(ext.at(f->format))
+                       : std::filesystem::path(f->out);
+    std::error_code ec;
+    if (std::filesystem::is_directory(target, ec))
+      throw std::runtime_error("export output '" + target.string() +
+                               "' is a directory: give a file name with --out");
+    if (!f->overwrite && std::filesystem::exists(target, ec))
+      throw std::runtime_error("export output '" + target.string() +
+                               "' already exists; pass --overwrite to replace it");
     const std::string dir = f->scripts.empty() ? study::find_script_dir() : f->scripts;
     auto q = [](const std::string& s) {
       std::string r = "'";

@@ -5,11 +5,14 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <unistd.h>
 
 #include "core/io/h5md_reader.hpp"
+#include "core/io/h5md_writer.hpp"
+#include "core/run/input_checks.hpp"
 #include "core/run/protocol.hpp"
 #include "core/run/ranks.hpp"
 #include "core/scene/scene_schema.hpp"
@@ -32,14 +35,16 @@ struct CommonFlags {
   std::string out;
   bool overwrite = false, quiet = false, json = false;
   std::optional<std::int64_t> seed;
-  std::optional<int> threads, domains;
+  // 64-bit, so that the scene's range checks see the value as given (4294967298 is refused,
+  // not cut to 2).
+  std::optional<std::int64_t> threads, domains;
   std::optional<std::string> engine;
   std::optional<double> amplitude, quench_to, equilibrate, time, restitution, density,
       sample_interval, stiffness, dt, steps_per_contact, max_overlap, snapshot_every;
   std::optional<std::int64_t> n;
-  std::optional<int> realizations;
+  std::optional<std::int64_t> realizations;
   std::vector<double> snapshots;
-  int first_realization = 0;
+  std::int64_t first_realization = 0;
   std::string core_check = "load";
 
   void add_to(CLI::App& app) {
@@ -168,8 +173,14 @@ int execute(const Scene& scene, const CommonFlags& f) {
   opt.overwrite = f.overwrite;
   opt.progress = !f.quiet && isatty(STDERR_FILENO);
   opt.verbose = !f.quiet && !f.json;
-  if (f.domains) opt.domains = *f.domains;
-  opt.first_realization = f.first_realization;
+  // Range checks (core/run/input_checks.hpp) before the values are narrowed to int.
+  const std::int64_t domains = f.domains.value_or(1);
+  if (domains < 1 || domains > 4096)
+    throw SceneError("--domains = " + std::to_string(domains) + " is out of range: allowed [1, 4096]");
+  if (f.first_realization < 0 || f.first_realization > std::numeric_limits<int>::max())
+    (void)check_run_input(scene, f.first_realization, 1, 1);  // throws, naming the range
+  opt.domains = static_cast<int>(domains);
+  opt.first_realization = static_cast<int>(f.first_realization);
   opt.warnings = !f.quiet;
   opt.core_check = f.core_check == "off"      ? CoreCheck::off
                    : f.core_check == "limits" ? CoreCheck::limits
@@ -186,6 +197,12 @@ int execute(const Scene& scene, const CommonFlags& f) {
                      ? summary["temperature"]["mean"].get<double>() : 0.0);
   }
   return 0;
+}
+
+/// What became of a partial output when a run failed after opening it.
+std::string discarded_note() {
+  const std::string d = io::H5mdWriter::take_discarded();
+  return d.empty() ? std::string() : " (the partial output '" + d + "' was removed; no earlier output was touched)";
 }
 
 }  // namespace
@@ -248,11 +265,7 @@ int main(int argc, char** argv) {
         text = in.read_string("/parameters/scene_toml");
         source = scene_path + ":/parameters";
       } else {
-        std::ifstream file(scene_path);
-        if (!file) throw SceneError("cannot read scene file '" + scene_path + "'");
-        std::stringstream ss;
-        ss << file.rdbuf();
-        text = ss.str();
+        text = read_scene_file(scene_path);  // refuses a directory, an empty file
         source = scene_path;
       }
       const Scene scene = run_flags.with_frames(parse_scene(text, source, sets), text, source, sets);
@@ -277,10 +290,10 @@ int main(int argc, char** argv) {
     return shaker::run_commands(app);
   } catch (const SceneError& e) {
     // Every rank fails alike (same input, or rank 0's outcome shared); rank 0 says why.
-    if (root) std::fprintf(stderr, "shaker: error: %s\n", e.what());
+    if (root) std::fprintf(stderr, "shaker: error: %s%s\n", e.what(), discarded_note().c_str());
     return 2;
   } catch (const std::exception& e) {
-    if (root) std::fprintf(stderr, "shaker: error: %s\n", e.what());
+    if (root) std::fprintf(stderr, "shaker: error: %s%s\n", e.what(), discarded_note().c_str());
     return 1;
   }
 }

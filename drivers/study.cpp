@@ -13,7 +13,8 @@ std::function<int()> add_study_command(CLI::App& app) {
   struct Flags {
     std::string kind, budget = "small", out, python = "/usr/bin/python3", scripts;
     int threads = 1, ranks = 0;
-    bool json = false, quiet = false, no_figures = false, dry_run = false, analyze_only = false;
+    bool json = false, quiet = false, no_figures = false, dry_run = false, analyze_only = false,
+         overwrite = false;
   };
   auto f = std::make_shared<Flags>();
   CLI::App* sub =
@@ -32,6 +33,8 @@ std::function<int()> add_study_command(CLI::App& app) {
                   "mpirun the job's own rank count is used)")
       ->check(CLI::Range(1, 1 << 20));
   sub->add_option("--out,-o", f->out, "Output directory (runs/, figures/, *.json)")->required();
+  sub->add_flag("--overwrite", f->overwrite,
+                "Replace the runs of an existing, non-empty output directory");
   sub->add_flag("--json", f->json, "Print the headline numbers with errors as JSON on stdout");
   sub->add_flag("--quiet,-q", f->quiet, "No progress messages");
   sub->add_flag("--no-figures", f->no_figures, "Skip the plot scripts");
@@ -51,6 +54,8 @@ std::function<int()> add_study_command(CLI::App& app) {
                                                     study::parse_budget(f->budget), f->out,
                                                     f->threads, r);
     const bool root = ranks::root();
+    // Before any work: an earlier study's directory is never replaced without --overwrite.
+    if (!f->dry_run && !f->analyze_only) study::check_study_output(f->out, f->overwrite);
     if (root) std::cerr << study::describe_cost(plan) << std::flush;
     if (f->dry_run) return 0;
     study::StudyOptions o;
@@ -59,6 +64,7 @@ std::function<int()> add_study_command(CLI::App& app) {
     o.python = f->python;
     o.script_dir = f->scripts;
     o.analyze_only = f->analyze_only;
+    o.overwrite = f->overwrite;
     const nlohmann::json h = study::run_study(plan, o);
     if (!root) return 0;
     if (f->json)

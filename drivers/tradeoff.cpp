@@ -25,10 +25,13 @@ std::function<int()> add_tradeoff_command(CLI::App& app) {
   sub->add_option("--steps-per-contact", a->opt.steps_per_contact, "Steps per contact time")
       ->delimiter(',')->capture_default_str();
   sub->add_option("--out", a->opt.out_dir, "Output directory")->capture_default_str();
+  sub->add_flag("--overwrite", a->opt.overwrite,
+                "Replace the runs and tables of an existing, non-empty output directory");
   sub->add_flag("--json", a->json, "Print the result as JSON");
   sub->add_flag("--quiet,-q", a->quiet, "No progress messages");
   return [a]() {
     a->opt.verbose = !a->quiet;
+    tradeoff::check_options(a->opt);  // flags and the output directory, before any run
     const Scene scene = load_scene_file(a->scene, a->sets);
     const nlohmann::json out = tradeoff::run_tradeoff(scene, a->opt);
     if (a->json) std::cout << out.dump(2) << std::endl;

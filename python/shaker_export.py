@@ -118,8 +118,15 @@ def main(argv=None):
     if len(run.frames) == 0:
         sys.exit("shaker export: '%s' holds no frames (/particles/all/position)" % args.file)
     tmp = out + ".tmp"
-    {"gsd": export_gsd, "xyz": export_xyz, "lammps-dump": export_lammps_dump}[args.format](run, tmp)
-    os.replace(tmp, out)
+    try:
+        {"gsd": export_gsd, "xyz": export_xyz, "lammps-dump": export_lammps_dump}[args.format](run, tmp)
+        os.replace(tmp, out)
+    except BaseException as e:  # a failed write (full disk): no partial file, the old one intact
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        if isinstance(e, OSError):
+            sys.exit("shaker export: cannot write '%s': %s (nothing written; '%s' untouched)" % (tmp, e, out))
+        raise
     print("shaker export: %d frames of %d spheres -> %s" % (len(run.frames), run.frames.position.shape[1], out),
           file=sys.stderr)
     print(out)

@@ -7,6 +7,11 @@ pkgs=(build-essential cmake ninja-build pkg-config
       libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev voro++-dev nlohmann-json3-dev
       libopenmpi-dev openmpi-bin
       python3-h5py python3-matplotlib python3-numpy python3-scipy python3-mdanalysis python3-gsd)
+# Optional: `scripts/install-deps.sh --fuzz` adds what scripts/fuzz.sh needs (clang and
+# libFuzzer); the main build does not use them.
+if [ "${1:-}" = "--fuzz" ]; then
+  pkgs+=(clang-14 libfuzzer-14-dev)
+fi
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

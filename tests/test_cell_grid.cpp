@@ -99,3 +99,17 @@ TEST(CellGrid, RowAndColumnMatchIntegerDivision) {
       for (const std::uint32_t c : {q * nx - 1, q * nx, q * nx + 1}) check(c);
   }
 }
+
+// cx and cy of every cell index a 32-bit cell can hold, including those beyond INT_MAX (an
+// unset sentinel): the column is cell mod nx, computed without signed overflow (UBSan found
+// `int(cell) - cy * nx` overflowing there, issue 18).
+TEST(CellGrid, RowAndColumnOfLargeIndicesWithoutOverflow) {
+  for (double lx : {3.0, 7.0, 400.0}) {
+    CellGrid grid(lx, 5.0, 1.0, true, 1);
+    const auto nx = static_cast<std::uint32_t>(grid.nx());
+    for (std::uint32_t cell : {0u, 1u, nx - 1, nx, 2147483647u, 2147483648u, 4294967294u, 4294967295u}) {
+      EXPECT_EQ(static_cast<std::uint32_t>(grid.cy(cell)), cell / nx) << cell;
+      EXPECT_EQ(static_cast<std::uint32_t>(grid.cx(cell)), cell % nx) << cell;
+    }
+  }
+}

@@ -59,7 +59,11 @@ class CellGrid {
     __extension__ typedef unsigned __int128 u128;  // GCC/Clang; one mul instruction on x86-64
     return static_cast<int>((static_cast<u128>(cell) * row_magic_) >> 63);
   }
-  int cx(std::uint32_t cell) const { return static_cast<int>(cell) - cy(cell) * nx_; }
+  /// In unsigned arithmetic: the same value for every cell of the grid, and no signed
+  /// overflow (UBSan) for a cell index beyond INT_MAX such as an unset sentinel.
+  int cx(std::uint32_t cell) const {
+    return static_cast<int>(cell - static_cast<std::uint32_t>(cy(cell)) * static_cast<std::uint32_t>(nx_));
+  }
 
   /// Cell of a point inside the box (clamped, so a point on the far face is in the last cell).
   std::uint32_t locate(double x, double y) const {

@@ -24,6 +24,16 @@ inline void silence_errors() {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
 }
 
+/// Keeps HDF5 from closing, at process exit, identifiers that are still open. shaker closes
+/// every file it opens (RAII); what is left open at exit is a file whose close failed (a full
+/// disk, a failed write), and closing that one again inside HDF5's atexit shutdown crashed the
+/// process (SIGSEGV in H5F__close_cb) after the error had been reported. Effective only before
+/// the library initialises: shaker calls it from a static initialiser of the writer and reader.
+inline bool no_shutdown_at_exit() {
+  (void)H5dont_atexit();
+  return true;
+}
+
 /// The most specific message on the current HDF5 error stack (empty if none), then clears it.
 inline std::string error_detail() {
   std::string detail;
@@ -37,6 +47,16 @@ inline std::string error_detail() {
   };
   H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, walk, &detail);
   H5Eclear2(H5E_DEFAULT);
+  // A failed write or read of the file driver ("file write failed: time = ..., errno = 27,
+  // error message = 'File too large', buf = ...") becomes its system message alone, on one line.
+  const auto m = detail.find("error message = '");
+  if (m != std::string::npos) {
+    const auto from = m + 17, to = detail.find('\'', from);
+    const std::string what = detail.substr(0, detail.find(':'));
+    if (to != std::string::npos) detail = what + ": " + detail.substr(from, to - from);
+  }
+  for (char& c : detail)
+    if (c == '\n') c = ' ';
   return detail;
 }
 

@@ -9,6 +9,10 @@
 namespace shaker::io {
 
 namespace {
+[[maybe_unused]] const bool kNoShutdownAtExit = h5::no_shutdown_at_exit();
+}  // namespace
+
+namespace {
 
 using h5::Handle;
 

@@ -5,7 +5,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <exception>
 #include <functional>
+#include <mutex>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -24,6 +26,12 @@ namespace shaker::io {
 namespace {
 
 using h5::Handle;
+
+[[maybe_unused]] const bool kNoShutdownAtExit = h5::no_shutdown_at_exit();
+
+/// The last partial .tmp a failing writer removed (reported by the command line).
+std::mutex discarded_mutex;
+std::string discarded_path;
 
 constexpr hsize_t kTargetChunkElems = 4096;  // ~32 KiB of doubles per chunk
 constexpr hsize_t kMaxChunkRows = 1024;
@@ -448,9 +456,22 @@ H5mdWriter::H5mdWriter(std::string final_path, bool overwrite, std::string creat
   if (final_path_.empty()) throw std::invalid_argument("H5mdWriter: empty output path");
   h5::silence_errors();
   std::error_code ec;
+  if (std::filesystem::is_directory(final_path_, ec) ||
+      (!final_path_.empty() && final_path_.back() == '/'))
+    throw std::runtime_error("output '" + final_path_ +
+                             "' is a directory: give a file name (e.g. '" +
+                             (std::filesystem::path(final_path_) / "run.h5").lexically_normal().string() +
+                             "')");
   if (!overwrite_ && std::filesystem::exists(final_path_, ec))
     throw std::runtime_error("output file '" + final_path_ +
                              "' already exists; pass --overwrite to replace it");
+  {
+    const std::filesystem::path parent = std::filesystem::path(final_path_).parent_path();
+    if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
+      throw std::runtime_error("output file '" + final_path_ + "': the directory '" +
+                               parent.string() + "' does not exist");
+  }
+  uncaught_at_open_ = std::uncaught_exceptions();
 
   auto f = std::make_unique<File>();
   f->name = tmp_path();
@@ -550,8 +571,24 @@ void H5mdWriter::remove(const std::string& raw_path) {
 }
 
 H5mdWriter::~H5mdWriter() {
-  // Not finalized: close (flushing what HDF5 buffered) and leave the .tmp file for inspection.
-  if (file_) (void)file_->id.close();
+  if (!file_) return;
+  // Destroyed by an exception (the run failed after the output was opened): the partial file
+  // is removed, unless keep_partial(); otherwise (not finalized, no failure) it is closed,
+  // flushing what HDF5 buffered, and the .tmp file is left for inspection.
+  const bool failing = std::uncaught_exceptions() > uncaught_at_open_;
+  (void)file_->id.close();
+  if (failing && !keep_partial_) {
+    std::error_code ec;
+    if (std::filesystem::remove(tmp_path(), ec)) {
+      const std::lock_guard<std::mutex> lock(discarded_mutex);
+      discarded_path = tmp_path();
+    }
+  }
+}
+
+std::string H5mdWriter::take_discarded() {
+  const std::lock_guard<std::mutex> lock(discarded_mutex);
+  return std::exchange(discarded_path, std::string());
 }
 
 H5mdWriter::File& H5mdWriter::open_file(const char* op) {

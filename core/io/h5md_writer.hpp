@@ -48,8 +48,12 @@ class H5mdWriter {
   /// final_path exists and !overwrite. Never touches an existing final_path until finalize().
   H5mdWriter(std::string final_path, bool overwrite, std::string creator,
              std::string creator_version);
-  /// If not finalized: closes the file and leaves the .tmp file in place (partial data kept,
-  /// final_path untouched). Never throws.
+  /// Refuses up front (std::runtime_error naming the path) a final_path that is a directory or
+  /// whose directory does not exist.
+  /// Destructor, if not finalized: closes the file; when it runs because an exception
+  /// unwinds (a failure after the output was opened) it removes the partial .tmp file (see
+  /// take_discarded; keep_partial() keeps it), else it leaves the .tmp in place. final_path is
+  /// never touched. Never throws.
   /// Tag of the update constructor.
   struct Update {};
   /// Update mode (e.g. `shaker analyze` writing /analysis back): copies an existing, complete
@@ -132,6 +136,11 @@ class H5mdWriter {
   /// Any other call after finalize() throws std::logic_error.
   void finalize();
   bool finalized() const { return finalized_; }
+  /// Keep the .tmp file even when the writer is destroyed by an exception.
+  void keep_partial() { keep_partial_ = true; }
+  /// The path of the last partial .tmp a writer removed on failure ("" if none since the last
+  /// call), for the error message of the command line.
+  static std::string take_discarded();
   const std::string& path() const { return final_path_; }  ///< final path
   std::string tmp_path() const { return final_path_ + ".tmp"; }
 
@@ -140,6 +149,8 @@ class H5mdWriter {
   std::string final_path_;
   bool overwrite_;
   bool finalized_ = false;
+  bool keep_partial_ = false;
+  int uncaught_at_open_ = 0;  ///< std::uncaught_exceptions() when opened
   std::unique_ptr<File> file_;
   std::vector<double> scratch_;  // interleaving buffer for snapshots
 

@@ -20,6 +20,7 @@
 #include "core/io/h5md_writer.hpp"
 #include "core/observe/observer.hpp"
 #include "core/run/ensemble_tasks.hpp"
+#include "core/run/input_checks.hpp"
 #include "core/run/progress.hpp"
 #include "core/run/ranks.hpp"
 #include "core/run/resources.hpp"
@@ -430,7 +431,11 @@ void agree(const std::function<void()>& step_on_root) {
 
 nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
   const double t_start = now_seconds();
-  if (options.first_realization < 0) throw SceneError("first realization must be >= 0");
+  // Stream range, domains, time scales, memory (core/run/input_checks.hpp): before the output.
+  for (const std::string& w :
+       check_run_input(scene, options.first_realization, options.domains,
+                       std::max(1, std::min(scene.threads, scene.protocol.realizations))))
+    if (options.warnings && ranks::root()) std::fprintf(stderr, "shaker: warning: %s\n", w.c_str());
   // Open (and so check) the output before any work: an existing file is never overwritten
   // without --overwrite, and a failure late in a run must not cost the user their old data.
   // In an MPI job rank 0 alone writes it; the others only compute.

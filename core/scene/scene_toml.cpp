@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <numbers>
@@ -36,7 +37,11 @@ class FieldReader {
   double number(const std::string& key, double fallback) {
     const toml::node* n = find(key);
     if (!n) return fallback;
-    if (auto v = n->value<double>()) return *v;
+    if (auto v = n->value<double>()) {
+      if (!std::isfinite(*v))
+        throw SceneError("scene field '" + key + "' = " + fmt(*v) + " must be a finite number");
+      return *v;
+    }
     throw SceneError("scene field '" + key + "' must be a number");
   }
   std::optional<double> optional_number(const std::string& key) {
@@ -49,6 +54,9 @@ class FieldReader {
     if (auto v = n->value_exact<std::int64_t>()) return *v;
     if (auto d = n->value_exact<double>(); d && std::floor(*d) == *d && std::abs(*d) < 9e15)
       return static_cast<std::int64_t>(*d);
+    if (auto d = n->value_exact<double>())
+      throw SceneError("scene field '" + key + "' = " + fmt(*d) +
+                       " must be an integer (of at most 15 digits when written as a float)");
     throw SceneError("scene field '" + key + "' must be an integer");
   }
   bool boolean(const std::string& key, bool fallback) {
@@ -67,12 +75,18 @@ class FieldReader {
     const toml::node* n = find(key);
     if (!n) return {};
     std::vector<double> out;
-    if (auto v = n->value<double>()) return {*v};
+    if (auto v = n->value<double>()) {
+      if (!std::isfinite(*v))
+        throw SceneError("scene field '" + key + "' = " + fmt(*v) + ": allowed finite numbers");
+      return {*v};
+    }
     const toml::array* a = n->as_array();
     if (!a) throw SceneError("scene field '" + key + "' must be an array of numbers");
     for (const auto& e : *a) {
       auto v = e.value<double>();
       if (!v) throw SceneError("scene field '" + key + "' must be an array of numbers");
+      if (!std::isfinite(*v))
+        throw SceneError("scene field '" + key + "' holds " + fmt(*v) + ": allowed finite numbers");
       out.push_back(*v);
     }
     return out;
@@ -112,6 +126,17 @@ void require(bool ok, const std::string& key, double value, const std::string& a
   if (!ok)
     throw SceneError("scene field '" + key + "' = " + fmt(value) + " is out of range: allowed " +
                      allowed);
+}
+
+/// An integer field read in 64 bits and range-checked before it is narrowed to int, so that
+/// a value beyond 32 bits (4294967297) is refused instead of wrapping to a small one.
+int integer_in(FieldReader& in, const std::string& key, std::int64_t fallback, std::int64_t lo,
+               std::int64_t hi, const std::string& allowed) {
+  const std::int64_t v = in.integer(key, fallback);
+  if (v < lo || v > hi)
+    throw SceneError("scene field '" + key + "' = " + std::to_string(v) +
+                     " is out of range: allowed " + allowed);
+  return static_cast<int>(v);
 }
 
 /// `--set a.b=value`: the value is TOML (number, bool, array, quoted string); a bare word
@@ -177,8 +202,11 @@ Scene build(FieldReader& in) {
       throw SceneError("scene field 'geometry.L' is for a bulk box; a slit takes 'geometry.Lx' and 'geometry.Ly'");
     s.Lx = in.number("geometry.Lx", 20.0);
     s.Ly = in.number("geometry.Ly", 400.0);
-    require(s.Lx >= s.diameter && std::isfinite(s.Lx), "geometry.Lx", s.Lx,
-            ">= 1 diameter (wall separation)");
+    // At Lx = diameter a sphere touches both walls at once: its wall collisions follow each
+    // other at zero intervals and the run stalls at its start whatever collapse.tc is.
+    require(s.Lx >= 1.01 * s.diameter && std::isfinite(s.Lx), "geometry.Lx", s.Lx,
+            ">= 1.01 diameters (wall separation; at 1 diameter a sphere touches both walls and "
+            "its wall collisions never advance time)");
     require(s.Ly >= 3 * s.diameter && std::isfinite(s.Ly), "geometry.Ly", s.Ly,
             ">= 3 diameters (periodic direction)");
   }
@@ -256,15 +284,11 @@ Scene build(FieldReader& in) {
   for (double t : pr.snapshots)
     require(t >= 0 && t <= pr.time, "protocol.snapshots", t, "[0, protocol.time]");
   std::sort(pr.snapshots.begin(), pr.snapshots.end());
-  pr.realizations = static_cast<int>(in.integer("protocol.realizations", 1));
-  require(pr.realizations >= 1 && pr.realizations <= 1'000'000, "protocol.realizations",
-          pr.realizations, "[1, 1e6]");
+  pr.realizations = integer_in(in, "protocol.realizations", 1, 1, 1'000'000, "[1, 1e6]");
   pr.branch_interval = in.number("protocol.branch_interval", 0.0);
   require(pr.branch_interval >= 0 && pr.branch_interval <= 1e9, "protocol.branch_interval",
           pr.branch_interval, "[0, 1e9] tau0 (0 = every realization equilibrates on its own)");
-  pr.branch_chains = static_cast<int>(in.integer("protocol.branch_chains", 16));
-  require(pr.branch_chains >= 1 && pr.branch_chains <= 1'000'000, "protocol.branch_chains",
-          pr.branch_chains, "[1, 1e6]");
+  pr.branch_chains = integer_in(in, "protocol.branch_chains", 16, 1, 1'000'000, "[1, 1e6]");
 
   const auto seed = in.integer("run.seed", 1);
   require(seed >= 0, "run.seed", static_cast<double>(seed), ">= 0");
@@ -278,8 +302,7 @@ Scene build(FieldReader& in) {
     s.engine = EngineKind::soft_sphere;
   else
     throw SceneError("scene field 'run.engine' = '" + engine + "': allowed \"event-driven\" or \"soft\"");
-  s.threads = static_cast<int>(in.integer("run.threads", 1));
-  require(s.threads >= 1 && s.threads <= 1024, "run.threads", s.threads, "[1, 1024]");
+  s.threads = integer_in(in, "run.threads", 1, 1, 1024, "[1, 1024]");
 
   SoftParams& so = s.soft;
   const std::string spring = in.string("soft.spring", "linear");
@@ -306,9 +329,8 @@ Scene build(FieldReader& in) {
 
   Observers& ob = s.observers;
   ob.time_series = in.boolean("observers.time_series", true);
-  ob.density_profile_bins = static_cast<int>(in.integer("observers.density_profile_bins", 0));
-  require(ob.density_profile_bins >= 0 && ob.density_profile_bins <= 100000,
-          "observers.density_profile_bins", ob.density_profile_bins, "[0, 100000]");
+  ob.density_profile_bins =
+      integer_in(in, "observers.density_profile_bins", 0, 0, 100000, "[0, 100000]");
   ob.correlation_times = in.numbers("observers.correlation_times");
   std::sort(ob.correlation_times.begin(), ob.correlation_times.end());
   for (double t : ob.correlation_times)
@@ -333,9 +355,8 @@ Scene build(FieldReader& in) {
       in.number("observers.correlation_points_per_decade", 20.0);
   require(ob.correlation_points_per_decade >= 1 && ob.correlation_points_per_decade <= 1000,
           "observers.correlation_points_per_decade", ob.correlation_points_per_decade, "[1, 1000]");
-  ob.correlation_late_points = static_cast<int>(in.integer("observers.correlation_late_points", 0));
-  require(ob.correlation_late_points >= 0 && ob.correlation_late_points <= 1000,
-          "observers.correlation_late_points", ob.correlation_late_points, "[0, 1000]");
+  ob.correlation_late_points =
+      integer_in(in, "observers.correlation_late_points", 0, 0, 1000, "[0, 1000]");
   ob.correlation_window_fraction = in.number("observers.correlation_window_fraction", 0.1);
   require(ob.correlation_window_fraction >= 0 && ob.correlation_window_fraction <= 0.1,
           "observers.correlation_window_fraction", ob.correlation_window_fraction,
@@ -346,9 +367,8 @@ Scene build(FieldReader& in) {
   ob.correlation_window = in.number("observers.correlation_window", 0.0);
   require(ob.correlation_window >= 0 && ob.correlation_window <= pr.time,
           "observers.correlation_window", ob.correlation_window, "[0, protocol.time]");
-  ob.correlation_samples = static_cast<int>(in.integer("observers.correlation_samples", 1));
-  require(ob.correlation_samples >= 1 && ob.correlation_samples <= 10000,
-          "observers.correlation_samples", ob.correlation_samples, "[1, 10000]");
+  ob.correlation_samples =
+      integer_in(in, "observers.correlation_samples", 1, 1, 10000, "[1, 10000]");
   ob.correlation_wide_from = in.number("observers.correlation_wide_from", 4.0);
   require(ob.correlation_wide_from >= ob.correlation_dr && ob.correlation_wide_from <= 1e6,
           "observers.correlation_wide_from", ob.correlation_wide_from,
@@ -359,10 +379,8 @@ Scene build(FieldReader& in) {
   // The baseline is resolved here, so that the stored scene says what ran.
   const bool correlation_on = s.measures_correlation();
   ob.correlation_baseline_samples =
-      static_cast<int>(in.integer("observers.correlation_baseline_samples", -1));
-  require(ob.correlation_baseline_samples >= -1 && ob.correlation_baseline_samples <= 10000,
-          "observers.correlation_baseline_samples", ob.correlation_baseline_samples,
-          "[-1, 10000] (-1 = 8 for a quench, 0 otherwise)");
+      integer_in(in, "observers.correlation_baseline_samples", -1, -1, 10000,
+                 "[-1, 10000] (-1 = 8 for a quench, 0 otherwise)");
   if (ob.correlation_baseline_samples < 0)
     ob.correlation_baseline_samples = correlation_on && s.is_quench() ? 8 : 0;
   ob.correlation_baseline_window = in.number("observers.correlation_baseline_window", 0.0);
@@ -398,7 +416,7 @@ Scene build(FieldReader& in) {
               (!ob.dynamic_structure_factor || ob.dynamic_interval <= pr.time / 8),
           "observers.dynamic_interval",
           ob.dynamic_interval, "(0, protocol.time / 8] (at least 8 samples)");
-  ob.dynamic_shells = static_cast<int>(in.integer("observers.dynamic_shells", 3));
+  ob.dynamic_shells = integer_in(in, "observers.dynamic_shells", 3, 1, 400, "[1, 400]");
   // Up to 400 shells: c(k) over a useful k range in the large boxes (L = 200: k <= 0.4 is
   // about 100 shells); each costs a few complex products per sphere and sample.
   require(ob.dynamic_shells >= 1 && ob.dynamic_shells <= 400, "observers.dynamic_shells",
@@ -407,20 +425,19 @@ Scene build(FieldReader& in) {
   ob.msd_interval = in.number("observers.msd_interval", 0.5);
   require(ob.msd_interval > 0 && (!ob.msd || ob.msd_interval <= pr.time / 4), "observers.msd_interval",
           ob.msd_interval, "(0, protocol.time / 4] (at least 4 frames)");
-  ob.msd_particles = static_cast<int>(in.integer("observers.msd_particles", 10000));
-  require(ob.msd_particles >= 1, "observers.msd_particles", ob.msd_particles, ">= 1");
+  ob.msd_particles = integer_in(in, "observers.msd_particles", 10000, 1, 100'000'000, "[1, 1e8]");
   ob.collisions = in.boolean("observers.collisions", true);
   ob.voronoi = in.boolean("observers.voronoi", false);
-  ob.stress_profile_bins = static_cast<int>(in.integer("observers.stress_profile_bins", 0));
-  require(ob.stress_profile_bins >= 0 && ob.stress_profile_bins <= 100000,
-          "observers.stress_profile_bins", ob.stress_profile_bins, "[0, 100000] (0 = off)");
+  ob.stress_profile_bins = integer_in(in, "observers.stress_profile_bins", 0, 0, 100000,
+                                      "[0, 100000] (0 = off)");
   if (ob.stress_profile_bins > 0 && s.engine != EngineKind::event_driven)
     throw SceneError("scene field 'observers.stress_profile_bins' = " +
                      std::to_string(ob.stress_profile_bins) +
                      ": the stress profile needs run.engine = \"event-driven\" (the soft-sphere "
                      "engine has no collision impulses to deposit); allowed 0 with the soft engine");
   ob.stress_profile_interval = in.number("observers.stress_profile_interval", 0.5);
-  require(ob.stress_profile_interval > 0 && ob.stress_profile_interval <= pr.time,
+  require(ob.stress_profile_interval > 0 &&
+              (ob.stress_profile_bins == 0 || ob.stress_profile_interval <= pr.time),
           "observers.stress_profile_interval", ob.stress_profile_interval,
           "(0, protocol.time] tau0");
   if (s.geometry != Geometry::bulk && (ob.structure_factor || ob.dynamic_structure_factor))
@@ -483,12 +500,32 @@ std::vector<std::pair<std::string, SceneValue>> scene_parameters(const Scene& sc
   return out;
 }
 
-Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
+std::string read_scene_file(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw SceneError("scene '" + path + "' is a directory: give a scene file (TOML), e.g. " +
+                     "scenes/default.toml");
   std::ifstream in(path);
   if (!in) throw SceneError("cannot read scene file '" + path + "'");
   std::stringstream ss;
   ss << in.rdbuf();
-  return parse_scene(ss.str(), path, overrides);
+  if (in.bad()) throw SceneError("cannot read scene file '" + path + "'");
+  std::string text = ss.str();
+  // A file without a single key would silently run every default: refused.
+  toml::table root;
+  try {
+    root = toml::parse(text, path);
+  } catch (const toml::parse_error&) {
+    return text;  // parse_scene names the line and column
+  }
+  if (root.empty())
+    throw SceneError("scene file '" + path + "' is empty (no scene keys): it would run the "
+                     "default scene; give at least one key, e.g. [geometry] kind = \"bulk\"");
+  return text;
+}
+
+Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
+  return parse_scene(read_scene_file(path), path, overrides);
 }
 
 std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {

@@ -25,6 +25,9 @@ class SceneError : public std::runtime_error {
 /// words taken as strings) applied before validation, as from `--set`.
 Scene parse_scene(const std::string& toml_text, const std::string& source_name,
                   const std::vector<std::string>& overrides = {});
+/// The text of a scene file; SceneError for a directory, an unreadable file, or a file
+/// without any key (which would run the default scene).
+std::string read_scene_file(const std::string& path);
 Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides = {});
 
 /// Canonical TOML of a scene: parse_scene(scene_to_toml(s)) == s field by field.

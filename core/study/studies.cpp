@@ -669,6 +669,17 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
   return h;
 }
 
+void check_study_output(const std::string& dir, bool overwrite) {
+  std::error_code ec;
+  if (!fs::exists(dir, ec)) return;
+  if (!fs::is_directory(dir, ec))
+    throw std::runtime_error("study output '" + dir + "' exists and is not a directory");
+  if (overwrite || fs::is_empty(dir, ec)) return;
+  throw std::runtime_error("study output directory '" + dir +
+                           "' already exists and is not empty; pass --overwrite to replace its "
+                           "runs, or give another --out");
+}
+
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
   if (!ranks::root()) {
     // Another rank of an MPI job: its share of every run's realizations, nothing else.
@@ -680,6 +691,7 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
     }
     return nlohmann::json::object();
   }
+  if (!options.analyze_only) check_study_output(plan.out_dir, options.overwrite);
   const fs::path dir(plan.out_dir);
   fs::create_directories(dir / "runs");
   fs::create_directories(dir / "figures");
@@ -717,7 +729,7 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
                                  "' is missing (run the study without --analyze-only first)");
     } else {
       RunOptions ro;
-      ro.overwrite = true;
+      ro.overwrite = options.overwrite;  // the directory was checked: empty, new or --overwrite
       run_scene(r.scene, ro);
     }
     (r.role == "main" ? main : refs).push_back(r.scene.output);

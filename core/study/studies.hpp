@@ -80,9 +80,16 @@ struct StudyOptions {
   bool figures = true;
   bool quiet = false;
   bool analyze_only = false;  ///< run nothing; every run's output must exist already
+  /// Replace the runs of an existing output directory; without it a directory that exists and
+  /// is not empty is refused before any run (check_study_output).
+  bool overwrite = false;
   std::string python = "/usr/bin/python3";
   std::string script_dir;  ///< holds plot_study.py; empty: found from the executable
 };
+
+/// Throws std::runtime_error when `dir` exists and is not an empty directory (a file, or an
+/// earlier study's output) and !overwrite: no study replaces another one's runs silently.
+void check_study_output(const std::string& dir, bool overwrite);
 
 /// Runs the plan, analyses, draws the figures; returns the headline JSON (also written to
 /// DIR/headline.json). Throws std::runtime_error when a run, the analysis or a plot fails.

@@ -1,5 +1,6 @@
 #include "core/tradeoff/tradeoff.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +11,7 @@
 #include "core/engine/engine.hpp"
 #include "core/io/h5md_reader.hpp"
 #include "core/run/protocol.hpp"
+#include "core/scene/scene_toml.hpp"
 #include "core/soft/soft_engine.hpp"
 
 namespace shaker::tradeoff {
@@ -77,10 +79,40 @@ double binary_restitution(const Scene& scene, double v) {
   return (q.vx[1] - q.vx[0]) / v;
 }
 
+void check_options(const Options& opt) {
+  auto fmt = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", v);
+    return std::string(b);
+  };
+  if (opt.max_overlaps.empty()) throw SceneError("--overlaps: give at least one value in (0, 0.2] sigma");
+  for (double v : opt.max_overlaps)
+    if (!(v > 0 && v <= 0.2))
+      throw SceneError("--overlaps value " + fmt(v) +
+                       " is out of range: allowed (0, 0.2] sigma (soft.max_overlap)");
+  if (opt.steps_per_contact.empty())
+    throw SceneError("--steps-per-contact: give at least one value in [1, 1e6]");
+  for (double v : opt.steps_per_contact)
+    if (!(v >= 1 && v <= 1e6))
+      throw SceneError("--steps-per-contact value " + fmt(v) +
+                       " is out of range: allowed [1, 1e6] (soft.steps_per_contact)");
+  if (opt.out_dir.empty()) throw SceneError("--out: the output directory must not be empty");
+  std::error_code ec;
+  if (fs::exists(opt.out_dir, ec)) {
+    if (!fs::is_directory(opt.out_dir, ec))
+      throw std::runtime_error("tradeoff output '" + opt.out_dir + "' exists and is not a directory");
+    if (!opt.overwrite && !fs::is_empty(opt.out_dir, ec))
+      throw std::runtime_error("tradeoff output directory '" + opt.out_dir +
+                               "' already exists and is not empty; pass --overwrite to replace "
+                               "its runs and tables, or give another --out");
+  }
+}
+
 nlohmann::json run_tradeoff(const Scene& base, const Options& opt) {
+  check_options(opt);
   fs::create_directories(opt.out_dir);
   RunOptions ro;
-  ro.overwrite = opt.overwrite;
+  ro.overwrite = true;  // the directory was checked: new, empty or --overwrite
   Scene scene = base;
   if (scene.observers.density_profile_bins == 0) scene.observers.density_profile_bins = 20;
   scene.protocol.realizations = 1;
@@ -181,6 +213,14 @@ nlohmann::json run_tradeoff(const Scene& base, const Options& opt) {
                             (fs::path(opt.out_dir) / "tradeoff.json").string() + " > /dev/null 2>&1";
     out["plot"] = std::system(cmd.c_str()) == 0 ? (fs::path(opt.out_dir) / "tradeoff.png").string() : "";
   }
+  // A sweep in which no soft point ran measured nothing: an error, not a headline.
+  const auto ran = std::count_if(points.begin(), points.end(),
+                                 [](const nlohmann::json& p) { return p.contains("cost"); });
+  if (ran == 0 && !points.empty())
+    throw std::runtime_error("tradeoff: every one of the " + std::to_string(points.size()) +
+                             " soft points failed; the first: " +
+                             points.front()["failed"].get<std::string>() + " (details in " +
+                             (fs::path(opt.out_dir) / "tradeoff.json").string() + ")");
   return out;
 }
 

@@ -20,7 +20,9 @@ struct Options {
   std::vector<double> max_overlaps{0.001, 0.005, 0.01, 0.05};  ///< sigma
   std::vector<double> steps_per_contact{10, 25, 50, 100};
   std::string out_dir = "tradeoff";
-  bool overwrite = true;
+  /// Replace an existing, non-empty out_dir (the runs and tables of an earlier sweep);
+  /// without it such a directory is refused before any run.
+  bool overwrite = false;
   bool plot = true;        ///< draw tradeoff.png with python/plot_tradeoff.py
   bool verbose = false;
 };
@@ -29,7 +31,14 @@ struct Options {
 /// plates in reach) at relative speed v, integrated by the soft engine itself.
 double binary_restitution(const Scene& scene, double v);
 
-/// Runs the sweep; writes out_dir/tradeoff.{json,csv} (and .png); returns the JSON.
+/// Refuses (SceneError naming the flag, the value and the range) an empty or out-of-range
+/// --overlaps ((0, 0.2] sigma) or --steps-per-contact ([1, 1e6]) list, and (std::runtime_error)
+/// an existing non-empty out_dir without overwrite.
+void check_options(const Options& options);
+
+/// Runs the sweep; writes out_dir/tradeoff.{json,csv} (and .png); returns the JSON. After
+/// check_options. A point whose soft run fails is recorded with its reason ("failed"); when
+/// every point fails, throws std::runtime_error with the first reason (tradeoff.json is kept).
 nlohmann::json run_tradeoff(const Scene& scene, const Options& options);
 
 }  // namespace shaker::tradeoff
