@@ -27,6 +27,7 @@ std::function<int()> add_study_command(CLI::App& app) {
       ->check(CLI::IsMember({"tiny", "small", "medium", "paper"}))
       ->capture_default_str();
   sub->add_option("--threads", f->threads, "Threads (realizations run one per thread)")
+      ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   sub->add_option("--ranks", f->ranks,
                   "MPI ranks to plan for (with --dry-run: the cost on a cluster job; under "

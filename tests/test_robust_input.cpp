@@ -235,6 +235,12 @@ TEST(RobustInput, StudyTradeoffAndExportRefuseExistingOutput) {
   EXPECT_TRUE(contains(r.out, "--overlaps")) << r.out;
   EXPECT_TRUE(contains(r.out, "(0, 0.2]")) << r.out;
   EXPECT_FALSE(fs::exists(d / "t"));
+  // A sweep in which every soft point fails (one step per contact time: the stability guard)
+  // measured nothing: exit status 1 with the reason, not a headline.
+  r = shell("tradeoff " + scene + " --quiet --steps-per-contact 1 --overlaps 0.01 --set "
+            "protocol.time=0.5 --set protocol.equilibrate=0.5 --set 'protocol.snapshots=[0.0]' --out " + (d / "allfail").string());
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "every one of the 1 soft points failed")) << r.out;
 
   const fs::path run = scratch() / "frames.h5";
   r = shell("bulk --L 10 --time 1 --equilibrate 0 --quiet --overwrite -o " + run.string());
