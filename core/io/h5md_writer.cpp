@@ -465,12 +465,6 @@ H5mdWriter::H5mdWriter(std::string final_path, bool overwrite, std::string creat
   if (!overwrite_ && std::filesystem::exists(final_path_, ec))
     throw std::runtime_error("output file '" + final_path_ +
                              "' already exists; pass --overwrite to replace it");
-  {
-    const std::filesystem::path parent = std::filesystem::path(final_path_).parent_path();
-    if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
-      throw std::runtime_error("output file '" + final_path_ + "': the directory '" +
-                               parent.string() + "' does not exist");
-  }
   uncaught_at_open_ = std::uncaught_exceptions();
 
   auto f = std::make_unique<File>();

@@ -48,8 +48,7 @@ class H5mdWriter {
   /// final_path exists and !overwrite. Never touches an existing final_path until finalize().
   H5mdWriter(std::string final_path, bool overwrite, std::string creator,
              std::string creator_version);
-  /// Refuses up front (std::runtime_error naming the path) a final_path that is a directory or
-  /// whose directory does not exist.
+  /// Refuses up front (std::runtime_error naming the path) a final_path that is a directory.
   /// Destructor, if not finalized: closes the file; when it runs because an exception
   /// unwinds (a failure after the output was opened) it removes the partial .tmp file (see
   /// take_discarded; keep_partial() keeps it), else it leaves the .tmp in place. final_path is
