@@ -18,7 +18,7 @@ cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSHAKER_FUZZ=ON
 cmake --build "$dir" --target fuzz_scene
 corpus="$dir/corpus"
 mkdir -p "$corpus"
-cp scenes/*.toml "$corpus/"
+cp scenes/*.toml fuzz/regressions/*.toml "$corpus/"
 # The dictionary: every scene key, so that mutations reach deep fields quickly.
 build_dict() {
   sed -n 's/^ *{"\([a-z_]*\)\.\([a-z_]*\)".*/"\1"\n"\2"/p' core/scene/scene_schema.cpp | sort -u

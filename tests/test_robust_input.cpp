@@ -123,6 +123,20 @@ TEST(RobustInput, ParserRefusesIntegersBeyond32Bits) {
     }
   }
   EXPECT_EQ(parse_scene("", "t", {"protocol.realizations=1000000"}).protocol.realizations, 1000000);
+  // Found by the fuzz target (fuzz/regressions): a huge box wrapped the sphere count from the
+  // density; the box is capped by the cell grid's 32-bit index, the count at 1e8.
+  for (const auto& sets : std::vector<std::vector<std::string>>{
+           {"geometry.L=1e308"},
+           {"geometry.kind=\"slit\"", "geometry.Lx=1e300", "geometry.Ly=1e300", "particles.density=1e-300"},
+           {"geometry.L=40000", "particles.density=0.5"}}) {
+    try {
+      (void)parse_scene("", "t", sets);
+      ADD_FAILURE() << sets.front() << " accepted";
+    } catch (const SceneError& e) {
+      EXPECT_TRUE(contains(e.what(), "geometry.L") || contains(e.what(), "particles.density")) << e.what();
+      EXPECT_TRUE(contains(e.what(), "allowed")) << e.what();
+    }
+  }
 }
 
 TEST(RobustInput, StreamRangeAndMemoryChecks) {

@@ -99,6 +99,9 @@ MemoryEstimate estimate_memory(const Scene& s, int engines) {
   // About 0.8 KB per sphere in the event-driven engine at N = 80 000 (README, Performance),
   // a little more in the soft engine's lists; the snapshots and observers' copies of a frame.
   m.engines = e * n * (1024.0 + 160.0);
+  // The cell grid: a 16-byte row per cell of at least one diameter.
+  const double cells = e * 16.0 * std::floor(s.Lx / s.diameter) * std::floor(s.Ly / s.diameter);
+  m.engines += cells;
   // Per bin: T, T_z and a tally in each running realization, the per-realization rows of
   // T, T_z and the events kept for the ensemble, and the combined series.
   const double bins = s.protocol.sample_interval > 0 && s.observers.time_series
@@ -120,7 +123,11 @@ MemoryEstimate estimate_memory(const Scene& s, int engines) {
     }
     m.correlation = fine * 24.0 * (times + 2.0) * (e + 1.0);
   }
-  if (m.engines >= m.time_series && m.engines >= m.correlation) {
+  if (m.engines >= m.time_series && m.engines >= m.correlation && cells > 0.5 * m.engines) {
+    m.dominant_field = s.periodic_x() ? "geometry.L" : "geometry.Ly";
+    m.dominant_text = m.dominant_field + " = " + fmt(s.periodic_x() ? s.Lx : s.Ly) + " (" +
+                      gb(cells) + " of cell grid, 16 bytes per cell of one diameter)";
+  } else if (m.engines >= m.time_series && m.engines >= m.correlation) {
     m.dominant_field = "particles.N";
     m.dominant_text = "particles.N = " + fmt(n) + " (" + gb(m.engines) + " for " + fmt(e) +
                       " engine" + (e > 1 ? "s" : "") + " at about 1.2 KB per sphere)";
@@ -207,7 +214,10 @@ std::vector<std::string> check_run_input(const Scene& s, std::int64_t first, int
       throw SceneError("the run needs about " + gb(m.total()) + " of memory, more than the " +
                        gb(avail) + " available (MemAvailable and the cgroup's memory.max); most "
                        "of it from " + m.dominant_text + "; " +
-                       (m.dominant_field == "particles.N" ? "lower " : "raise ") +
+                       (m.dominant_field.rfind("particles.", 0) == 0 ||
+                                m.dominant_field.rfind("geometry.", 0) == 0
+                            ? "lower "
+                            : "raise ") +
                        m.dominant_field);
   }
   return warnings;

@@ -210,6 +210,10 @@ Scene build(FieldReader& in) {
     require(s.Ly >= 3 * s.diameter && std::isfinite(s.Ly), "geometry.Ly", s.Ly,
             ">= 3 diameters (periodic direction)");
   }
+  // The cell grid indexes its cells (at least one diameter wide) with 32 bits.
+  require(s.Lx * s.Ly <= 2e9 * s.diameter * s.diameter,
+          s.geometry == Geometry::bulk ? "geometry.L" : "geometry.Ly", s.geometry == Geometry::bulk ? s.Lx : s.Ly,
+          "a box of at most 2e9 square diameters (Lx Ly; the cell grid's 32-bit index)");
   s.Lz = in.number("geometry.Lz", 2.0);
   require(s.Lz > s.diameter && s.Lz <= 20 * s.diameter, "geometry.Lz", s.Lz,
           "(diameter, 20 diameters] (plate gap between inner surfaces)");
@@ -228,8 +232,13 @@ Scene build(FieldReader& in) {
     const double rho = in.number("particles.density", 0.5);
     require(rho > 0 && rho <= rho_max, "particles.density", rho,
             "(0, " + fmt(rho_max) + "] per sigma^2 (hexagonal close packing)");
-    s.N = static_cast<std::size_t>(std::llround(rho * s.Lx * s.Ly));
-    require(s.N >= 1, "particles.density", rho, "enough for at least one sphere in the box");
+    // The count in floating point first: a huge box (L = 1e308) must not wrap the integer
+    // (found by the parser fuzz target, scripts/fuzz.sh).
+    const double n = std::round(rho * s.Lx * s.Ly);
+    require(n >= 1, "particles.density", rho, "enough for at least one sphere in the box");
+    require(n <= 100'000'000, "particles.density", rho,
+            "at most 1e8 spheres in the box (particles.N's range); here " + fmt(n));
+    s.N = static_cast<std::size_t>(n);
   }
   require(s.density() <= rho_max * (1 + 1e-12), "particles.N", static_cast<double>(s.N),
           "at most " + fmt(std::floor(rho_max * s.area())) + " spheres in this box (close packing)");
