@@ -16,7 +16,8 @@ std::function<int()> add_study_command(CLI::App& app) {
     std::string kind, budget = "small", out, python = "/usr/bin/python3", scripts;
     int threads = 1, ranks = 0;
     double checkpoint_every = 0.0, checkpoint_wall = 0.0;
-    bool json = false, quiet = false, no_figures = false, dry_run = false, analyze_only = false;
+    bool json = false, quiet = false, no_figures = false, dry_run = false, analyze_only = false,
+         overwrite = false;
   };
   auto f = std::make_shared<Flags>();
   CLI::App* sub =
@@ -29,12 +30,15 @@ std::function<int()> add_study_command(CLI::App& app) {
       ->check(CLI::IsMember({"tiny", "small", "medium", "paper"}))
       ->capture_default_str();
   sub->add_option("--threads", f->threads, "Threads (realizations run one per thread)")
+      ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   sub->add_option("--ranks", f->ranks,
                   "MPI ranks to plan for (with --dry-run: the cost on a cluster job; under "
                   "mpirun the job's own rank count is used)")
       ->check(CLI::Range(1, 1 << 20));
   sub->add_option("--out,-o", f->out, "Output directory (runs/, figures/, *.json)")->required();
+  sub->add_flag("--overwrite", f->overwrite,
+                "Replace the runs of an existing, non-empty output directory");
   sub->add_flag("--json", f->json, "Print the headline numbers with errors as JSON on stdout");
   sub->add_flag("--quiet,-q", f->quiet, "No progress messages");
   sub->add_flag("--no-figures", f->no_figures, "Skip the plot scripts");
@@ -61,6 +65,7 @@ std::function<int()> add_study_command(CLI::App& app) {
                                  {"out", f->out},
                                  {"threads", f->threads},
                                  {"ranks", f->ranks},
+                                 {"overwrite", f->overwrite},
                                  {"checkpoint_every", f->checkpoint_every},
                                  {"checkpoint_wall", f->checkpoint_wall},
                                  {"json", f->json},
@@ -81,6 +86,10 @@ int run_study_with(const nlohmann::json& args, bool dry_run, bool analyze_only, 
       study::parse_budget(args.at("budget").get<std::string>()), out, args.at("threads").get<int>(), r);
   const bool root = ranks::root();
   const bool quiet = args.at("quiet").get<bool>();
+  // Before any work, on every rank: an earlier study's directory is never replaced without
+  // --overwrite (a resumed study continues its own).
+  if (!dry_run && !analyze_only && !resume)
+    study::check_study_output(out, args.value("overwrite", false));
   if (root && !(resume && quiet)) std::cerr << study::describe_cost(plan) << std::flush;
   if (dry_run) return 0;
   study::StudyOptions o;
@@ -92,6 +101,7 @@ int run_study_with(const nlohmann::json& args, bool dry_run, bool analyze_only, 
   o.checkpoint_every = args.at("checkpoint_every").get<double>();
   o.checkpoint_wall = args.at("checkpoint_wall").get<double>();
   o.resume = resume;
+  o.overwrite = true;  // the directory was checked above (or is this study's own, resumed)
   if (root && !analyze_only && !resume) {
     // What `shaker resume DIR` needs to continue this study after a stop.
     std::filesystem::create_directories(out);

@@ -23,6 +23,7 @@
 #include "core/observe/observer.hpp"
 #include "core/run/checkpoint.hpp"
 #include "core/run/ensemble_tasks.hpp"
+#include "core/run/input_checks.hpp"
 #include "core/run/progress.hpp"
 #include "core/run/ranks.hpp"
 #include "core/run/resources.hpp"
@@ -733,8 +734,13 @@ nlohmann::json run_scene(const Scene& scene, const RunOptions& options) {
 
 std::vector<nlohmann::json> run_scenes(const std::vector<Scene>& scenes, const RunOptions& options) {
   const double t_start = now_seconds();
-  if (options.first_realization < 0) throw SceneError("first realization must be >= 0");
   if (scenes.empty()) return {};
+  // Stream range, domains, time scales, memory (core/run/input_checks.hpp): before any output.
+  for (const Scene& scene : scenes)
+    for (const std::string& w :
+         check_run_input(scene, options.first_realization, options.domains,
+                         std::max(1, std::min(scene.threads, scene.protocol.realizations))))
+      if (options.warnings && ranks::root()) std::fprintf(stderr, "shaker: warning: %s\n", w.c_str());
   const bool pooled = scenes.size() > 1;
   std::vector<std::unique_ptr<PreparedRun>> runs;
   for (const Scene& scene : scenes) {

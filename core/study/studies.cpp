@@ -679,6 +679,17 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
   return h;
 }
 
+void check_study_output(const std::string& dir, bool overwrite) {
+  std::error_code ec;
+  if (!fs::exists(dir, ec)) return;
+  if (!fs::is_directory(dir, ec))
+    throw std::runtime_error("study output '" + dir + "' exists and is not a directory");
+  if (overwrite || fs::is_empty(dir, ec)) return;
+  throw std::runtime_error("study output directory '" + dir +
+                           "' already exists and is not empty; pass --overwrite to replace its "
+                           "runs, or give another --out");
+}
+
 namespace {
 
 /// One run of a study, with the study's checkpoint settings; resumed: continued from its
@@ -735,6 +746,7 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
     if (!options.analyze_only) run_all_together();
     return nlohmann::json::object();
   }
+  if (!options.analyze_only && !options.resume) check_study_output(plan.out_dir, options.overwrite);
   const fs::path dir(plan.out_dir);
   fs::create_directories(dir / "runs");
   fs::create_directories(dir / "figures");
