@@ -92,6 +92,7 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   target_events_ = max_target_events_;
   clocks_.resize(threads_ + 1);  // the team's threads, then the solo mode's
   solo_hold_ = options.solo_hold_s;
+  probe_after_ = options.solo_hold_s;
   if (options.start_solo && threads_ > 1) {
     solo_ = true;
     solo_until_ = inf;
@@ -219,8 +220,14 @@ void ParallelEventDrivenEngine::judge_mode(bool solo) {
   } else if (efficiency >= 0.75) {
     // The threads execute events most of the time: they have their cores.
     solo_hold_ = options_.solo_hold_s;
-  } else if (constexpr double stale = 30.0; solo_rate_ < 0 || now - solo_rate_at_ > stale) {
-    solo_ = true;  // see what one thread gets, for one spell
+    probe_after_ = options_.solo_hold_s;
+  } else if (solo_rate_ < 0 || now - solo_rate_at_ > probe_after_) {
+    // See what one thread gets now, for one spell. While the threads keep executing events
+    // less than 3/4 of the time, one thread's rate is measured again after 2, 4, ... 32 s
+    // (solo_hold_s doubling): a single probe in a noisy second must not keep the threads on
+    // for good when the load changes.
+    if (solo_rate_ >= 0) probe_after_ = std::min(2 * probe_after_, 16 * options_.solo_hold_s);
+    solo_ = true;
     solo_until_ = now;
   } else if (rate < solo_rate_) {
     // One thread alone did better: the cores are shared. Hold on to it, longer each time.

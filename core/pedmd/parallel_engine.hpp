@@ -49,7 +49,9 @@ struct ParallelOptions {
   /// of their time executing events and get fewer events done per second than one thread
   /// alone did, run every strip on the calling thread for a while (the same strips, so the
   /// same events and results: only the speed changes), then try the threads again; the hold
-  /// doubles from `solo_hold_s` while the threads keep losing, up to 16 times that.
+  /// doubles from `solo_hold_s` while the threads keep losing, up to 16 times that; while they
+  /// keep winning with less than 3/4, one thread's rate is measured again after a time that
+  /// doubles the same way.
   bool adaptive = true;
   double solo_hold_s = 2.0;
   bool start_solo = false;  ///< tests: every strip on the calling thread from the start, for good
@@ -182,6 +184,7 @@ class ParallelEventDrivenEngine final : public Engine {
   double window_clock_ = 0;  ///< wall clock at the end of the last window (or the loop's start)
   double spell_wall_ = 0, spell_cpu_ = 0, solo_rate_ = -1, solo_rate_at_ = 0, solo_until_ = 0,
          solo_hold_ = 0;
+  double probe_after_ = 0;  ///< seconds after a one-thread measurement that it is taken again
   std::uint64_t events_done_ = 0, spell_events_ = 0;  ///< events of all windows so far
   std::uint64_t windows_judged_ = 0;
   double solo_s_ = 0;
