@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "core/observe/correlation_grid.hpp"
 #include "core/study/quench_plan.hpp"
 #include "core/study/studies.hpp"
 
@@ -84,6 +85,14 @@ TEST(Studies, PlanAndCostEstimate) {
               int(std::find(amplitudes, amplitudes + 3, r.scene.driving.amplitude) - amplitudes),
               int(std::find(amplitudes, amplitudes + 3, r.scene.amplitude_at(0.0)) - amplitudes)))
         EXPECT_GE(r.expected_significance, 9.9) << r.name;
+      else {
+        // Type II: the cooled layer watched long after a front would have left, h(r, t) at
+        // log-spaced late times up to the end.
+        EXPECT_GE(r.scene.protocol.time, 18.0) << r.name;
+        const auto grid = shaker::observe::plan_correlation(r.scene);
+        EXPECT_NEAR(grid.times.back(), r.scene.protocol.time, 1e-9) << r.name;
+        EXPECT_GT(grid.times.back(), grid.t_exit) << r.name;
+      }
     }
     if (r.purpose == "relaxation") {
       ++relax;

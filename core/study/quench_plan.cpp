@@ -107,7 +107,8 @@ std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, do
          "protocol.realizations=" + std::to_string(K),
          "protocol.branch_interval=" + num(p.branch_interval),
          "protocol.branch_chains=" + std::to_string(b.chains),
-         "observers.correlation_grid=\"fronts\""});
+         "observers.correlation_grid=\"fronts\"",
+         "observers.correlation_late_points=" + std::to_string(p.late_points)});
   };
   for (const auto& [from, to] : pairs) {
     FrontRunPlan p;
@@ -132,6 +133,10 @@ std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, do
     // the output).
     p.branch_interval = branch_interval(from);
     p.time = b.tail * observe::front_exit_time(probe);
+    if (!is_type_one(from, to)) {
+      p.time = std::max(p.time, b.type_two_watch * temperature_relaxation[from][to]);
+      p.late_points = b.type_two_late_points;
+    }
     // cost(K) = chains x equilibration + K x (branch interval + production + snapshots)
     // for K >= chains.
     const double c0 = estimate_cpu_seconds(scene_of(p, b.chains)),

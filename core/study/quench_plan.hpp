@@ -36,6 +36,10 @@ struct FrontBudget {
   int k_min = 8, k_max = 4000;   ///< realizations per fronts run
   int k_type_two = 0;            ///< realizations of a type II fronts run (0: k_min)
   double tail = 1.1;             ///< production = tail x the front's exit time
+  /// A type II run watches the cooled layer for this many 1/e times of its temperature: its
+  /// change of h (clustering at the box scale) grows long after a front would have left.
+  double type_two_watch = 15.0;
+  int type_two_late_points = 16;  ///< log-spaced h(r, t) times beyond the front's exit time
   /// Twice the box for a heating quench whose front would leave before T has relaxed.
   bool grow_for_heating = true;
 };
@@ -46,6 +50,7 @@ struct FrontRunPlan {
   int realizations = 0;
   double time = 0.0;             ///< production (tau0)
   double branch_interval = 0.0;  ///< tau0 between branch points of a chain
+  int late_points = 0;           ///< h(r, t) times after the front's exit (type II)
   double expected_significance = 0.0;  ///< at r = L/4 with these realizations
   double cpu_seconds = 0.0;      ///< estimated thread-seconds
 };

@@ -321,6 +321,7 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
                "protocol.branch_interval=" + num(f.branch_interval),
                "protocol.branch_chains=" + std::to_string(fb.chains),
                "observers.correlation_grid=\"fronts\"",
+               "observers.correlation_late_points=" + std::to_string(f.late_points),
                // Two snapshots per time bin: the second, up to 0.05 t later, is partly
                // decorrelated and costs far less than a realization.
                "observers.correlation_samples=" + std::to_string(budget == Budget::tiny ? 1 : 2)});
