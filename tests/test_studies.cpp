@@ -81,11 +81,11 @@ TEST(Studies, PlanAndCostEstimate) {
       (r.scene.N == 5000u ? small : large) += r.scene.N == 5000u || r.scene.N == 80000u;
       EXPECT_GT(r.scene.protocol.branch_interval, 0.0) << r.name;
       EXPECT_EQ(r.scene.observers.correlation_grid, shaker::CorrelationGrid::fronts) << r.name;
-      if (shaker::study::is_type_one(
+      // Every quench, strong coolings too, gets the realizations its front needs.
+      EXPECT_GE(r.expected_significance, 9.9) << r.name;
+      if (!shaker::study::is_type_one(
               int(std::find(amplitudes, amplitudes + 3, r.scene.driving.amplitude) - amplitudes),
-              int(std::find(amplitudes, amplitudes + 3, r.scene.amplitude_at(0.0)) - amplitudes)))
-        EXPECT_GE(r.expected_significance, 9.9) << r.name;
-      else {
+              int(std::find(amplitudes, amplitudes + 3, r.scene.amplitude_at(0.0)) - amplitudes))) {
         // Type II: the cooled layer watched long after a front would have left, h(r, t) at
         // log-spaced late times up to the end.
         EXPECT_GE(r.scene.protocol.time, 18.0) << r.name;
@@ -99,6 +99,9 @@ TEST(Studies, PlanAndCostEstimate) {
       EXPECT_EQ(r.scene.N, 80000u);
     }
   }
+  for (const auto& r : plan_study(StudyKind::bulk_quench, Budget::medium, "/tmp/x", 1).runs)
+    if (r.purpose == "fronts")  // the strong coolings from A3 at 7 (z_target_type_two)
+      EXPECT_GE(r.expected_significance, r.name.find("fronts_A3") == 0 ? 6.9 : 9.9) << r.name;
   EXPECT_EQ(small, 6);
   EXPECT_EQ(large, 6);
   EXPECT_EQ(relax, 6);

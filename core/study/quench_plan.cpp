@@ -18,13 +18,15 @@ namespace {
 /// observers.correlation_grid=fronts --set protocol.branch_interval=10 --realizations 400`):
 /// A1 -> A3 11.6 / 20, A2 -> A3 10.9 / 20 at r_E ~ 22; the medium study (two snapshots per
 /// time bin): A1 -> A2 12.7 / sqrt(1583) at r_E = 24.6, A2 -> A1 10.0 / sqrt(1583) at 26,
-/// A2 -> A3 7.6 / sqrt(189) at 23; the strong coolings from A3 develop box-scale density
-/// changes rather than a front (type II, a guess).
+/// A2 -> A3 7.6 / sqrt(189) at 23; the strong coolings from A3 (400 realizations, the medium
+/// plan's scene): A3 -> A1 7.2 / 20 at r_E = 25.3, A3 -> A2 7.0 / 20 at 24.7, a minimum that
+/// runs out like A2 -> A1's (48 realizations, the earlier plan for them, found it at 1 and 3
+/// of 29 times).
 constexpr double significance_per_realization[3][3] = {
     // to:  A1     A2     A3
     {0.0, 0.32, 0.58},   // from A1
     {0.25, 0.0, 0.55},   // from A2
-    {0.30, 0.30, 0.0}};  // from A3
+    {0.36, 0.35, 0.0}};  // from A3
 
 /// The temperature's 1/e time after each quench at L = 100 (relaxation_time_from_data of the
 /// medium study's relaxation runs, `shaker study bulk-quench --budget medium`): a heating
@@ -75,12 +77,18 @@ double estimate_cpu_seconds(const Scene& s) {
   const double n = static_cast<double>(s.N);
   const double a_i = s.driving.amplitude, a_f = s.amplitude_at(0.0);
   const double rate_i = events_per_sphere_time(a_i), rate_f = events_per_sphere_time(a_f);
-  // A heating quench reaches the final rates within the first relaxation time; a cooling one
-  // slows down over the whole window.
-  const double rate_production = a_f >= a_i ? rate_f : 0.5 * (rate_i + rate_f);
   const Protocol& p = s.protocol;
   const double K = p.realizations;
-  double events = K * n * p.time * rate_production;
+  // A heating quench reaches the final rates within the first relaxation time. After a
+  // cooling one the rate falls as the collision rate does in Haff's law, rate_i / (1 + t/t0)
+  // (T ~ (1 + t/t0)^-2), towards rate_f: its integral is rate_f t + (rate_i - rate_f) t0
+  // ln(1 + t/t0), with t0 the initial state's relaxation time.
+  double per_sphere = rate_f * p.time;
+  if (a_f < a_i) {
+    const double t0 = estimate_steady_state(s, a_i).relaxation_time(s.restitution.pair);
+    per_sphere += (rate_i - rate_f) * t0 * std::log1p(p.time / t0);
+  }
+  double events = K * n * per_sphere;
   if (p.branch_interval > 0) {
     const double chains = std::min(p.realizations, p.branch_chains);
     events += chains * n * p.equilibrate * rate_i + K * n * p.branch_interval * rate_i;
@@ -150,21 +158,17 @@ std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, do
   for (std::size_t i = 0; i < plans.size(); ++i) {
     FrontRunPlan& p = plans[i];
     base += fixed[i];
-    if (!is_type_one(p.from, p.to)) {
-      p.realizations = b.k_type_two > 0 ? b.k_type_two : b.k_min;
-      base += p.realizations * per_realization[i];
-      continue;
-    }
     const double z1 = front_significance_per_realization(p.from, p.to, p.L);
-    p.realizations = static_cast<int>(std::ceil(std::pow(b.z_target / z1, 2)));
+    const double z = !is_type_one(p.from, p.to) && b.z_target_type_two > 0 ? b.z_target_type_two
+                                                                           : b.z_target;
+    p.realizations = static_cast<int>(std::ceil(std::pow(z / z1, 2)));
     p.realizations = std::clamp(p.realizations, b.k_min, b.k_max);
     need += p.realizations * per_realization[i];
   }
   const double scale = need > 0 ? std::min(1.0, std::max(0.0, b.cpu_seconds - base) / need) : 1.0;
   for (std::size_t i = 0; i < plans.size(); ++i) {
     FrontRunPlan& p = plans[i];
-    if (is_type_one(p.from, p.to))
-      p.realizations = std::max(b.k_min, static_cast<int>(std::floor(scale * p.realizations)));
+    p.realizations = std::max(b.k_min, static_cast<int>(std::floor(scale * p.realizations)));
     p.expected_significance =
         front_significance_per_realization(p.from, p.to, p.L) * std::sqrt(double(p.realizations));
     p.cpu_seconds = fixed[i] + p.realizations * per_realization[i];

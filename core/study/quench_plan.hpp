@@ -33,8 +33,8 @@ struct FrontBudget {
   int chains = 16;
   double cpu_seconds = 0.0;      ///< simulation budget of the fronts runs (thread-seconds)
   double z_target = 8.0;         ///< aimed significance at r = L/4
+  double z_target_type_two = 0;  ///< the same for the strong coolings from A3 (0: z_target)
   int k_min = 8, k_max = 4000;   ///< realizations per fronts run
-  int k_type_two = 0;            ///< realizations of a type II fronts run (0: k_min)
   double tail = 1.1;             ///< production = tail x the front's exit time
   /// A type II run watches the cooled layer for this many 1/e times of its temperature: its
   /// change of h (clustering at the box scale) grows long after a front would have left.

@@ -116,19 +116,21 @@ std::vector<FrontBudget> front_budgets(Budget b) {
   switch (b) {
     case Budget::tiny:
       return {{.L = 20, .chain_equilibrate = 8, .chains = 2, .cpu_seconds = 3, .z_target = 8,
-               .k_min = 2, .k_max = 8, .k_type_two = 2}};
+               .k_min = 2, .k_max = 8}};
     case Budget::small:
       return {{.L = 40, .chain_equilibrate = 50, .chains = 8, .cpu_seconds = 150, .z_target = 8,
-               .k_min = 16, .k_max = 2000, .k_type_two = 16}};
+               .k_min = 16, .k_max = 2000}};
     case Budget::medium:
-      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 3600,
-               .z_target = 10, .k_min = 32, .k_max = 4000, .k_type_two = 48}};
+      // The strong coolings' fronts at z = 7 (found at 13 of 45 times with 400 realizations at
+      // z ~ 7): the whole study stays within half an hour here.
+      return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 4700,
+               .z_target = 10, .z_target_type_two = 7, .k_min = 32, .k_max = 4000}};
     case Budget::paper:
       return {{.L = 100, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 4000,
-               .z_target = 10, .k_min = 64, .k_max = 8000, .k_type_two = 128,
+               .z_target = 10, .k_min = 64, .k_max = 8000,
                .grow_for_heating = false},
-              {.L = 400, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 60000,
-               .z_target = 10, .k_min = 16, .k_max = 2000, .k_type_two = 16,
+              {.L = 400, .chain_equilibrate = 200, .chains = 16, .cpu_seconds = 90000,
+               .z_target = 10, .k_min = 16, .k_max = 2000,
                .grow_for_heating = false}};
       // (both boxes at their own size: L = 400 holds the long regime of every heating front)
   }
