@@ -18,8 +18,9 @@
 
 namespace shaker::study {
 
-/// Type I protocols: the heating quenches and the moderate cooling A2 -> A1, whose fronts the
-/// study measures; type II: the strong coolings from A3 (clustering, no clean front).
+/// Type I protocols: the heating quenches and the moderate cooling A2 -> A1; type II: the strong
+/// coolings from A3, whose front leaves within a few tau0 and whose cooled layer then clusters
+/// (their runs watch on to late times).
 bool is_type_one(int from, int to);
 
 /// Expected significance of the front's extremum at r = L/4 for ONE realization of the
