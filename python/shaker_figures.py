@@ -361,11 +361,13 @@ def collapse(runs, stem):
                 ax.legend(fontsize=6)
             else:  # a legend of a dozen times hides the curves: the colour scale in words
                 ax.text(0.98, 0.04, "%d times, t = %.3g (dark) … %.3g τ0 (light)" % (nt, ts[0], ts[-1]),
-                        transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="0.25")
+                        transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="0.25",
+                        bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1.5), zorder=5)
             front = r.analysis.get("correlation", {}).get("front")
             if front:
                 ax.text(0.98, 0.96, "front: %s of Δh" % front, transform=ax.transAxes, ha="right",
-                        va="top", fontsize=7, color="0.25")
+                        va="top", fontsize=7, color="0.25",
+                        bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1.5), zorder=5)
         else:
             note(ax, "no significant extremum of h beyond 5σ\nin this run: nothing to rescale\n(more realizations or a larger box)")
         ax.axhline(0, color="0.5", lw=0.5)
