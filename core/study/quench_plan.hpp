@@ -18,8 +18,9 @@
 
 namespace shaker::study {
 
-/// Type I protocols: the heating quenches and the moderate cooling A2 -> A1, whose fronts the
-/// study measures; type II: the strong coolings from A3 (clustering, no clean front).
+/// Type I protocols: the heating quenches and the moderate cooling A2 -> A1; type II: the strong
+/// coolings from A3, whose front leaves within a few tau0 and whose cooled layer then clusters
+/// (their runs watch on to late times).
 bool is_type_one(int from, int to);
 
 /// Expected significance of the front's extremum at r = L/4 for ONE realization of the
@@ -33,9 +34,13 @@ struct FrontBudget {
   int chains = 16;
   double cpu_seconds = 0.0;      ///< simulation budget of the fronts runs (thread-seconds)
   double z_target = 8.0;         ///< aimed significance at r = L/4
+  double z_target_type_two = 0;  ///< the same for the strong coolings from A3 (0: z_target)
   int k_min = 8, k_max = 4000;   ///< realizations per fronts run
-  int k_type_two = 0;            ///< realizations of a type II fronts run (0: k_min)
   double tail = 1.1;             ///< production = tail x the front's exit time
+  /// A type II run watches the cooled layer for this many 1/e times of its temperature: its
+  /// change of h (clustering at the box scale) grows long after a front would have left.
+  double type_two_watch = 15.0;
+  int type_two_late_points = 16;  ///< log-spaced h(r, t) times beyond the front's exit time
   /// Twice the box for a heating quench whose front would leave before T has relaxed.
   bool grow_for_heating = true;
 };
@@ -46,6 +51,7 @@ struct FrontRunPlan {
   int realizations = 0;
   double time = 0.0;             ///< production (tau0)
   double branch_interval = 0.0;  ///< tau0 between branch points of a chain
+  int late_points = 0;           ///< h(r, t) times after the front's exit (type II)
   double expected_significance = 0.0;  ///< at r = L/4 with these realizations
   double cpu_seconds = 0.0;      ///< estimated thread-seconds
 };
