@@ -80,6 +80,23 @@ std::vector<std::string> read_strings(hid_t obj, bool is_attr, hid_t ftype, hsiz
   return out;
 }
 
+/// The numbers of attribute `name` of object `p` in `file`, read as `mem_type` (T).
+template <class T>
+std::vector<T> read_numeric_attribute(hid_t file, const std::string& file_name, const std::string& p,
+                                      const std::string& name, hid_t mem_type, const char* what) {
+  const std::string where = attr_path(p, name);
+  Handle a = h5::attr_handle(
+      H5Aopen_by_name(file, p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), file_name, where,
+      "cannot open attribute");
+  Handle space = h5::space_handle(H5Aget_space(a.get()), file_name, where, "cannot get space of");
+  const hsize_t n = extent(space.get(), file_name, where, nullptr);
+  std::vector<T> out(n);
+  if (n > 0)
+    h5::check(H5Aread(a.get(), mem_type, out.data()), file_name, where,
+              std::string("cannot read attribute as ") + what);
+  return out;
+}
+
 }  // namespace
 
 struct H5mdReader::File {
@@ -180,34 +197,14 @@ std::string H5mdReader::read_string_attribute(const std::string& object_path,
 
 std::vector<std::int64_t> H5mdReader::read_ints_attribute(const std::string& object_path,
                                                           const std::string& name) const {
-  const std::string p = resolve(object_path);
-  const std::string where = attr_path(p, name);
-  Handle a = h5::attr_handle(
-      H5Aopen_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), path_,
-      where, "cannot open attribute");
-  Handle space = h5::space_handle(H5Aget_space(a.get()), path_, where, "cannot get space of");
-  const hsize_t n = extent(space.get(), path_, where, nullptr);
-  std::vector<std::int64_t> out(n);
-  if (n > 0)
-    h5::check(H5Aread(a.get(), H5T_NATIVE_INT64, out.data()), path_, where,
-              "cannot read attribute as int64");
-  return out;
+  return read_numeric_attribute<std::int64_t>(file_->id.get(), path_, resolve(object_path), name,
+                                              H5T_NATIVE_INT64, "int64");
 }
 
 std::vector<double> H5mdReader::read_doubles_attribute(const std::string& object_path,
                                                        const std::string& name) const {
-  const std::string p = resolve(object_path);
-  const std::string where = attr_path(p, name);
-  Handle a = h5::attr_handle(
-      H5Aopen_by_name(file_->id.get(), p.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), path_,
-      where, "cannot open attribute");
-  Handle space = h5::space_handle(H5Aget_space(a.get()), path_, where, "cannot get space of");
-  const hsize_t n = extent(space.get(), path_, where, nullptr);
-  std::vector<double> out(n);
-  if (n > 0)
-    h5::check(H5Aread(a.get(), H5T_NATIVE_DOUBLE, out.data()), path_, where,
-              "cannot read attribute as double");
-  return out;
+  return read_numeric_attribute<double>(file_->id.get(), path_, resolve(object_path), name,
+                                        H5T_NATIVE_DOUBLE, "double");
 }
 
 double H5mdReader::read_double_attribute(const std::string& object_path,
