@@ -86,10 +86,21 @@ int run_study_with(const nlohmann::json& args, bool dry_run, bool analyze_only, 
       study::parse_budget(args.at("budget").get<std::string>()), out, args.at("threads").get<int>(), r);
   const bool root = ranks::root();
   const bool quiet = args.at("quiet").get<bool>();
-  // Before any work, on every rank: an earlier study's directory is never replaced without
-  // --overwrite (a resumed study continues its own).
-  if (!dry_run && !analyze_only && !resume)
-    study::check_study_output(out, args.value("overwrite", false));
+  // Before any work: an earlier study's directory is never replaced without --overwrite (a
+  // resumed study continues its own). Rank 0 judges, before it creates the directory, and
+  // every rank ends alike (a rank looking later would find rank 0's files).
+  if (!dry_run && !analyze_only && !resume) {
+    std::string refusal;
+    if (root) {
+      try {
+        study::check_study_output(out, args.value("overwrite", false));
+      } catch (const std::exception& e) {
+        refusal = e.what();
+      }
+    }
+    if (ranks::distributed()) refusal = ranks::broadcast_from_root(refusal);
+    if (!refusal.empty()) throw std::runtime_error(refusal);
+  }
   if (root && !(resume && quiet)) std::cerr << study::describe_cost(plan) << std::flush;
   if (dry_run) return 0;
   study::StudyOptions o;
