@@ -2,11 +2,13 @@
 // The obviously-correct event-driven reference the engine is tested against: no cells, no
 // calendar, no cached predictions. Before every event it advances every sphere to the common
 // time, predicts every pair (all periodic images), every plate contact (full search, no
-// horizon) and every side-wall contact afresh, and executes the earliest. O(N^2) per event,
+// horizon), every side-wall contact and every immersed body's contact afresh (all images),
+// and executes the earliest. O(N^2) per event,
 // so only for a few dozen spheres. It shares the engines' kernels and collision rules (tested
 // on their own against analytic cases and brute-force scans); what it checks is the engines'
 // bookkeeping: cells and crossings, the calendar, the runner-up and stale-prediction rules,
 // the deferred plate searches, the joint scans after a pair collision.
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -71,6 +73,7 @@ class BruteForceEdmd {
           side = w;
         }
       }
+      body_contacts(a, i, best, ev, side);
     }
     if (ev.kind == edmd::EventKind::none) return ev;
     t_ = best;
@@ -87,17 +90,52 @@ class BruteForceEdmd {
         break;
       default:
         p.wall_side = side;
-        edmd::collide_wall_at_contact(a, p, t_, k_.rules, tally_);
+        if (edmd::is_body_code(side))
+          edmd::collide_body_at_contact(a, p, t_, k_.bodies, k_.rules, tally_);
+        else
+          edmd::collide_wall_at_contact(a, p, t_, k_.rules, tally_);
         break;
     }
     return ev;
   }
+
+  const Tally& tally() const { return tally_; }
 
   /// The time of sphere i's previous collision, for the TC model of a reference started from
   /// a snapshot in the middle of a run (the snapshot does not carry it).
   void set_last_collision(std::uint32_t i, double t) { plans_[i].last_collision = t; }
 
  private:
+  /// Immersed bodies, without the engine's shortcuts: the position wrapped into the box and
+  /// every periodic image of every face and cylinder within one box length tried.
+  void body_contacts(const edmd::Sphere& a, std::uint32_t i, double& best, edmd::EventRecord& ev,
+                     std::uint8_t& side) const {
+    const edmd::BodySet& b = k_.bodies;
+    if (b.count() == 0) return;
+    const double xw = k_.slit ? a.x : a.x - b.Lx * std::floor(a.x / b.Lx);
+    const double yw = a.y - b.Ly * std::floor(a.y / b.Ly);
+    const int images_x = k_.slit ? 0 : 1;
+    auto take = [&](double s, std::uint8_t code) {
+      if (t_ + s < best) {
+        best = t_ + s;
+        ev = {best, i, i, edmd::EventKind::wall};
+        side = code;
+      }
+    };
+    for (int k = 0; k < b.plates; ++k)
+      for (int ix = -images_x; ix <= images_x; ++ix) {
+        const double lo = b.plate_lo[k] + ix * b.Lx, hi = b.plate_hi[k] + ix * b.Lx;
+        if (a.vx > 0 && xw <= lo) take((lo - xw) / a.vx, edmd::body_code(k, 0));
+        if (a.vx < 0 && xw >= hi) take((xw - hi) / -a.vx, edmd::body_code(k, 1));
+      }
+    for (int k = 0; k < b.cylinders; ++k)
+      for (int ix = -images_x; ix <= images_x; ++ix)
+        for (int iy = -1; iy <= 1; ++iy)
+          take(kernels::predict_pair_collision(xw - b.cyl_x[k] - ix * b.Lx, yw - b.cyl_y[k] - iy * b.Ly,
+                                               0.0, a.vx, a.vy, 0.0, b.cyl_reach2[k]),
+               edmd::body_code(b.plates + k, 0));
+  }
+
   edmd::EventConstants k_;
   double t_;
   std::vector<edmd::Sphere> spheres_;

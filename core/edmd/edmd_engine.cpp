@@ -105,6 +105,11 @@ void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
 template <class Queue>
 void EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
+  if (is_body_code(plans_[i].wall_side)) [[unlikely]] {  // an immersed body's surface
+    collide_body_at_contact(spheres_[i], plans_[i], t, k_.bodies, k_.rules, tally_);
+    predict_all(i, t);
+    return;
+  }
   const double vx0 = spheres_[i].vx;  // for the stress deposit
   collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, tally_);
   predict_all(i, t);

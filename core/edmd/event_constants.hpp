@@ -10,6 +10,7 @@
 
 #include "core/edmd/cell_grid.hpp"
 #include "core/edmd/collision_rules.hpp"
+#include "core/edmd/immersed_bodies.hpp"
 #include "core/edmd/plan_predictor.hpp"
 #include "core/edmd/sphere.hpp"
 #include "core/scene/scene.hpp"
@@ -24,6 +25,7 @@ struct EventConstants {
   bool slit;
   double wall_lo, wall_hi;    ///< centre positions allowed between the side walls (slit)
   CollisionRules rules;
+  BodySet bodies;             ///< immersed bodies (bodies.count() == 0: none)
 
   /// Local clock: absolute time = origin + local; the plate phase absorbs omega * origin.
   static EventConstants of(const Scene& scene, double phase, double origin) {
@@ -38,13 +40,14 @@ struct EventConstants {
     k.wall_lo = 0.5 * k.sigma;
     k.wall_hi = scene.Lx - 0.5 * k.sigma;
     k.rules = CollisionRules::of(scene);
+    k.bodies = BodySet::of(scene);
     return k;
   }
 
   /// The shared prediction rules (plan_predictor.hpp) over an engine's records.
   PlanPredictor predictor(Sphere* spheres, Plan* plans, const CellGrid& grid) const {
     return {spheres, plans, grid, {rules.Lx, rules.Ly, slit, g, sigma2}, wall_lo, wall_hi, gap,
-            drive};
+            drive, bodies.count() > 0 ? &bodies : nullptr};
   }
 };
 

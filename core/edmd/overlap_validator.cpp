@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/edmd/cell_grid.hpp"
+#include "core/edmd/immersed_bodies.hpp"
 
 namespace shaker::edmd {
 
@@ -17,10 +18,12 @@ double max_hard_sphere_overlap(const ParticleSnapshot& p, const Scene& scene, do
   const double z_lo = -0.5 * scene.Lz + 0.5 * sigma + plate_offset;
   const double z_hi = 0.5 * scene.Lz - 0.5 * sigma + plate_offset;
   const double wall_lo = 0.5 * sigma, wall_hi = scene.Lx - 0.5 * sigma;
+  const BodySet bodies = BodySet::of(scene);
   double worst = 0.0;
   for (std::uint32_t i = 0; i < n; ++i) {
     worst = std::max({worst, z_lo - p.z[i], p.z[i] - z_hi});
     if (slit) worst = std::max({worst, wall_lo - p.x[i], p.x[i] - wall_hi});
+    if (bodies.count() > 0) worst = std::max(worst, body_penetration(p.x[i], p.y[i], bodies));
     const std::uint32_t c = grid.locate(p.x[i], p.y[i]);
     const int cx = grid.cx(c), cy = grid.cy(c);
     for (int ddy = -1; ddy <= 1; ++ddy)

@@ -25,6 +25,7 @@ struct PlanPredictor {
   double wall_lo, wall_hi;  ///< side walls (slit)
   kernels::PlateGap gap;
   kernels::PlateDrive drive;
+  const BodySet* bodies;    ///< immersed bodies; null when the scene has none
 
   /// Sphere i's pair predictions from scratch (3 x 3 block).
   void predict_pairs(std::uint32_t i, double t) const {
@@ -33,7 +34,7 @@ struct PlanPredictor {
   /// After any change of i's velocity: wall and cell exits, pairs, then the plate contact up
   /// to those (plan_rules.hpp, deferred plate prediction).
   void predict_all(std::uint32_t i, double t) const {
-    predict_flight(plans[i], spheres[i], grid, pairs.slit, wall_lo, wall_hi);
+    predict_flight(plans[i], spheres[i], grid, pairs.slit, wall_lo, wall_hi, bodies);
     predict_vertical(i, t);
   }
   /// After a change of the vertical velocity alone (a plate contact): pairs and plate; the
@@ -44,17 +45,20 @@ struct PlanPredictor {
   }
   /// predict_all(i) and predict_all(j) after their collision, the two pair scans in one walk.
   void predict_after_pair_collision(std::uint32_t i, std::uint32_t j, double t) const {
-    predict_flight(plans[i], spheres[i], grid, pairs.slit, wall_lo, wall_hi);
-    predict_flight(plans[j], spheres[j], grid, pairs.slit, wall_lo, wall_hi);
+    predict_flight(plans[i], spheres[i], grid, pairs.slit, wall_lo, wall_hi, bodies);
+    predict_flight(plans[j], spheres[j], grid, pairs.slit, wall_lo, wall_hi, bodies);
     predict_pairs_of_two(spheres, grid, pairs, i, plans[i], j, plans[j], t);
     predict_plate(plans[i], spheres[i], t, pairs.g, gap, drive);
     predict_plate(plans[j], spheres[j], t, pairs.g, gap, drive);
   }
   /// After i crossed into a new cell in direction dir (0: -x, 1: +x, 2: -y, 3: +y): its next
   /// cell exit, and the pairs in the row or column of cells that just became adjacent (the
-  /// only cells that can hold new partners).
+  /// only cells that can hold new partners). With cylinders, their contacts as well: the
+  /// image nearest to the sphere may have changed (immersed_bodies.hpp).
   void predict_after_cell_crossing(std::uint32_t i, double t, std::uint8_t dir) const {
     predict_cell_exit(plans[i], spheres[i], grid, pairs.slit);
+    if (bodies && bodies->cylinders > 0) [[unlikely]]
+      predict_surfaces(plans[i], spheres[i], t, pairs.slit, wall_lo, wall_hi, bodies);
     scan_pairs_after_crossing(spheres, grid, pairs, i, plans[i], t, dir);
   }
 };

@@ -18,6 +18,7 @@
 #include <algorithm>
 
 #include "core/edmd/cell_grid.hpp"
+#include "core/edmd/immersed_bodies.hpp"
 #include "core/edmd/sphere.hpp"
 #include "kernels/plate_contact.hpp"
 #include "kernels/wall_contact.hpp"
@@ -43,16 +44,25 @@ inline void predict_cell_exit(Plan& p, const Sphere& s, const CellGrid& grid, bo
   p.cell_dir = static_cast<std::uint8_t>(dir_y ^ ((side_x ^ dir_y) & x_first));
 }
 
-/// The linear exits of the sphere's own flight: its side-wall contact (slit only; the walls
-/// at x = wall_lo and wall_hi) and its next cell crossing.
-inline void predict_flight(Plan& p, const Sphere& s, const CellGrid& grid, bool slit,
-                           double wall_lo, double wall_hi) {
+/// The sphere's earliest contact with a fixed surface at or after local time t: the side
+/// walls (slit only; at x = wall_lo and wall_hi) and the immersed bodies (scenes with bodies
+/// only: `bodies` is null elsewhere; immersed_bodies.hpp).
+inline void predict_surfaces(Plan& p, const Sphere& s, double t, bool slit, double wall_lo,
+                             double wall_hi, const BodySet* bodies) {
   p.t_wall = kernels::detail::kInf;
   if (slit) {
     std::uint8_t side = 0;
     p.t_wall = s.t + kernels::predict_interval_exit(s.x, s.vx, wall_lo, wall_hi, side);
     p.wall_side = side;
   }
+  if (bodies) [[unlikely]] predict_body_contacts(p, s, t, *bodies);
+}
+
+/// The linear exits of the sphere's own flight (the sphere advanced to now): its contact with
+/// a fixed surface and its next cell crossing.
+inline void predict_flight(Plan& p, const Sphere& s, const CellGrid& grid, bool slit,
+                           double wall_lo, double wall_hi, const BodySet* bodies) {
+  predict_surfaces(p, s, s.t, slit, wall_lo, wall_hi, bodies);
   predict_cell_exit(p, s, grid, slit);
 }
 

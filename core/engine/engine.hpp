@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "core/scene/scene.hpp"
+
 namespace shaker {
 
 class CollisionalStressBins;
@@ -29,7 +31,8 @@ struct ParticleSnapshot {
 /// What happened since the last take_tally(): counts of events by kind and the sums that the
 /// pressures are made of (docs/model.md "Measurements"):
 ///   virial = sum over pair collisions of dp_i . r_ij (xy projections), for P_int;
-///   wall_impulse = sum over side-wall collisions of dp . n_w (n_w the inward normal), P_wall.
+///   wall_impulse = sum over side-wall collisions of dp . n_w (n_w the inward normal), P_wall;
+///   body_impulse = the impulse on each immersed body (plate faces, cylinders).
 /// For a soft-sphere engine the same sums are the time integrals of F_ij . r_ij and of the
 /// wall forces; pair/plate/wall then count contacts begun.
 struct Tally {
@@ -37,9 +40,19 @@ struct Tally {
   double virial = 0.0;
   double wall_impulse = 0.0;
   double contact_distance = 0.0;  ///< sum over pair collisions of |r_ij| projected on xy (-> s)
+  /// Immersed bodies (scenes with bodies only; zero elsewhere): contacts, and for body b the
+  /// impulse the spheres gave it: a plate's two faces (b, 0) at its -x face, (b, 1) at its +x
+  /// face, each the magnitude dp . n of the pushes it took there; a cylinder's vector (x, y).
+  std::uint64_t body = 0;
+  double body_impulse[max_immersed_bodies][2] = {};
   Tally& operator+=(const Tally& o) {
     pair += o.pair; plate += o.plate; wall += o.wall; cell += o.cell; collapse += o.collapse;
     virial += o.virial; wall_impulse += o.wall_impulse; contact_distance += o.contact_distance;
+    body += o.body;
+    for (int b = 0; b < max_immersed_bodies; ++b) {
+      body_impulse[b][0] += o.body_impulse[b][0];
+      body_impulse[b][1] += o.body_impulse[b][1];
+    }
     return *this;
   }
 };

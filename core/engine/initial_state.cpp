@@ -6,6 +6,7 @@
 #include <random>
 #include <string>
 
+#include "core/edmd/immersed_bodies.hpp"
 #include "core/scene/scene_toml.hpp"
 
 namespace shaker {
@@ -27,7 +28,7 @@ struct Lattice {
   double min_distance = 0;
 };
 
-Lattice best_lattice(const Scene& s) {
+Lattice best_lattice(const Scene& s, std::size_t sites_wanted) {
   const double sigma = s.diameter;
   const bool periodic = s.periodic_x();
   const double width = periodic ? s.Lx : s.Lx - sigma;  // accessible extent of centres in x
@@ -36,7 +37,7 @@ Lattice best_lattice(const Scene& s) {
   const int max_cols = static_cast<int>(std::floor(width / (0.5 * sigma))) + 1;
   for (int ncol = 1; ncol <= std::max(1, max_cols); ++ncol) {
     if (periodic && ncol > 1 && ncol % 2 == 1) continue;  // staggering must close on itself
-    const int nrow = static_cast<int>((s.N + ncol - 1) / ncol);
+    const int nrow = static_cast<int>((sites_wanted + ncol - 1) / ncol);
     Lattice l;
     l.ncol = ncol;
     l.nrow = nrow;
@@ -56,23 +57,86 @@ Lattice best_lattice(const Scene& s) {
   return best;
 }
 
+
+/// Position of lattice site k (column-major) in xy.
+void site_xy(const Lattice& lat, std::size_t k, double Ly, double& x, double& y) {
+  const int col = static_cast<int>(k / lat.nrow);
+  const int row = static_cast<int>(k % lat.nrow);
+  x = lat.x0 + col * lat.dx;
+  y = (row + (col % 2 == 1 ? 0.5 : 0.0) + 0.25) * lat.dy;
+  if (y >= Ly) y -= Ly;
+}
+
+/// Whether the open sites hold every region's share of the spheres (fluid_regions).
+bool enough_per_region(const Scene& s, const Lattice& lat, const std::vector<std::size_t>& open) {
+  if (s.bodies.plate_x.empty()) return true;
+  const std::vector<FluidRegion> regions = fluid_regions(s);
+  std::vector<std::size_t> count(regions.size(), 0);
+  for (std::size_t k : open) {
+    double x = 0, y = 0;
+    site_xy(lat, k, s.Ly, x, y);
+    ++count[region_of(s, x)];
+  }
+  for (std::size_t r = 0; r < regions.size(); ++r)
+    if (count[r] < regions[r].N) return false;
+  return true;
+}
+
 }  // namespace
 
 ParticleSnapshot initial_state(const Scene& s, double plate_offset, double temperature,
                                std::uint64_t seed) {
-  const Lattice lat = best_lattice(s);
+  // With immersed bodies the lattice covers the whole box and the sites the bodies close
+  // (with a margin against roundoff) are left out: a denser lattice until enough stay open.
+  Scene clear = s;
+  clear.diameter = s.diameter * (1.0 + 1e-6);
+  const edmd::BodySet bodies = edmd::BodySet::of(clear);
+  Lattice lat;
+  std::vector<std::size_t> open;
+  for (std::size_t wanted = s.N;; wanted += wanted / 20 + 1) {
+    lat = best_lattice(s, wanted);
+    open.clear();
+    const std::size_t sites = static_cast<std::size_t>(lat.ncol) * lat.nrow;
+    for (std::size_t k = 0; k < sites; ++k) {
+      double x = 0, y = 0;
+      site_xy(lat, k, s.Ly, x, y);
+      if (bodies.count() == 0 || edmd::body_penetration(x, y, bodies) == 0.0) open.push_back(k);
+    }
+    if (bodies.count() == 0 || lat.min_distance < s.diameter) break;
+    if (open.size() >= s.N && enough_per_region(s, lat, open)) break;
+  }
   const double need = s.diameter * (1.0 + 1e-9);
-  if (lat.ncol == 0 || lat.min_distance < need)
+  if (lat.ncol == 0 || lat.min_distance < need || open.size() < s.N)
     throw SceneError("particles: " + std::to_string(s.N) + " spheres (density " +
                      std::to_string(s.density()) + ") cannot be packed without overlap in a " +
                      to_string(s.geometry) + " box of " + std::to_string(s.Lx) + " x " +
                      std::to_string(s.Ly) + "; lower particles.N or particles.density");
   std::mt19937_64 rng(seed);
-  const std::size_t sites = static_cast<std::size_t>(lat.ncol) * lat.nrow;
-  std::vector<std::size_t> order(sites);
-  std::iota(order.begin(), order.end(), 0);
-  std::shuffle(order.begin(), order.end(), rng);
-  order.resize(s.N);
+  std::vector<std::size_t> order;
+  if (s.bodies.plate_x.empty()) {
+    order = open;
+    std::shuffle(order.begin(), order.end(), rng);
+    order.resize(s.N);
+  } else {
+    // Plates seal regions off: each gets its own share of the spheres (fluid_regions).
+    const std::vector<FluidRegion> regions = fluid_regions(s);
+    std::vector<std::vector<std::size_t>> by_region(regions.size());
+    for (std::size_t k : open) {
+      double x = 0, y = 0;
+      site_xy(lat, k, s.Ly, x, y);
+      by_region[region_of(s, x)].push_back(k);
+    }
+    for (std::size_t r = 0; r < regions.size(); ++r) {
+      std::vector<std::size_t>& sites = by_region[r];
+      if (sites.size() < regions[r].N)
+        throw SceneError("particles: " + std::to_string(regions[r].N) + " spheres do not fit "
+                         "between x = " + std::to_string(regions[r].x_lo) + " and " +
+                         std::to_string(regions[r].x_hi) + " (the region between plates); lower "
+                         "particles.density or move bodies.plate_x apart");
+      std::shuffle(sites.begin(), sites.end(), rng);
+      order.insert(order.end(), sites.begin(), sites.begin() + static_cast<long>(regions[r].N));
+    }
+  }
   std::sort(order.begin(), order.end());  // keep spatial locality of the particle index
 
   ParticleSnapshot p;
@@ -80,13 +144,9 @@ ParticleSnapshot initial_state(const Scene& s, double plate_offset, double tempe
   std::normal_distribution<double> gauss(0.0, std::sqrt(temperature / s.mass));
   const double zmid = plate_offset;  // centre of the accessible band at t0
   for (std::size_t k = 0; k < s.N; ++k) {
-    const int col = static_cast<int>(order[k] / lat.nrow);
-    const int row = static_cast<int>(order[k] % lat.nrow);
-    const bool odd = col % 2 == 1;
-    p.x[k] = lat.x0 + col * lat.dx;
-    p.y[k] = (row + (odd ? 0.5 : 0.0) + 0.25) * lat.dy;
+    const bool odd = static_cast<int>(order[k] / lat.nrow) % 2 == 1;
+    site_xy(lat, order[k], s.Ly, p.x[k], p.y[k]);
     p.z[k] = zmid + (odd ? 0.5 : -0.5) * lat.dz;
-    if (p.y[k] >= s.Ly) p.y[k] -= s.Ly;
     p.vx[k] = gauss(rng);
     p.vy[k] = gauss(rng);
     p.vz[k] = gauss(rng);

@@ -36,7 +36,63 @@ std::vector<std::pair<std::string, std::string>> TimeSeriesObserver::series(cons
   if (slit) out.emplace_back("pressure_wall", "m / tau0^2");
   out.emplace_back("temperature", "m sigma^2 / tau0^2");
   out.emplace_back("temperature_z", "m sigma^2 / tau0^2");
+  for (const auto& name : body_series(s)) out.emplace_back(name.first, name.second);
   return out;
+}
+
+std::vector<std::pair<std::string, std::string>> body_series(const Scene& s) {
+  std::vector<std::pair<std::string, std::string>> out;
+  const Bodies& b = s.bodies;
+  if (!b.any()) return out;
+  out.emplace_back("events/body", "1");
+  for (std::size_t k = 0; k < b.plate_x.size(); ++k) {
+    out.emplace_back("plate" + std::to_string(k) + "_pressure_left", "m / tau0^2");
+    out.emplace_back("plate" + std::to_string(k) + "_pressure_right", "m / tau0^2");
+  }
+  if (b.plate_x.size() == 2) out.emplace_back("plate_net_pressure", "m / tau0^2");
+  for (std::size_t k = 0; k < b.cylinders.size(); ++k) {
+    out.emplace_back("cylinder" + std::to_string(k) + "_force_x", "m sigma / tau0^2");
+    out.emplace_back("cylinder" + std::to_string(k) + "_force_y", "m sigma / tau0^2");
+  }
+  if (b.cylinders.size() == 2) out.emplace_back("cylinder_attraction", "m sigma / tau0^2");
+  return out;
+}
+
+void add_body_values(const Scene& s, const Tally& t, double dt,
+                     std::map<std::string, std::vector<double>>& v) {
+  const Bodies& b = s.bodies;
+  if (!b.any()) return;
+  v["events/body"].push_back(static_cast<double>(t.body));
+  // A face's pressure is its impulse per unit length and time, like P_wall (docs/immersed.md).
+  const double per_length = 1.0 / (s.Ly * dt);
+  const std::size_t np = b.plate_x.size();
+  for (std::size_t k = 0; k < np; ++k) {
+    v["plate" + std::to_string(k) + "_pressure_left"].push_back(t.body_impulse[k][0] * per_length);
+    v["plate" + std::to_string(k) + "_pressure_right"].push_back(t.body_impulse[k][1] * per_length);
+  }
+  if (np == 2) {
+    // Outer minus inner face, the inside being the fluid between plate 0 and plate 1: > 0
+    // when the plates are pushed towards each other.
+    const double net0 = t.body_impulse[0][0] - t.body_impulse[0][1];
+    const double net1 = t.body_impulse[1][1] - t.body_impulse[1][0];
+    v["plate_net_pressure"].push_back(0.5 * (net0 + net1) * per_length);
+  }
+  for (std::size_t k = 0; k < b.cylinders.size(); ++k) {
+    v["cylinder" + std::to_string(k) + "_force_x"].push_back(t.body_impulse[np + k][0] / dt);
+    v["cylinder" + std::to_string(k) + "_force_y"].push_back(t.body_impulse[np + k][1] / dt);
+  }
+  if (b.cylinders.size() == 2) {
+    // Half the difference of the two forces along the line from cylinder 0 to cylinder 1
+    // (minimum image): > 0 when they are pushed towards each other.
+    const ImmersedCylinder &c0 = b.cylinders[0], &c1 = b.cylinders[1];
+    double ux = c1.x - c0.x, uy = c1.y - c0.y;
+    if (s.periodic_x()) ux -= s.Lx * std::nearbyint(ux / s.Lx);
+    uy -= s.Ly * std::nearbyint(uy / s.Ly);
+    const double norm = std::hypot(ux, uy);
+    const double fx = t.body_impulse[np][0] - t.body_impulse[np + 1][0];
+    const double fy = t.body_impulse[np][1] - t.body_impulse[np + 1][1];
+    v["cylinder_attraction"].push_back(0.5 * (fx * ux + fy * uy) / norm / dt);
+  }
 }
 
 std::vector<double> TimeSeriesObserver::snapshot_times() const {
@@ -104,6 +160,7 @@ void TimeSeriesObserver::save(ensemble::EnsembleData& out) const {
     v["collision_rate"].push_back(2.0 * t.pair / (n * dt_));
     // s: mean projected distance of the spheres colliding in the bin (0 if none collided).
     v["contact_distance"].push_back(t.pair > 0 ? t.contact_distance / double(t.pair) : 0.0);
+    add_body_values(scene_, t, dt_, v);
   }
   for (const auto& [name, unit] : series(scene_)) {
     std::vector<double>& x = v[name];
@@ -145,7 +202,7 @@ void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5
     }
     w.write_observable_series(name, time, m, err, unit);
     if (name == "temperature" || name == "temperature_z" || name == "pressure_internal" ||
-        name == "pressure_wall") {
+        name == "pressure_wall" || name.rfind("plate", 0) == 0 || name.rfind("cylinder", 0) == 0) {
       const MeanError me = block_average(m);
       summary[name] = {{"mean", json_number(me.mean)}, {"stderr", json_number(me.stderr_)}};
     }
@@ -164,12 +221,21 @@ void TimeSeriesObserver::write(const ensemble::EnsembleData& data, int K, io::H5
     w.write_observable_series("events", time, v, e, "1", nk);
     w.set_attribute("/results/events/value", "columns", columns);
     w.set_attribute("/results/events/value", "definition",
-                    "events of each kind in the time bin (cell: crossings of cell faces)");
+                    "events of each kind in the time bin (cell: crossings of cell faces; body: "
+                    "contacts with immersed bodies)");
   }
   w.set_attribute("/results/temperature/value", "definition",
                   "equipartition temperature of the projected motion, T = m <vx^2 + vy^2> / 2");
   w.set_attribute("/results/temperature_z/value", "definition",
                   "T_z = m <vz^2> (z components)");
+  if (scene_.bodies.plate_x.size() == 2)
+    w.set_attribute("/results/plate_net_pressure/value", "definition",
+                    "mean over the two plates of (outer face's pressure - inner face's), the "
+                    "inside being the fluid between plate 0 and plate 1: > 0 pushes them together");
+  if (scene_.bodies.cylinders.size() == 2)
+    w.set_attribute("/results/cylinder_attraction/value", "definition",
+                    "(F_0 - F_1) . u / 2, u the unit vector from cylinder 0 to cylinder 1: > 0 "
+                    "pushes them together");
 }
 
 DensityProfileObserver::DensityProfileObserver(const Scene& scene)

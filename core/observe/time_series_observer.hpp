@@ -7,7 +7,8 @@
 /// over each bin the collision sums
 ///   P_int  = sum_PP dp_i . r_ij / (d Lx Ly dt),   P_wall = sum_PW dp . n_w / (2 Ly dt) (slit),
 ///   events/{pair, plate, wall, cell} (counts), collision_rate = 2 n_pair / (N dt),
-///   contact_distance s = mean projected distance of the pairs colliding in the bin.
+///   contact_distance s = mean projected distance of the pairs colliding in the bin;
+///   with immersed bodies, their face pressures and forces (body_series).
 /// Ensemble: /results/<name>/{time, value, error} with the mean over realizations and its
 /// standard error (error only for K > 1); /ensemble/<name>/{sum, sum_squares}, and T(t) of
 /// every realization in /ensemble/temperature/realizations [K][bins].
@@ -17,6 +18,15 @@
 #include "core/observe/observer.hpp"
 
 namespace shaker::observe {
+
+/// The immersed bodies' series (docs/immersed.md), empty without bodies: events/body; each
+/// plate's face pressures plate<k>_pressure_left / _right (impulse per Ly dt, at its -x and +x
+/// faces), plate_net_pressure for two plates (outer minus inner, mean of the two); each
+/// cylinder's force cylinder<k>_force_x / _y (impulse per dt), cylinder_attraction for two.
+std::vector<std::pair<std::string, std::string>> body_series(const Scene& scene);
+/// Appends one bin's values of body_series from its tally.
+void add_body_values(const Scene& scene, const Tally& tally, double dt,
+                     std::map<std::string, std::vector<double>>& values);
 
 class TimeSeriesObserver final : public Observer {
  public:

@@ -116,6 +116,11 @@ void Domain::collide_plate(std::uint32_t i, double t) {
 
 void Domain::collide_wall(std::uint32_t i, double t) {
   advance_sphere(spheres_[i], t);
+  if (edmd::is_body_code(plans_[i].wall_side)) [[unlikely]] {  // an immersed body's surface
+    edmd::collide_body_at_contact(spheres_[i], plans_[i], t, k_.bodies, k_.rules, *sink_);
+    predict_all(i, t);
+    return;
+  }
   if (stress_on_ && sink_ == &tally_) [[unlikely]]  // owned events only, as the tally
     edmd::collide_wall_depositing(spheres_[i], plans_[i], t, k_.rules, *sink_, stress_);
   else

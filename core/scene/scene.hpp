@@ -117,6 +117,26 @@ struct Observers {
   bool voronoi = false;        ///< Voronoi local density with every snapshot
 };
 
+/// Rigid bodies immersed in the layer (docs/immersed.md), fixed and smooth, spanning the gap
+/// between the plates: thin plates normal to x that span y (each with a face towards -x and
+/// one towards +x), and vertical cylinders (discs in the xy projection).
+inline constexpr int max_immersed_bodies = 8;  ///< plates and cylinders together
+struct ImmersedCylinder {
+  double x = 0, y = 0;  ///< axis (sigma)
+  double radius = 1.0;  ///< sigma
+};
+struct Bodies {
+  std::vector<double> plate_x;   ///< mid-planes of the plates (sigma), increasing
+  double plate_thickness = 1.0;  ///< sigma
+  double plate_restitution = 0.95;
+  std::vector<ImmersedCylinder> cylinders;
+  double cylinder_restitution = 0.95;
+  std::size_t count() const { return plate_x.size() + cylinders.size(); }
+  bool any() const { return count() > 0; }
+  /// Area of the xy projection the bodies take from the fluid (plates Ly wide).
+  double area(double Ly) const;
+};
+
 struct Scene {
   Geometry geometry = Geometry::bulk;
   double Lx = 100.0, Ly = 100.0, Lz = 2.0;
@@ -130,6 +150,7 @@ struct Scene {
   EngineKind engine = EngineKind::event_driven;
   SoftParams soft;
   Observers observers;
+  Bodies bodies;
   std::uint64_t seed = 1;
   int threads = 1;
   std::string output = "shaker.h5";
@@ -143,7 +164,9 @@ struct Scene {
   double checkpoint_wall = 0.0;
   bool checkpoints() const { return checkpoint_every > 0 || checkpoint_wall > 0; }
 
-  double area() const { return Lx * Ly; }
+  /// Area open to the spheres' centres' projections: the box, less any immersed bodies (a
+  /// slit's Lx is its wall separation, a plate's area its thickness times Ly).
+  double area() const { return Lx * Ly - bodies.area(Ly); }
   double density() const { return static_cast<double>(N) / area(); }
   /// Amplitude in force at protocol time t (t < 0: A_I; t >= 0: A_F if a quench).
   double amplitude_at(double t) const {
@@ -157,6 +180,21 @@ struct Scene {
            observers.correlation_grid == CorrelationGrid::fronts;
   }
 };
+
+/// Plates that span y cut the box into regions no sphere can leave: between consecutive
+/// plates, and (periodic) outside the first and the last, or (slit) between a wall and the
+/// nearest plate. Each region is filled at the scene's density, its area counted from face
+/// to face (a slit's convention) less the cylinders whose axis lies in it, so that the fluid
+/// on both sides of a plate is at the same density (docs/immersed.md). Without plates: one
+/// region, the whole box.
+struct FluidRegion {
+  double x_lo, x_hi;   ///< faces (or walls) bounding it; x_hi > Lx where it wraps
+  double area;         ///< open area (sigma^2)
+  std::size_t N;       ///< spheres placed in it (sum over regions = scene.N)
+};
+std::vector<FluidRegion> fluid_regions(const Scene& scene);
+/// Index of the region holding a centre at x (in the box).
+std::size_t region_of(const Scene& scene, double x);
 
 const char* to_string(Geometry g);
 const char* to_string(EngineKind e);

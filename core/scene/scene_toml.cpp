@@ -174,6 +174,108 @@ void apply_override(toml::table& root, const std::string& assignment) {
   }
 }
 
+/// The immersed bodies (docs/immersed.md): plates normal to x and vertical cylinders. Each
+/// must leave room for a sphere between it and the next surface, so no region is sealed off
+/// by accident, and a cylinder must be small against the box (the event rules look for a
+/// contact with the periodic image nearest to the sphere, which is the first one on its way
+/// only while 4 (R + sigma/2) + 2 sigma <= the box side).
+void read_bodies(FieldReader& in, Scene& s) {
+  Bodies& b = s.bodies;
+  const double sigma = s.diameter;
+  const bool periodic = s.geometry == Geometry::bulk;
+  b.plate_x = in.numbers("bodies.plate_x");
+  b.plate_thickness = in.number("bodies.plate_thickness", 1.0);
+  require(b.plate_thickness > 0 && b.plate_thickness <= 10 * sigma, "bodies.plate_thickness",
+          b.plate_thickness, "(0, 10] diameters");
+  b.plate_restitution = in.number("bodies.plate_restitution", 0.95);
+  require(b.plate_restitution > 0 && b.plate_restitution <= 1, "bodies.plate_restitution",
+          b.plate_restitution, "(0, 1]");
+  const std::vector<double> cx = in.numbers("bodies.cylinder_x"), cy = in.numbers("bodies.cylinder_y");
+  std::vector<double> radius = in.numbers("bodies.cylinder_radius");
+  b.cylinder_restitution = in.number("bodies.cylinder_restitution", 0.95);
+  require(b.cylinder_restitution > 0 && b.cylinder_restitution <= 1, "bodies.cylinder_restitution",
+          b.cylinder_restitution, "(0, 1]");
+  if (cx.size() != cy.size())
+    throw SceneError("scene fields 'bodies.cylinder_x' (" + std::to_string(cx.size()) +
+                     " values) and 'bodies.cylinder_y' (" + std::to_string(cy.size()) +
+                     ") must have one value per cylinder");
+  if (radius.empty() && !cx.empty()) radius = {1.0};
+  if (radius.size() == 1) radius.resize(cx.size(), radius.front());
+  if (!cx.empty() && radius.size() != cx.size())
+    throw SceneError("scene field 'bodies.cylinder_radius' holds " + std::to_string(radius.size()) +
+                     " values for " + std::to_string(cx.size()) +
+                     " cylinders: allowed one value for all or one per cylinder");
+  if (b.plate_x.size() + cx.size() > static_cast<std::size_t>(max_immersed_bodies))
+    throw SceneError("scene fields 'bodies.plate_x' and 'bodies.cylinder_x' give " +
+                     std::to_string(b.plate_x.size() + cx.size()) + " bodies: allowed at most " +
+                     std::to_string(max_immersed_bodies) + " plates and cylinders together");
+  const double w = b.plate_thickness, room = 1.01 * sigma;
+  for (std::size_t k = 0; k < b.plate_x.size(); ++k) {
+    const double x = b.plate_x[k];
+    if (periodic)
+      require(x >= 0 && x < s.Lx, "bodies.plate_x", x, "[0, geometry.L) (the plate's mid-plane)");
+    else
+      require(x - 0.5 * w >= room && x + 0.5 * w <= s.Lx - room, "bodies.plate_x", x,
+              "[thickness/2 + 1.01, Lx - thickness/2 - 1.01] diameters (room for a sphere "
+              "between the plate and each side wall)");
+    if (k > 0)
+      require(x - b.plate_x[k - 1] - w >= room, "bodies.plate_x", x,
+              "increasing, each plate's faces at least 1.01 diameters from the previous one's");
+  }
+  if (periodic && b.plate_x.size() > 0)
+    require(b.plate_x.front() + s.Lx - b.plate_x.back() - w >= room, "bodies.plate_x",
+            b.plate_x.back(), "at least 1.01 diameters between the last plate's faces and the "
+            "first plate's periodic image");
+  const double side = std::min(s.Lx, s.Ly);
+  for (std::size_t k = 0; k < cx.size(); ++k) {
+    const ImmersedCylinder c{cx[k], cy[k], radius[k]};
+    require(c.radius > 0 && 4 * (c.radius + 0.5 * sigma) + 2 * sigma <= side,
+            "bodies.cylinder_radius", c.radius,
+            "(0, (min(Lx, Ly) - 4) / 4] diameters (small against the box)");
+    if (periodic)
+      require(c.x >= 0 && c.x < s.Lx, "bodies.cylinder_x", c.x, "[0, Lx)");
+    else
+      require(c.x - c.radius >= room && c.x + c.radius <= s.Lx - room, "bodies.cylinder_x", c.x,
+              "[radius + 1.01, Lx - radius - 1.01] (room between the cylinder and the side walls)");
+    require(c.y >= 0 && c.y < s.Ly, "bodies.cylinder_y", c.y, "[0, Ly)");
+    auto image = [](double d, double L) { return d - L * std::nearbyint(d / L); };
+    for (const double xp : b.plate_x) {
+      const double dx = periodic ? image(c.x - xp, s.Lx) : c.x - xp;
+      require(std::abs(dx) - c.radius - 0.5 * w >= room, "bodies.cylinder_x", c.x,
+              "at least radius + 1.01 diameters from every plate's faces");
+    }
+    for (const ImmersedCylinder& o : b.cylinders) {
+      const double dx = periodic ? image(c.x - o.x, s.Lx) : c.x - o.x;
+      const double dy = image(c.y - o.y, s.Ly);
+      require(std::hypot(dx, dy) - c.radius - o.radius >= 0, "bodies.cylinder_x", c.x,
+              "cylinders that do not overlap each other");
+    }
+    b.cylinders.push_back(c);
+  }
+  require(b.area(s.Ly) < 0.9 * s.Lx * s.Ly, "bodies.plate_thickness", b.plate_thickness,
+          "bodies that leave at least a tenth of the box open");
+}
+
+/// What a scene with immersed bodies cannot have: estimators of an unobstructed box and the
+/// soft-sphere engine (which has no contact law for the bodies).
+void check_bodies_allowed(const Scene& s) {
+  if (!s.bodies.any()) return;
+  auto refuse = [](const std::string& key, const std::string& why) {
+    throw SceneError("scene field '" + key + "' is not available with immersed bodies (" + why +
+                     "); allowed without bodies.plate_x and bodies.cylinder_x");
+  };
+  if (s.engine != EngineKind::event_driven)
+    refuse("run.engine", "the bodies are event-driven surfaces; allowed \"event-driven\"");
+  const Observers& ob = s.observers;
+  const std::string open_box = "its estimator assumes a box open everywhere";
+  if (s.measures_correlation()) refuse("observers.correlation_times", open_box);
+  if (ob.structure_factor) refuse("observers.structure_factor", open_box);
+  if (ob.dynamic_structure_factor) refuse("observers.dynamic_structure_factor", open_box);
+  if (ob.voronoi) refuse("observers.voronoi", open_box);
+  if (ob.stress_profile_bins > 0)
+    refuse("observers.stress_profile_bins", "the profile holds no body impulses");
+}
+
 Scene build(FieldReader& in) {
   Scene s;
   s.name = in.string("run.name", s.name);
@@ -191,9 +293,21 @@ Scene build(FieldReader& in) {
   s.mass = in.number("particles.mass", 1.0);
   require(s.mass > 0 && std::isfinite(s.mass), "particles.mass", s.mass, "> 0");
 
-  if (s.geometry == Geometry::bulk) {
+  // A periodic box holding immersed bodies may be a rectangle (plates span y: the fluid
+  // outside them needs room in x); without bodies a bulk box is square (its estimators).
+  const bool with_bodies = in.has("bodies.plate_x") || in.has("bodies.cylinder_x");
+  if (s.geometry == Geometry::bulk && with_bodies && (in.has("geometry.Lx") || in.has("geometry.Ly"))) {
+    if (in.has("geometry.L"))
+      throw SceneError("scene fields 'geometry.L' and 'geometry.Lx'/'geometry.Ly' are exclusive: give one");
+    s.Lx = in.number("geometry.Lx", 100.0);
+    s.Ly = in.number("geometry.Ly", 100.0);
+    require(s.Lx >= 3 * s.diameter && std::isfinite(s.Lx), "geometry.Lx", s.Lx,
+            ">= 3 diameters (a periodic box needs three cells per side)");
+    require(s.Ly >= 3 * s.diameter && std::isfinite(s.Ly), "geometry.Ly", s.Ly,
+            ">= 3 diameters (a periodic box needs three cells per side)");
+  } else if (s.geometry == Geometry::bulk) {
     if (in.has("geometry.Lx") || in.has("geometry.Ly"))
-      throw SceneError("scene fields 'geometry.Lx'/'geometry.Ly' are for a slit; a bulk box is square: set 'geometry.L'");
+      throw SceneError("scene fields 'geometry.Lx'/'geometry.Ly' are for a slit or a box with immersed bodies; a bulk box is square: set 'geometry.L'");
     s.Lx = s.Ly = in.number("geometry.L", 100.0);
     require(s.Lx >= 3 * s.diameter && std::isfinite(s.Lx), "geometry.L", s.Lx,
             ">= 3 diameters (a periodic box needs three cells per side)");
@@ -218,6 +332,8 @@ Scene build(FieldReader& in) {
   require(s.Lz > s.diameter && s.Lz <= 20 * s.diameter, "geometry.Lz", s.Lz,
           "(diameter, 20 diameters] (plate gap between inner surfaces)");
 
+  read_bodies(in, s);
+
   // N or area density, not both; the hexagonal close packing of discs, 2/(sqrt(3) sigma^2),
   // bounds what a single layer can hold.
   const double rho_max = 2.0 / (std::sqrt(3.0) * s.diameter * s.diameter);
@@ -234,7 +350,7 @@ Scene build(FieldReader& in) {
             "(0, " + fmt(rho_max) + "] per sigma^2 (hexagonal close packing)");
     // The count in floating point first: a huge box (L = 1e308) must not wrap the integer
     // (found by the parser fuzz target, scripts/fuzz.sh).
-    const double n = std::round(rho * s.Lx * s.Ly);
+    const double n = std::round(rho * s.area());
     require(n >= 1, "particles.density", rho, "enough for at least one sphere in the box");
     require(n <= 100'000'000, "particles.density", rho,
             "at most 1e8 spheres in the box (particles.N's range); here " + fmt(n));
@@ -465,6 +581,7 @@ Scene build(FieldReader& in) {
   if (s.geometry != Geometry::bulk && (ob.structure_factor || ob.dynamic_structure_factor))
     throw SceneError("scene fields 'observers.structure_factor' and "
                      "'observers.dynamic_structure_factor' need a periodic (bulk) box");
+  check_bodies_allowed(s);
 
   in.reject_unknown();
   return s;
@@ -561,7 +678,7 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
   };
   auto boolean = [&](const std::string& k, bool v) { f.emplace_back(k, v ? "true" : "false"); };
   str("geometry.kind", to_string(s.geometry));
-  if (s.geometry == Geometry::bulk) {
+  if (s.geometry == Geometry::bulk && s.Lx == s.Ly) {
     num("geometry.L", s.Lx);
   } else {
     num("geometry.Lx", s.Lx);
@@ -639,6 +756,25 @@ std::vector<std::pair<std::string, std::string>> scene_flatten(const Scene& s) {
   if (s.observers.stress_profile_bins > 0) {
     f.emplace_back("observers.stress_profile_bins", std::to_string(s.observers.stress_profile_bins));
     num("observers.stress_profile_interval", s.observers.stress_profile_interval);
+  }
+  // Likewise the bodies: only scenes that have them list them.
+  const Bodies& b = s.bodies;
+  if (!b.plate_x.empty()) {
+    arr("bodies.plate_x", b.plate_x);
+    num("bodies.plate_thickness", b.plate_thickness);
+    num("bodies.plate_restitution", b.plate_restitution);
+  }
+  if (!b.cylinders.empty()) {
+    std::vector<double> x, y, r;
+    for (const ImmersedCylinder& c : b.cylinders) {
+      x.push_back(c.x);
+      y.push_back(c.y);
+      r.push_back(c.radius);
+    }
+    arr("bodies.cylinder_x", x);
+    arr("bodies.cylinder_y", y);
+    arr("bodies.cylinder_radius", r);
+    num("bodies.cylinder_restitution", b.cylinder_restitution);
   }
   return f;
 }
