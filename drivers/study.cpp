@@ -22,9 +22,12 @@ std::function<int()> add_study_command(CLI::App& app) {
   auto f = std::make_shared<Flags>();
   CLI::App* sub =
       app.add_subcommand("study", "Run a whole study: simulations, analysis and figures");
-  sub->add_option("kind", f->kind, "bulk-steady | bulk-quench | slit-steady | slit-quench")
+  sub->add_option("kind", f->kind,
+                  "bulk-steady | bulk-quench | slit-steady | slit-quench | immersed-steady | "
+                  "immersed-quench | inclusions")
       ->required()
-      ->check(CLI::IsMember({"bulk-steady", "bulk-quench", "slit-steady", "slit-quench"}));
+      ->check(CLI::IsMember({"bulk-steady", "bulk-quench", "slit-steady", "slit-quench",
+                             "immersed-steady", "immersed-quench", "inclusions"}));
   sub->add_option("--budget", f->budget,
                   "tiny (tests) | small (minutes) | medium | paper (reference sizes)")
       ->check(CLI::IsMember({"tiny", "small", "medium", "paper"}))

@@ -15,6 +15,11 @@ import shaker_figures as sf  # noqa: E402
 def main(directory):
     with open(os.path.join(directory, "study.json")) as f:
         study = json.load(f)
+    if study["study"] in ("immersed-steady", "immersed-quench", "inclusions"):
+        import immersed_figures  # noqa: E402  (figures from analysis.json alone)
+        for path in immersed_figures.draw(directory, study["study"]):
+            print(path)
+        return
     fig_dir = os.path.join(directory, "figures")
     os.makedirs(fig_dir, exist_ok=True)
     main_runs = [sf.Run(r["path"]) for r in study["runs"] if r["role"] == "main"]

@@ -46,6 +46,10 @@ RunData load_run(const std::string& path) {
   d.pressure_wall = read_series(r, "pressure_wall");
   d.collision_rate_series = read_series(r, "collision_rate");
   d.contact_distance_series = read_series(r, "contact_distance");
+  if (r.is_group("/results"))
+    for (const std::string& name : r.list("/results"))
+      if (name.rfind("plate", 0) == 0 || name.rfind("cylinder", 0) == 0)
+        d.bodies[name] = read_series(r, name);
   const std::string pc = "/results/pair_correlation/";
   if (r.exists(pc + "value")) {
     CorrelationData& c = d.correlation;

@@ -5,6 +5,7 @@
 /// measurements with their errors. Missing observables are empty / nullopt.
 
 #include <cmath>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -74,6 +75,9 @@ struct RunData {
   std::vector<double> streams;
   std::vector<double> rho_z_z, rho_z;
   std::optional<StressProfileSummary> stress;
+  /// Immersed bodies' series by name (plate<k>_pressure_left, plate_net_pressure,
+  /// cylinder<k>_force_x, cylinder_attraction, ...; docs/immersed.md), empty without bodies.
+  std::map<std::string, Series> bodies;
 
   bool is_quench() const { return scene.driving.quench_amplitude.has_value(); }
   double final_amplitude() const { return scene.amplitude_at(0.0); }

@@ -20,6 +20,7 @@
 #include "core/run/ranks.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "core/study/analyze.hpp"
+#include "core/study/immersed_studies.hpp"
 #include "core/study/quench_plan.hpp"
 #include "core/scene/steady_estimates.hpp"
 
@@ -32,8 +33,12 @@ StudyKind parse_study_kind(const std::string& s) {
   if (s == "bulk-quench") return StudyKind::bulk_quench;
   if (s == "slit-steady") return StudyKind::slit_steady;
   if (s == "slit-quench") return StudyKind::slit_quench;
+  if (s == "immersed-steady") return StudyKind::immersed_steady;
+  if (s == "immersed-quench") return StudyKind::immersed_quench;
+  if (s == "inclusions") return StudyKind::inclusions;
   throw std::invalid_argument("unknown study '" + s +
-                              "': allowed bulk-steady, bulk-quench, slit-steady, slit-quench");
+                              "': allowed bulk-steady, bulk-quench, slit-steady, slit-quench, "
+                              "immersed-steady, immersed-quench, inclusions");
 }
 
 Budget parse_budget(const std::string& s) {
@@ -54,6 +59,12 @@ const char* to_string(StudyKind k) {
       return "slit-steady";
     case StudyKind::slit_quench:
       return "slit-quench";
+    case StudyKind::immersed_steady:
+      return "immersed-steady";
+    case StudyKind::immersed_quench:
+      return "immersed-quench";
+    case StudyKind::inclusions:
+      return "inclusions";
   }
   return "?";
 }
@@ -415,6 +426,11 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
                  stress(a, 1.0, p.ly)));
       break;
     }
+    case StudyKind::immersed_steady:
+    case StudyKind::immersed_quench:
+    case StudyKind::inclusions:
+      for (const PlannedRun& r : plan_immersed_study(kind, budget)) add(r.name, r.role, r.sets);
+      break;
     case StudyKind::slit_quench:
       for (const auto& [i, f] : p.slit_protocols)
         for (double lx : p.lx)
@@ -507,6 +523,10 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
   nlohmann::json h;
   h["study"] = to_string(kind);
   h["budget"] = to_string(plan.budget);
+  if (is_immersed_study(kind)) {
+    h.update(immersed_headline(kind, analysis));
+    return h;
+  }
   const nlohmann::json& files = analysis.at("files");
   auto file = [&](const StudyRun& r) -> const nlohmann::json& { return files.at(r.scene.output); };
   switch (kind) {
@@ -678,6 +698,8 @@ nlohmann::json study_headline(StudyKind kind, const nlohmann::json& analysis,
       h["protocols"] = list;
       break;
     }
+    default:
+      break;  // the immersed studies returned above
   }
   return h;
 }
@@ -724,6 +746,13 @@ void run_study_run(const StudyRun& r, const StudyOptions& options) {
   run_scene(scene, ro);
 }
 
+}  // namespace
+
+namespace {
+/// Writes the analysis, the headline and the figures of a study whose runs are done.
+nlohmann::json finish_study(const StudyPlan& plan, const StudyOptions& options,
+                            const nlohmann::json& analysis,
+                            std::chrono::steady_clock::time_point start);
 }  // namespace
 
 nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
@@ -797,13 +826,22 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
     }
     (r.role == "main" ? main : refs).push_back(r.scene.output);
   }
+  if (is_immersed_study(plan.kind)) return finish_study(plan, options, analyse_immersed_study(plan), start);
   AnalyzeOptions ao;
   ao.references = refs;
   if (plan.kind == StudyKind::bulk_steady) {
     main.insert(main.end(), refs.begin(), refs.end());
     ao.references.clear();
   }
-  const nlohmann::json analysis = analyze_files(main, ao);
+  return finish_study(plan, options, analyze_files(main, ao), start);
+}
+
+namespace {
+
+nlohmann::json finish_study(const StudyPlan& plan, const StudyOptions& options,
+                            const nlohmann::json& analysis,
+                            std::chrono::steady_clock::time_point start) {
+  const fs::path dir(plan.out_dir);
   std::ofstream(dir / "analysis.json") << analysis.dump(2) << "\n";
   nlohmann::json headline = study_headline(plan.kind, analysis, plan);
 
@@ -829,5 +867,7 @@ nlohmann::json run_study(const StudyPlan& plan, const StudyOptions& options) {
   std::ofstream(dir / "headline.json") << headline.dump(2) << "\n";
   return headline;
 }
+
+}  // namespace
 
 }  // namespace shaker::study

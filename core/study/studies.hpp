@@ -10,6 +10,8 @@
 ///                 h(r, t) in time bins, plus steady references at A1, A2, A3 (S(k->0), D)
 ///   slit-steady   slits of several Lx at A1, A2, A3 plus bulk references of the same density
 ///   slit-quench   slits of several Lx for the quench protocols of the budget
+///   immersed-steady, immersed-quench, inclusions: forces on immersed plates and cylinders
+///                 (core/study/immersed_studies.hpp, docs/immersed.md)
 ///
 /// Budgets: tiny (tests: all four in well under 3 minutes on 2 cores), small (a few minutes on
 /// 2 cores), medium, paper (the reference study's sizes: L = 400, Ly = 400, Lx up to 200).
@@ -24,7 +26,10 @@
 
 namespace shaker::study {
 
-enum class StudyKind { bulk_steady, bulk_quench, slit_steady, slit_quench };
+enum class StudyKind {
+  bulk_steady, bulk_quench, slit_steady, slit_quench,
+  immersed_steady, immersed_quench, inclusions  ///< core/study/immersed_studies.hpp
+};
 enum class Budget { tiny, small, medium, paper };
 
 StudyKind parse_study_kind(const std::string& s);  ///< throws std::invalid_argument
