@@ -45,7 +45,7 @@ def steady_net(analysis, stem):
             ax.fill_between(fp[:, 0], fp[:, 1] - fp[:, 2], fp[:, 1] + fp[:, 2], color="C2", alpha=0.2)
         ax.set_xscale("log")
         ax.set_xlabel("inner gap D (σ)")
-        ax.set_ylabel("net pressure on a plate (m/τ0²)")
+        ax.set_ylabel("net pressure on a plate (m/τ0²)\n> 0: pushed together")
         ax.set_title("%s, $W_{out}$ = %g σ" % (sf.amp_label(e["amplitude"]), e["W_out"]))
         if not rows:
             sf.note(ax, "no plate runs")
@@ -74,7 +74,7 @@ def quench_series(entry, stem):
         ax.set_xlabel("t after the quench (τ0)")
         ax.set_title("%s→%s, D = %g σ" % (sf.amp_label(entry["A_I"]), sf.amp_label(entry["A_F"]), r["D"]))
         ax.legend(fontsize=7)
-    axes[0][0].set_ylabel("ΔP(t) (m/τ0²)")
+    axes[0][0].set_ylabel("ΔP(t) = $P_{out} - P_{in}$ (m/τ0²)")
     fig.tight_layout()
     return sf.save(fig, stem)
 

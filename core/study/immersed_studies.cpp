@@ -25,7 +25,10 @@ std::string label(int a) { return "A" + std::to_string(a + 1); }
 
 constexpr double plate_thickness = 1.0;
 
-/// Budgets. Production and equilibration per amplitude follow the slit studies' measured
+/// Budgets. The small one runs all three studies in about 10 minutes on this machine's two
+/// cores (docs/immersed.md); gaps of exactly one diameter between cylinders are left out (a
+/// sphere that fits exactly touches both at once and chatters under the TC model: a real but
+/// degenerate configuration, with errors ten times the neighbours'). Production and equilibration per amplitude follow the slit studies' measured
 /// relaxation and correlation times (T settles within ~200 tau0 at A1, ~50 at A2, ~10 at A3;
 /// its blocking error converges for blocks of ~40, ~20, ~2 tau0), so A1 runs longest. Ly * rho
 /// and the widths are whole numbers of spheres per unit width: both sides of a plate hold
@@ -57,7 +60,7 @@ SteadyParams steady_params(Budget b) {
   switch (b) {
     case Budget::tiny: return {10, 10, {3, 6}, {2}, {5, 5, 5}, {10, 10, 10}, 1};
     case Budget::small:
-      return {50, 40, {2, 3, 4, 6, 8, 16, 32}, {0, 1, 2}, {250, 80, 20}, {1200, 600, 300}, 2};
+      return {50, 40, {2, 3, 4, 6, 8, 16, 32}, {0, 1, 2}, {250, 80, 20}, {1200, 600, 300}, 4};
     case Budget::medium:
       return {100, 80, {2, 3, 4, 6, 8, 12, 16, 32, 64}, {0, 1, 2}, {300, 100, 30}, {3000, 1500, 800}, 4};
     case Budget::paper:
@@ -72,7 +75,7 @@ QuenchParams quench_params(Budget b) {
   const std::vector<std::pair<int, int>> every = {{0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}};
   switch (b) {
     case Budget::tiny: return {10, 10, {3, 6}, {{0, 2}}, {5, 5, 5}, 4, 2, 0.5};
-    case Budget::small: return {50, 40, {3, 6, 12}, strong, {250, 80, 20}, 30, 16, 0.5};
+    case Budget::small: return {50, 40, {3, 6, 12}, strong, {250, 80, 20}, 30, 64, 0.5};
     case Budget::medium: return {100, 80, {3, 6, 12, 24}, every, {300, 100, 30}, 60, 16, 0.5};
     case Budget::paper: return {400, 200, {3, 6, 12, 24, 48}, every, {300, 100, 30}, 100, 32, 0.25};
   }
@@ -83,12 +86,12 @@ InclusionParams inclusion_params(Budget b) {
   switch (b) {
     case Budget::tiny: return {24, {1, 2}, {1, 3}, {2}, {5, 5, 5}, {10, 10, 10}, 1};
     case Budget::small:
-      return {60, {2, 4}, {0.5, 1, 1.5, 2, 3, 5, 10}, {2}, {250, 80, 20}, {1200, 600, 600}, 2};
+      return {60, {2, 4}, {0.5, 0.8, 1.2, 1.5, 2, 3, 5, 10}, {2}, {250, 80, 20}, {1200, 600, 600}, 2};
     case Budget::medium:
-      return {100, {2, 4}, {0.5, 1, 1.5, 2, 2.5, 3, 4, 6, 10, 20}, {0, 2}, {300, 100, 30},
+      return {100, {2, 4}, {0.5, 0.8, 1.2, 1.5, 2, 2.5, 3, 4, 6, 10, 20}, {0, 2}, {300, 100, 30},
               {3000, 1500, 1000}, 4};
     case Budget::paper:
-      return {200, {2, 4, 8}, {0.5, 1, 1.5, 2, 2.5, 3, 4, 6, 10, 20, 40}, {0, 1, 2}, {300, 100, 30},
+      return {200, {2, 4, 8}, {0.5, 0.8, 1.2, 1.5, 2, 2.5, 3, 4, 6, 10, 20, 40}, {0, 1, 2}, {300, 100, 30},
               {4000, 2000, 1000}, 4};
   }
   throw std::logic_error("budget");
