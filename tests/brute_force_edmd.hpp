@@ -91,7 +91,7 @@ class BruteForceEdmd {
       default:
         p.wall_side = side;
         if (edmd::is_body_code(side))
-          edmd::collide_body_at_contact(a, p, t_, k_.bodies, k_.rules, tally_);
+          edmd::collide_body_at_contact(a, p, t_, *k_.bodies, k_.rules, tally_);
         else
           edmd::collide_wall_at_contact(a, p, t_, k_.rules, tally_);
         break;
@@ -110,8 +110,8 @@ class BruteForceEdmd {
   /// every periodic image of every face and cylinder within one box length tried.
   void body_contacts(const edmd::Sphere& a, std::uint32_t i, double& best, edmd::EventRecord& ev,
                      std::uint8_t& side) const {
-    const edmd::BodySet& b = k_.bodies;
-    if (b.count() == 0) return;
+    if (!k_.bodies) return;
+    const edmd::BodySet& b = *k_.bodies;
     const double xw = k_.slit ? a.x : a.x - b.Lx * std::floor(a.x / b.Lx);
     const double yw = a.y - b.Ly * std::floor(a.y / b.Ly);
     const int images_x = k_.slit ? 0 : 1;

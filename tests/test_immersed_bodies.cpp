@@ -140,10 +140,18 @@ TEST(ImmersedBodies, ASphereGlancesOffACylinderWithTheAnalyticDeflection) {
   EXPECT_NEAR(t.body_impulse[0][1], -0.96, 1e-12);
   // Flying on, across the periodic seams, it meets the cylinder's images only where they lie on
   // its line; the overlap validator finds nothing over a long flight.
+  std::uint64_t later = 0;
   for (double time = 10; time <= 400; time += 10) {
     engine.advance_to(time);
     ASSERT_EQ(engine.max_overlap(), 0.0) << time;
+    later += engine.take_tally().body;
   }
+  // Its flights of up to 20 - 3 = 17 sigma between predictions (the cylinder horizon) found
+  // the images it met: it bounced off them again, with its speed kept (e = 1).
+  EXPECT_GE(later, 1u);
+  ParticleSnapshot q;
+  engine.snapshot(q);
+  EXPECT_NEAR(std::hypot(q.vx[0], q.vy[0]), 1.0, 1e-12);
 }
 
 namespace {

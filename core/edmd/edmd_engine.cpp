@@ -103,17 +103,26 @@ void EventDrivenEngine<Queue>::collide_plate(std::uint32_t i, double t) {
 }
 
 template <class Queue>
-void EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
-  advance_sphere(spheres_[i], t);
+bool EventDrivenEngine<Queue>::collide_wall(std::uint32_t i, double t) {
   if (is_body_code(plans_[i].wall_side)) [[unlikely]] {  // an immersed body's surface
-    collide_body_at_contact(spheres_[i], plans_[i], t, k_.bodies, k_.rules, tally_);
+    if (plans_[i].wall_side == body_horizon) {
+      // No contact: the sphere reached its cylinder horizon. Its surfaces from here (not an
+      // event: nothing changes but this prediction, like a stale pair's).
+      predictor().predict_surfaces_from(i, t);
+      schedule(i);
+      return false;
+    }
+    advance_sphere(spheres_[i], t);
+    collide_body_at_contact(spheres_[i], plans_[i], t, *k_.bodies, k_.rules, tally_);
     predict_all(i, t);
-    return;
+    return true;
   }
+  advance_sphere(spheres_[i], t);
   const double vx0 = spheres_[i].vx;  // for the stress deposit
   collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, tally_);
   predict_all(i, t);
   if (stress_) [[unlikely]] deposit_wall_stress(spheres_[i], vx0, k_.rules, *stress_);
+  return true;
 }
 
 template <class Queue>
@@ -173,7 +182,9 @@ void EventDrivenEngine<Queue>::process_next() {
       collide_pair(i, j, t);
       break;
     case EventKind::plate: collide_plate(i, t); break;
-    case EventKind::wall: collide_wall(i, t); break;
+    case EventKind::wall:
+      if (!collide_wall(i, t)) return;  // a cylinder horizon: no event
+      break;
     case EventKind::cell: cross_cell(i, t); break;
     case EventKind::none: return;
   }

@@ -98,7 +98,8 @@ class EventDrivenEngine final : public Engine {
   void schedule(std::uint32_t i);
   void collide_pair(std::uint32_t i, std::uint32_t j, double t);
   void collide_plate(std::uint32_t i, double t);
-  void collide_wall(std::uint32_t i, double t);
+  /// False for a cylinder horizon (immersed_bodies.hpp), which is no event.
+  bool collide_wall(std::uint32_t i, double t);
   void cross_cell(std::uint32_t i, double t);
   int domain_of_cell(std::uint32_t cell) const { return column_owner_[grid_.cx(cell)]; }
   void rebase();
@@ -123,9 +124,9 @@ class EventDrivenEngine final : public Engine {
   std::vector<std::uint16_t> column_owner_;  ///< domain of each cell column
   CellGrid grid_;
   std::vector<Queue> queues_;
-  Tally tally_, totals_;
   std::uint64_t stale_ = 0;
   CollisionalStressBins* stress_ = nullptr;  ///< the attached stress profile deposit, if any
+  Tally tally_, totals_;  ///< last: their body impulses are cold in scenes without bodies
 };
 
 extern template class EventDrivenEngine<CalendarQueue>;

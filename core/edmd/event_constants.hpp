@@ -7,6 +7,7 @@
 /// event sequence), and the prediction rules over an engine's records built from it.
 
 #include <cmath>
+#include <memory>
 
 #include "core/edmd/cell_grid.hpp"
 #include "core/edmd/collision_rules.hpp"
@@ -25,7 +26,10 @@ struct EventConstants {
   bool slit;
   double wall_lo, wall_hi;    ///< centre positions allowed between the side walls (slit)
   CollisionRules rules;
-  BodySet bodies;             ///< immersed bodies (bodies.count() == 0: none)
+  /// Immersed bodies, null when the scene has none. Behind a pointer: the constants sit
+  /// beside the engine's hot members, and 300 bytes of bodies inline among them cost scenes
+  /// without bodies 3-5 % (measured).
+  std::shared_ptr<const BodySet> bodies;
 
   /// Local clock: absolute time = origin + local; the plate phase absorbs omega * origin.
   static EventConstants of(const Scene& scene, double phase, double origin) {
@@ -40,14 +44,14 @@ struct EventConstants {
     k.wall_lo = 0.5 * k.sigma;
     k.wall_hi = scene.Lx - 0.5 * k.sigma;
     k.rules = CollisionRules::of(scene);
-    k.bodies = BodySet::of(scene);
+    if (scene.bodies.any()) k.bodies = std::make_shared<const BodySet>(BodySet::of(scene));
     return k;
   }
 
   /// The shared prediction rules (plan_predictor.hpp) over an engine's records.
   PlanPredictor predictor(Sphere* spheres, Plan* plans, const CellGrid& grid) const {
     return {spheres, plans, grid, {rules.Lx, rules.Ly, slit, g, sigma2}, wall_lo, wall_hi, gap,
-            drive, bodies.count() > 0 ? &bodies : nullptr};
+            drive, bodies.get()};
   }
 };
 

@@ -28,6 +28,10 @@ BodySet BodySet::of(const Scene& scene) {
     const double reach = c.radius + 0.5 * scene.diameter;
     b.cyl_reach2[k] = reach * reach;
   }
+  // The scene keeps 4 (R + sigma/2) + 2 sigma <= min(Lx, Ly), so the horizon is >= R + sigma.
+  double reach_max = 0;
+  for (int k = 0; k < b.cylinders; ++k) reach_max = std::max(reach_max, std::sqrt(b.cyl_reach2[k]));
+  b.cylinder_horizon = 0.5 * std::min(scene.Lx, scene.Ly) - reach_max;
   b.e_plate = src.plate_restitution;
   b.e_cylinder = src.cylinder_restitution;
   b.Lx = scene.Lx;
@@ -49,8 +53,11 @@ void predict_body_contacts(Plan& p, const Sphere& s, double t, const BodySet& bo
       code = body_code(k, face);
     }
   }
-  if (bodies.cylinders > 0) {
+  const double speed = std::hypot(s.vx, s.vy);
+  if (bodies.cylinders > 0 && speed > 0.0) {
     const double ahead = t - s.t;  // the image is chosen from where the sphere is now
+    const double horizon = t + bodies.cylinder_horizon / speed;
+    bool met = false;
     for (int k = 0; k < bodies.cylinders; ++k) {
       double dx = s.x + s.vx * ahead - bodies.cyl_x[k];
       double dy = s.y + s.vy * ahead - bodies.cyl_y[k];
@@ -61,10 +68,17 @@ void predict_body_contacts(Plan& p, const Sphere& s, double t, const BodySet& bo
       const double dt = kernels::predict_cylinder_contact(dx - s.vx * ahead, dy - s.vy * ahead,
                                                           s.vx, s.vy, bodies.cyl_reach2[k]);
       const double when = std::max(s.t + dt, t);
-      if (dt < kernels::never && when < best) {
-        best = when;
-        code = body_code(bodies.plates + k, 0);
+      if (dt < kernels::never && when <= horizon) {
+        met = true;
+        if (when < best) {
+          best = when;
+          code = body_code(bodies.plates + k, 0);
+        }
       }
+    }
+    if (!met && horizon < best) {  // no cylinder within reach: try again from the horizon
+      best = horizon;
+      code = body_horizon;
     }
   }
   p.t_wall = best;

@@ -5,8 +5,14 @@
 /// so it rides on the plan's wall slot: t_wall is the earliest of the side walls and the
 /// bodies, wall_side says which (0, 1: the side walls; body_code(b, face) for a body). The
 /// prediction depends only on the sphere's own horizontal flight, so it stays valid until the
-/// sphere's velocity changes; with cylinders it is refreshed at every cell crossing as well
-/// (the image of a cylinder nearest to the sphere changes as it flies; see predict_surfaces).
+/// sphere's velocity changes. A plate spans y, so the face ahead is found over all of the
+/// flight; a cylinder is tried at its periodic image nearest to the sphere, which is the only
+/// one it can meet while it flies less than `cylinder_horizon` (min(Lx, Ly)/2 - (R + sigma/2)
+/// for the largest R: two images are a box side apart). A flight that meets none by then ends
+/// its prediction there: wall_side = body_horizon, no event, and the surfaces are predicted
+/// again from that point (the deferred plate search's idea, plan_rules.hpp). In a fluid a
+/// sphere collides long before; nothing is checked at cell crossings, which scenes without
+/// cylinders would pay for too (even a test there cost them 1-3 %, measured).
 ///
 /// Everything here is out of line: the engines' units gain one test of a null pointer per
 /// prediction and per wall event, so scenes without bodies run the code they ran before.
@@ -27,6 +33,7 @@ struct BodySet {
   double cyl_x[max_immersed_bodies] = {}, cyl_y[max_immersed_bodies] = {};
   double cyl_reach2[max_immersed_bodies] = {};  ///< (R + sigma/2)^2
   double e_plate = 1, e_cylinder = 1;
+  double cylinder_horizon = 0;  ///< distance a sphere may fly before its cylinders are re-tried
   double Lx = 0, Ly = 0;
   bool periodic_x = true;
   int count() const { return plates + cylinders; }
@@ -40,14 +47,14 @@ constexpr std::uint8_t body_code(int b, int face) {
   return static_cast<std::uint8_t>(2 + 2 * b + face);
 }
 constexpr bool is_body_code(std::uint8_t wall_side) { return wall_side >= 2; }
+/// wall_side of a prediction that ends at the cylinder horizon without a contact.
+constexpr std::uint8_t body_horizon = 255;
 constexpr int body_of_code(std::uint8_t c) { return (c - 2) / 2; }
 constexpr int face_of_code(std::uint8_t c) { return (c - 2) % 2; }
 
 /// Merges the earliest body contact of sphere s at or after local time t (its reference time
 /// s.t <= t; the horizontal position now is s.x + s.vx (t - s.t)) into p.t_wall / p.wall_side
-/// (kept when not later). Cylinders are tested at their image nearest to the sphere now:
-/// while the box side exceeds 4 (R + sigma/2) + 2 sigma (the scene's rule), a contact with
-/// another image cannot come first before the sphere's next cell crossing, when this runs again.
+/// (kept when not later); with cylinders, at most up to the cylinder horizon (body_horizon).
 void predict_body_contacts(Plan& p, const Sphere& s, double t, const BodySet& bodies);
 
 /// The contact of sphere s (advanced to its contact time t) with the body its plan predicted:

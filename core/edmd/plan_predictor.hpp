@@ -53,13 +53,14 @@ struct PlanPredictor {
   }
   /// After i crossed into a new cell in direction dir (0: -x, 1: +x, 2: -y, 3: +y): its next
   /// cell exit, and the pairs in the row or column of cells that just became adjacent (the
-  /// only cells that can hold new partners). With cylinders, their contacts as well: the
-  /// image nearest to the sphere may have changed (immersed_bodies.hpp).
+  /// only cells that can hold new partners).
   void predict_after_cell_crossing(std::uint32_t i, double t, std::uint8_t dir) const {
     predict_cell_exit(plans[i], spheres[i], grid, pairs.slit);
-    if (bodies && bodies->cylinders > 0) [[unlikely]]
-      predict_surfaces(plans[i], spheres[i], t, pairs.slit, wall_lo, wall_hi, bodies);
     scan_pairs_after_crossing(spheres, grid, pairs, i, plans[i], t, dir);
+  }
+  /// At a cylinder horizon (immersed_bodies.hpp): the contacts with fixed surfaces from there.
+  void predict_surfaces_from(std::uint32_t i, double t) const {
+    predict_surfaces(plans[i], spheres[i], t, pairs.slit, wall_lo, wall_hi, bodies);
   }
 };
 

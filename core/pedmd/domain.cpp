@@ -114,18 +114,25 @@ void Domain::collide_plate(std::uint32_t i, double t) {
   schedule(i);
 }
 
-void Domain::collide_wall(std::uint32_t i, double t) {
-  advance_sphere(spheres_[i], t);
+bool Domain::collide_wall(std::uint32_t i, double t) {
   if (edmd::is_body_code(plans_[i].wall_side)) [[unlikely]] {  // an immersed body's surface
-    edmd::collide_body_at_contact(spheres_[i], plans_[i], t, k_.bodies, k_.rules, *sink_);
+    if (plans_[i].wall_side == edmd::body_horizon) {  // the serial engine's rule: no event
+      predictor().predict_surfaces_from(i, t);
+      schedule(i);
+      return false;
+    }
+    advance_sphere(spheres_[i], t);
+    edmd::collide_body_at_contact(spheres_[i], plans_[i], t, *k_.bodies, k_.rules, *sink_);
     predict_all(i, t);
-    return;
+    return true;
   }
+  advance_sphere(spheres_[i], t);
   if (stress_on_ && sink_ == &tally_) [[unlikely]]  // owned events only, as the tally
     edmd::collide_wall_depositing(spheres_[i], plans_[i], t, k_.rules, *sink_, stress_);
   else
     edmd::collide_wall_at_contact(spheres_[i], plans_[i], t, k_.rules, *sink_);
   predict_all(i, t);
+  return true;
 }
 
 bool Domain::cross_cell(std::uint32_t i, double t) {
@@ -220,7 +227,7 @@ void Domain::process_next() {
       break;
     case EventKind::wall:
       touch(i);
-      collide_wall(i, t);
+      if (!collide_wall(i, t)) return;  // a cylinder horizon: no event
       break;
     case EventKind::cell:
       touch(i);

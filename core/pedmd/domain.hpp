@@ -136,7 +136,7 @@ class Domain {
   void schedule(std::uint32_t i);
   void collide_pair(std::uint32_t i, std::uint32_t j, double t);
   void collide_plate(std::uint32_t i, double t);
-  void collide_wall(std::uint32_t i, double t);
+  bool collide_wall(std::uint32_t i, double t);  ///< false: a cylinder horizon, no event
   /// Returns false if the sphere left the known columns (and was dropped).
   bool cross_cell(std::uint32_t i, double t);
   void drop_in_window(std::uint32_t i);

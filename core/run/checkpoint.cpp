@@ -19,7 +19,7 @@ namespace shaker {
 namespace {
 
 constexpr char magic[8] = {'S', 'H', 'K', 'C', 'K', 'P', 'T', '1'};
-constexpr std::uint32_t format_version = 1;
+constexpr std::uint32_t format_version = 2;  // 2: the tally holds the immersed bodies' impulses
 
 double wall_now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
