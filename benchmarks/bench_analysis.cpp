@@ -39,6 +39,10 @@ Snapshot make_snapshot(std::size_t n, double l) {
 const Snapshot& snapshot(std::int64_t n) {
   static const Snapshot small = make_snapshot(5000, 100.0);
   static const Snapshot large = make_snapshot(80000, 400.0);
+  if (n > 80000) {  // L = 1600: made only when asked for (1.28 million points)
+    static const Snapshot huge = make_snapshot(1280000, 1600.0);
+    return huge;
+  }
   return n <= 5000 ? small : large;
 }
 
@@ -78,6 +82,7 @@ BENCHMARK(BM_PairCounter)
     ->Args({5000, 1, 25})
     ->Args({80000, 1, 10})
     ->Args({80000, 1, 25})
+    ->Args({1280000, 1, 25})  // L = 1600 (issue: h(r) up to L/2 within 1 s per snapshot)
     ->Unit(benchmark::kMillisecond);
 
 void BM_PairCorrelationReference(benchmark::State& state) {

@@ -73,16 +73,19 @@ nlohmann::json write_ensemble_results(const Scene& scene, const ensemble::Ensemb
   for (const auto& obs : make_observers(scene)) obs->write(data, K, w, j);
 
   // The run record: one row per realization.
-  const auto& tally = data.at("realizations/tally").data;  // [K][8]
-  double pair = 0, plate = 0, wall = 0, cell = 0, collapse = 0, contact = 0;
+  // [K][8], or [K][9] with immersed bodies (their contacts last: other files keep 8 columns)
+  const auto& tally = data.at("realizations/tally").data;
+  const std::size_t width = scene.bodies.any() ? 9 : 8;
+  double pair = 0, plate = 0, wall = 0, cell = 0, collapse = 0, contact = 0, body = 0;
   for (int k = 0; k < K; ++k) {
-    const double* t = tally.data() + 8 * k;
+    const double* t = tally.data() + width * k;
     pair += t[0];
     plate += t[1];
     wall += t[2];
     cell += t[3];
     collapse += t[4];
     contact += t[7];
+    if (width == 9) body += t[8];
   }
   double wall_seconds = 0, max_overlap = 0;
   for (double x : data.at("realizations/wall_seconds").data) wall_seconds += x;
@@ -107,8 +110,9 @@ nlohmann::json write_ensemble_results(const Scene& scene, const ensemble::Ensemb
                  {"plate", u(plate)},
                  {"wall", u(wall)},
                  {"cell", u(cell)},
-                 {"total", u(pair + plate + wall + cell)}};
-  j["events_per_second"] = wall_seconds > 0 ? (pair + plate + wall) / wall_seconds : 0.0;
+                 {"total", u(pair + plate + wall + cell + body)}};
+  if (width == 9) j["events"]["body"] = u(body);
+  j["events_per_second"] = wall_seconds > 0 ? (pair + plate + wall + body) / wall_seconds : 0.0;
   j["collision_rate"] = 2.0 * pair / (n * t_prod * K);
   j["contact_distance"] = pair > 0 ? contact / pair : 0.0;  // s
   j["collapse_rule_fired"] = u(collapse);
@@ -128,7 +132,8 @@ nlohmann::json write_ensemble_results(const Scene& scene, const ensemble::Ensemb
                       : "independent: every realization equilibrated for protocol.equilibrate "
                         "from its own random start");
   w.set_attribute("/ensemble/realizations/tally", "columns",
-                  "pair, plate, wall, cell, collapse, virial, wall_impulse, contact_distance");
+                  std::string("pair, plate, wall, cell, collapse, virial, wall_impulse, contact_distance") +
+                      (width == 9 ? ", body" : ""));
   return j;
 }
 

@@ -388,10 +388,10 @@ RealizationResult run_production(const Scene& scene, const RunOptions& options,
   d.append_row("realizations/wall_seconds", std::vector<double>{wall_seconds}, "s");
   d.append_row("realizations/max_overlap", std::vector<double>{engine->max_overlap()}, "sigma");
   const Tally& pt = production;
-  d.append_row("realizations/tally",
-               std::vector<double>{double(pt.pair), double(pt.plate), double(pt.wall), double(pt.cell),
-                                   double(pt.collapse), pt.virial, pt.wall_impulse, pt.contact_distance},
-               "1");
+  std::vector<double> row{double(pt.pair), double(pt.plate), double(pt.wall), double(pt.cell),
+                          double(pt.collapse), pt.virial, pt.wall_impulse, pt.contact_distance};
+  if (scene.bodies.any()) row.push_back(double(pt.body));  // only then: old files keep 8 columns
+  d.append_row("realizations/tally", row, "1");
   out.extra = engine->extra_stats();
   if (keep_frames) out.stored_frames = pack_frames(frame_log);
   return out;
