@@ -82,7 +82,8 @@ BENCHMARK(BM_PairCounter)
     ->Args({5000, 1, 25})
     ->Args({80000, 1, 10})
     ->Args({80000, 1, 25})
-    ->Args({1280000, 1, 25})  // L = 1600 (issue: h(r) up to L/2 within 1 s per snapshot)
+    ->Args({1280000, 1, 25})  // L = 1600 (h(r) up to L/2 within 1 s per snapshot)
+    ->Args({1280000, 1, 50})  // the observer's grid at L = 1600: a = L / 3200
     ->Unit(benchmark::kMillisecond);
 
 void BM_PairCorrelationReference(benchmark::State& state) {

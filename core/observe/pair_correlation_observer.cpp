@@ -102,7 +102,11 @@ analysis::PairCorrelationOptions PairCorrelationObserver::options(const Scene& s
   // (a^2/12) laplacian(h) ~ 0.005 h / l^2 for a tail varying on a length l (2e-4 h at
   // l = 5 sigma), far below the statistical errors there; uniform points still give E[h] = 0
   // exactly (PairCorrelation.ObserverGridRecoversAnalyticCorrelation). Only above exact_limit.
-  o.grid_spacing = 0.25;
+  // Boxes beyond 800 sigma keep the grid at 3200^2 cells (a = L / 3200: 0.5 sigma at L = 1600,
+  // a smoothing of sd 0.2 sigma, still far below the wide bins' 0.5 sigma at r = 10): a
+  // snapshot of N = 1.28 million then takes 0.47 s instead of 1.4 s (bench_analysis,
+  // BM_PairCounter/1280000).
+  o.grid_spacing = std::max(0.25, std::max(scene.Lx, scene.Ly) / 3200.0);
   return o;
 }
 
@@ -326,7 +330,7 @@ void PairCorrelationObserver::write(const ensemble::EnsembleData& data, int K, i
                   scene_.N <= exact_limit
                       ? "exact cell-list pair counts"
                       : "exact pairs below r_cut = 10 sigma, FFT grid counts (cells of side "
-                        "<= 0.25 sigma) above");
+                        "<= max(0.25, L / 3200) sigma) above");
   if (plan_.t_exit > 0) {
     w.set_attribute(g + "time", "grid", "fronts");
     w.set_attribute(g + "time", "front_speed", plan_.front_speed);
