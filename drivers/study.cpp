@@ -15,6 +15,7 @@ std::function<int()> add_study_command(CLI::App& app) {
   struct Flags {
     std::string kind, budget = "small", out, python = "/usr/bin/python3", scripts;
     int threads = 1, ranks = 0;
+    std::vector<double> boxes;
     double checkpoint_every = 0.0, checkpoint_wall = 0.0;
     bool json = false, quiet = false, no_figures = false, dry_run = false, analyze_only = false,
          overwrite = false;
@@ -39,6 +40,10 @@ std::function<int()> add_study_command(CLI::App& app) {
                   "MPI ranks to plan for (with --dry-run: the cost on a cluster job; under "
                   "mpirun the job's own rank count is used)")
       ->check(CLI::Range(1, 1 << 20));
+  sub->add_option("--boxes", f->boxes,
+                  "bulk-steady, bulk-quench: bulk box sides L to run, comma separated (e.g. "
+                  "800,1600; default: the budget's)")
+      ->delimiter(',');
   sub->add_option("--out,-o", f->out, "Output directory (runs/, figures/, *.json)")->required();
   sub->add_flag("--overwrite", f->overwrite,
                 "Replace the runs of an existing, non-empty output directory");
@@ -68,6 +73,7 @@ std::function<int()> add_study_command(CLI::App& app) {
                                  {"out", f->out},
                                  {"threads", f->threads},
                                  {"ranks", f->ranks},
+                                 {"boxes", f->boxes},
                                  {"overwrite", f->overwrite},
                                  {"checkpoint_every", f->checkpoint_every},
                                  {"checkpoint_wall", f->checkpoint_wall},
@@ -86,7 +92,8 @@ int run_study_with(const nlohmann::json& args, bool dry_run, bool analyze_only, 
   const std::string out = args.at("out").get<std::string>();
   const study::StudyPlan plan = study::plan_study(
       study::parse_study_kind(args.at("kind").get<std::string>()),
-      study::parse_budget(args.at("budget").get<std::string>()), out, args.at("threads").get<int>(), r);
+      study::parse_budget(args.at("budget").get<std::string>()), out, args.at("threads").get<int>(), r,
+      args.value("boxes", std::vector<double>{}));
   const bool root = ranks::root();
   const bool quiet = args.at("quiet").get<bool>();
   // Before any work: an earlier study's directory is never replaced without --overwrite (a

@@ -5,10 +5,12 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "core/observe/correlation_grid.hpp"
 #include "core/study/quench_plan.hpp"
+#include "core/scene/scene_toml.hpp"
 #include "core/study/studies.hpp"
 
 namespace fs = std::filesystem;
@@ -212,4 +214,23 @@ TEST(Studies, SlitQuench) {
     EXPECT_TRUE(measured(p["pressure_wall"]["a_Y"])) << p.dump();
     EXPECT_EQ(p["t_E"].size(), 3u);
   }
+}
+
+TEST(Studies, BulkStudiesRunInTheBoxSizesAskedFor) {
+  using namespace shaker::study;
+  const StudyPlan steady = plan_study(StudyKind::bulk_steady, Budget::small, "/tmp/x", 2, 1, {800, 1600});
+  std::map<double, int> main_runs;
+  for (const auto& r : steady.runs)
+    if (r.role == "main") ++main_runs[r.scene.Lx];
+  EXPECT_EQ(main_runs[800], 3);   // A1, A2, A3 in each box
+  EXPECT_EQ(main_runs[1600], 3);
+  EXPECT_EQ(steady.runs.front().name, "bulk_A1_L800");
+  const StudyPlan quench = plan_study(StudyKind::bulk_quench, Budget::small, "/tmp/x", 2, 1, {800, 1600});
+  std::map<double, double> fronts_cpu;
+  for (const auto& r : quench.runs)
+    if (r.purpose == "fronts") fronts_cpu[r.scene.Lx] += 1.0;
+  EXPECT_EQ(fronts_cpu[800], 6.0);  // every quench in both boxes
+  EXPECT_EQ(fronts_cpu[1600], 6.0);
+  EXPECT_THROW(plan_study(StudyKind::slit_steady, Budget::small, "/tmp/x", 2, 1, {800}), shaker::SceneError);
+  EXPECT_THROW(plan_study(StudyKind::bulk_steady, Budget::small, "/tmp/x", 2, 1, {5}), shaker::SceneError);
 }

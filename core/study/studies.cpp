@@ -241,7 +241,7 @@ double StudyPlan::estimated_utilisation() const {
 }
 
 StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads,
-                     int ranks) {
+                     int ranks, const std::vector<double>& box_sizes) {
   StudyPlan plan;
   plan.ranks = std::max(1, ranks);
   plan.kind = kind;
@@ -249,6 +249,17 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
   plan.out_dir = out_dir;
   plan.threads = std::max(1, threads);
   const Params p = params(budget);
+  if (!box_sizes.empty()) {
+    if (kind != StudyKind::bulk_steady && kind != StudyKind::bulk_quench)
+      throw SceneError(std::string("--boxes is for bulk-steady and bulk-quench (the bulk box "
+                                   "sides L); ") + to_string(kind) + " sizes its own boxes");
+    for (double L : box_sizes)
+      if (!(L >= 20 && L <= 40000))
+        throw SceneError("--boxes: L = " + num(L) + " is out of range: allowed [20, 40000] sigma");
+  }
+  // The bulk boxes: the budget's, or the list asked for (runs named _L<side> when several).
+  const std::vector<double> sides = box_sizes.empty() ? std::vector<double>{p.L} : box_sizes;
+  auto side_tag = [&](double L) { return sides.size() > 1 ? "_L" + num(L) : std::string(); };
   int seed = 1;
   auto add = [&](const std::string& name, const std::string& role, std::vector<std::string> sets) {
     sets.push_back("run.name=\"" + name + "\"");
@@ -277,11 +288,11 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
   // and the denser frames were the largest observer cost (docs/analysis.md section 6).
   const double msd_dt[3] = {1.0, 0.5, 0.5};
   auto bulk_steady = [&](int a, const std::string& name, const std::string& role, double time,
-                         int k) {
+                         int k, double L) {
     const double amp = amplitudes[a];
     const double dsf_dt = std::min(time / 16, tau_d[a]), sk_dt = std::min(time / 8, 10 * tau_d[a]);
     add(name, role,
-        {"geometry.kind=bulk", "geometry.L=" + num(p.L), "driving.amplitude=" + num(amp),
+        {"geometry.kind=bulk", "geometry.L=" + num(L), "driving.amplitude=" + num(amp),
          "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(time),
          "protocol.sample_interval=0.5", "protocol.realizations=" + std::to_string(k),
          "protocol.snapshots=" + array({time}), "observers.density_profile_bins=40",
@@ -298,10 +309,11 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
       // states) and the density neighbours (role "density_step").
       const SoundParams q = sound_params(budget);
       const double box = q.box > 0 ? q.box : p.L;
-      for (int a = 0; a < 3; ++a) {
-        bulk_steady(a, "bulk_" + label(a), "main", p.steady_time, p.k_steady);
-        plan.runs.back().scene.observers.dynamic_shells = shells_up_to(p.L, q.k_max);
-      }
+      for (double L : sides)
+        for (int a = 0; a < 3; ++a) {
+          bulk_steady(a, "bulk_" + label(a) + side_tag(L), "main", p.steady_time, p.k_steady, L);
+          plan.runs.back().scene.observers.dynamic_shells = shells_up_to(L, q.k_max);
+        }
       for (int a = 0; a < 3; ++a) {
         const double amp = amplitudes[a], relax = relaxation_times[a];
         const double t_step = q.step_relax * relax;
@@ -329,7 +341,21 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
     case StudyKind::bulk_quench: {
       // Fronts runs (realizations by expected significance, quench_plan.hpp) and relaxation
       // runs per quench; the paper budget's fronts combine L = 100 (r < 50) and L = 400.
-      const std::vector<FrontBudget> boxes = front_budgets(budget);
+      std::vector<FrontBudget> boxes = front_budgets(budget);
+      if (!box_sizes.empty()) {
+        // The budget's first box, moved to each side asked for: its CPU budget scaled with the
+        // number of spheres, the realizations (set by significance per realization, which
+        // does not depend on the box) as planned there.
+        const FrontBudget base = boxes.front();
+        boxes.clear();
+        for (double L : box_sizes) {
+          FrontBudget fb = base;
+          fb.L = L;
+          fb.cpu_seconds = base.cpu_seconds * (L / base.L) * (L / base.L);
+          fb.grow_for_heating = box_sizes.size() == 1 && base.grow_for_heating;
+          boxes.push_back(fb);
+        }
+      }
       for (const FrontBudget& fb : boxes)
         for (const FrontRunPlan& f : plan_front_runs(fb, 50.0, 0.95)) {
           const std::string name = "fronts_" + label(f.from) + "_" + label(f.to) +
@@ -372,7 +398,7 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
         plan.runs.back().purpose = "relaxation";
       }
       for (int a = 0; a < 3; ++a)
-        bulk_steady(a, "ref_" + label(a), "reference", p.steady_time / 2, p.k_steady);
+        bulk_steady(a, "ref_" + label(a), "reference", p.steady_time / 2, p.k_steady, sides.front());
       break;
     }
     case StudyKind::slit_steady: {

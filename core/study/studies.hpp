@@ -76,8 +76,11 @@ inline constexpr double events_per_second_per_thread = 2.0e6;
 /// amplitude A, rho = 0.5.
 double events_per_sphere_time(double amplitude);
 
+/// `box_sizes`: the bulk box sides L of bulk-steady (every amplitude's main run in each) and
+/// bulk-quench (its fronts runs in each, the CPU budget scaled with N); empty = the budget's.
+/// Other studies refuse a list, as does a side outside [20, 40000] (SceneError).
 StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, int threads,
-                     int ranks = 1);
+                     int ranks = 1, const std::vector<double>& box_sizes = {});
 /// One line per run and the total: what the study will cost.
 std::string describe_cost(const StudyPlan& plan);
 
