@@ -58,6 +58,7 @@ inline std::string read_value(hid_t obj, bool attribute) {
 inline std::string strip_wall_time(const std::string& text) {
   nlohmann::json j = nlohmann::json::parse(text);
   for (const char* key : {"timing", "events_per_second", "parallel_efficiency", "peak_memory_bytes",
+                          "memory_per_sphere_bytes",
                           "checkpoint", "seconds_engine", "seconds_run", "seconds_sync",
                           "parallelism_note", "wall_seconds"})
     j.erase(key);

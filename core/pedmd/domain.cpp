@@ -53,14 +53,19 @@ Domain::Domain(const Scene& scene, double phase, double origin, int index, std::
   epoch_.assign(n, 0);
   band_stamp_.assign(n, 0);
   column_events_.assign(grid_.nx(), 0);
+  row_events_.assign(grid_.ny(), 0);
 }
 
-void Domain::set_roles(const std::vector<std::uint8_t>& column_roles) {
-  column_role_ = column_roles;
+void Domain::set_roles(const AxisRoles& roles) {
+  roles_ = roles;
+  column_zone_.resize(roles_.column.size());
+  row_zone_.resize(roles_.row.size());
+  for (std::size_t c = 0; c < roles_.column.size(); ++c) column_zone_[c] = column_zone_span(axis_zone_sides(roles_.column[c]));
+  for (std::size_t r = 0; r < roles_.row.size(); ++r) row_zone_[r] = row_zone_span(axis_zone_sides(roles_.row[r]));
 }
 
-void Domain::load(const ParticleSnapshot& initial, double now, const std::vector<std::uint8_t>& column_roles) {
-  set_roles(column_roles);
+void Domain::load(const ParticleSnapshot& initial, double now, const AxisRoles& roles) {
+  set_roles(roles);
   const std::size_t n = spheres_.size();
   image_x_ = initial.image_x;
   image_y_ = initial.image_y;
@@ -73,7 +78,7 @@ void Domain::load(const ParticleSnapshot& initial, double now, const std::vector
     grid_.insert(s.cell, i);
     plans_[i] = {};
     plans_[i].last_collision = -inf;
-    known_[i] = (cell_role(s.cell) & role_known) ? 1 : 0;
+    known_[i] = (cell_role(s.cell) & cell_known) ? 1 : 0;
   }
   for (std::uint32_t i = 0; i < n; ++i)
     if (known_[i]) predict_all(i, now);
@@ -134,8 +139,8 @@ bool Domain::cross_cell(std::uint32_t i, double t) {
   }
   grid_.remove(s.cell, i);
   s.cell = step.cell;
-  const std::uint8_t role = cell_role(s.cell);
-  if (!(role & role_known)) {
+  const std::uint32_t role = cell_role(s.cell);
+  if (!(role & cell_known)) {
     // Out of the halo: beyond here the domain knows nothing, so it stops simulating the sphere.
     known_[i] = 0;
     dropped_.push_back(i);
@@ -144,7 +149,7 @@ bool Domain::cross_cell(std::uint32_t i, double t) {
     return false;
   }
   grid_.insert(s.cell, i);
-  if (role & role_band) note_band(i);
+  if (role & cell_band) note_band(i);
   ++sink_->cell;
   predictor().predict_after_cell_crossing(i, t, dir);
   schedule(i);
@@ -162,11 +167,12 @@ void Domain::drop_in_window(std::uint32_t i) {
   ++work_.drops;
 }
 
-void Domain::log_zone(std::uint8_t roles, double t, std::uint32_t i, std::uint32_t j, EventKind kind) {
+void Domain::log_zone(std::uint32_t roles, double t, std::uint32_t i, std::uint32_t j, EventKind kind) {
   ZoneEvent e{t, i, j, kind, spheres_[i], {}};
   if (j != i) e.after_j = spheres_[j];
-  if (roles & role_zone_left) zone_left_.push_back(e);
-  if (roles & role_zone_right) zone_right_.push_back(e);
+  // An event at a tile's corner touches up to three zones (two sides and the diagonal).
+  for (std::uint32_t z = (roles & zone_mask) >> zone_shift; z != 0; z &= z - 1)
+    zone_[std::countr_zero(z)].push_back(e);
   ++work_.zone_events;
 }
 
@@ -176,8 +182,8 @@ void Domain::process_next() {
   Plan& p = plans_[i];
   const EventKind kind = p.next;
   const std::uint32_t cell_before = spheres_[i].cell;
-  std::uint8_t roles = cell_role(cell_before);
-  const bool owned = (roles & role_owned) != 0;
+  std::uint32_t roles = cell_role(cell_before);
+  const bool owned = (roles & cell_owned) != 0;
   sink_ = owned ? &tally_ : &halo_tally_;
   ++window_events_;
   ++work_.events;
@@ -224,10 +230,13 @@ void Domain::process_next() {
       break;
     case EventKind::none: return;
   }
-  if (roles & (role_zone_left | role_zone_right)) log_zone(roles, t, i, j, kind);
+  if (roles & zone_mask) log_zone(roles, t, i, j, kind);
   if (owned) {
     if (log_events_) event_log_.push_back({origin_ + t, (*ids_)[i], (*ids_)[j], kind});
-    if ((++sample_ & 7u) == 0) ++column_events_[grid_.cx(cell_before)];
+    if ((++sample_ & 7u) == 0) {
+      ++column_events_[grid_.cx(cell_before)];
+      ++row_events_[grid_.cy(cell_before)];
+    }
   }
 }
 
@@ -246,8 +255,7 @@ void Domain::clear_window_logs() {
   dropped_.clear();
   image_undo_.clear();
   band_.clear();
-  zone_left_.clear();
-  zone_right_.clear();
+  for (auto& z : zone_) z.clear();
   window_events_ = 0;
 }
 
@@ -264,7 +272,7 @@ void Domain::finish_window() {
   band_owned_.resize(band_.size());
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
-    band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & role_owned) ? 1 : 0;
+    band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & cell_owned) ? 1 : 0;
   }
 }
 
@@ -440,6 +448,12 @@ void Domain::take_collisional_stress(CollisionalStressBins& out) {
 std::vector<std::uint64_t> Domain::take_column_profile() {
   std::vector<std::uint64_t> out(column_events_.size(), 0);
   out.swap(column_events_);
+  return out;
+}
+
+std::vector<std::uint64_t> Domain::take_row_profile() {
+  std::vector<std::uint64_t> out(row_events_.size(), 0);
+  out.swap(row_events_);
   return out;
 }
 

@@ -15,6 +15,7 @@
 ///   - a list of the spheres it touched near a boundary, for the halo refresh;
 ///   - tallies only for events whose sphere it owns, so every event is counted once.
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -27,7 +28,7 @@
 #include "core/engine/collisional_stress.hpp"
 #include "core/engine/engine.hpp"
 #include "core/memory/huge_pages.hpp"
-#include "core/pedmd/strip_partition.hpp"
+#include "core/pedmd/tile_partition.hpp"
 #include "core/pedmd/undo_log.hpp"
 #include "core/pedmd/zone_log.hpp"
 #include "core/scene/scene.hpp"
@@ -53,10 +54,9 @@ class Domain {
 
   /// Starts from `initial` at time `now`: every sphere is binned, the known ones are predicted
   /// against all others (so their plans are those of the serial engine), the rest are dropped.
-  void load(const ParticleSnapshot& initial, double now,
-            const std::vector<std::uint8_t>& column_roles);
-  /// New column roles (after a repartition). Spheres are not added or dropped here.
-  void set_roles(const std::vector<std::uint8_t>& column_roles);
+  void load(const ParticleSnapshot& initial, double now, const AxisRoles& roles);
+  /// New column and row roles (after a repartition). Spheres are not added or dropped here.
+  void set_roles(const AxisRoles& roles);
 
   /// Window protocol: begin, run, and (rarely) restore to the beginning.
   void begin_window();
@@ -85,8 +85,13 @@ class Domain {
   std::int32_t image_x(std::uint32_t i) const { return image_x_[i]; }
   std::int32_t image_y(std::uint32_t i) const { return image_y_[i]; }
   bool known(std::uint32_t i) const { return known_[i] != 0; }
-  std::uint8_t cell_role(std::uint32_t cell) const { return column_role_[column_of(cell)]; }
-  const std::vector<std::uint8_t>& column_roles() const { return column_role_; }
+  /// Combined role of a cell (CellRoleBit): its column's and its row's roles.
+  std::uint32_t cell_role(std::uint32_t cell) const {
+    const int cy = grid_.cy(cell);
+    const int cx = static_cast<int>(cell - static_cast<std::uint32_t>(cy) * static_cast<std::uint32_t>(grid_.nx()));
+    return combine_roles(roles_.column[cx], roles_.row[cy], column_zone_[cx], row_zone_[cy]);
+  }
+  const AxisRoles& roles() const { return roles_; }
   const edmd::CellGrid& grid() const { return grid_; }
   const kernels::PlateDrive& drive() const { return k_.drive; }
 
@@ -96,8 +101,8 @@ class Domain {
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
   /// Marks which band spheres end the window owned (after run_until, before the barrier).
   void finish_window();
-  const std::vector<ZoneEvent>& zone_left() const { return zone_left_; }
-  const std::vector<ZoneEvent>& zone_right() const { return zone_right_; }
+  /// Events that touched the zone shared with the neighbour in direction k (tile_partition.hpp).
+  const std::vector<ZoneEvent>& zone(int k) const { return zone_[k]; }
 
   /// Counts of owned events since the last take (restored by a rollback).
   Tally take_tally();
@@ -108,8 +113,9 @@ class Domain {
   void take_collisional_stress(CollisionalStressBins& out);
   std::uint64_t stale_events() const { return stale_; }
   const DomainWork& work() const { return work_; }
-  /// Owned events per column, sampled 1 in 8 (load balancing); reset by take.
+  /// Owned events per column and per row, sampled 1 in 8 (load balancing); reset by take.
   std::vector<std::uint64_t> take_column_profile();
+  std::vector<std::uint64_t> take_row_profile();
   /// Events popped in the current window (first run or re-run).
   std::uint64_t window_events() const { return window_events_; }
 
@@ -140,14 +146,14 @@ class Domain {
   /// Returns false if the sphere left the known columns (and was dropped).
   bool cross_cell(std::uint32_t i, double t);
   void drop_in_window(std::uint32_t i);
-  void log_zone(std::uint8_t roles, double t, std::uint32_t i, std::uint32_t j,
+  void log_zone(std::uint32_t roles, double t, std::uint32_t i, std::uint32_t j,
                 edmd::EventKind kind);
 
   void touch(std::uint32_t i) {
     if (epoch_[i] == epoch_now_) return;
     epoch_[i] = epoch_now_;
     undo_.append(spheres_[i], plans_[i], i);
-    if (cell_role(spheres_[i].cell) & role_band) note_band(i);
+    if (cell_role(spheres_[i].cell) & cell_band) note_band(i);
   }
   void next_epoch();
   /// Empties the per-window journal and logs (start of a window, end of a rollback).
@@ -165,11 +171,10 @@ class Domain {
   memory::huge_vector<edmd::Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
   std::vector<std::uint8_t> known_;
-  std::vector<std::uint8_t> column_role_;
-  /// Roles are per column: a 400-byte table stays in L1 where a per-cell one would not.
-  std::uint32_t column_of(std::uint32_t cell) const {
-    return static_cast<std::uint32_t>(grid_.cx(cell));
-  }
+  /// Roles per column and per row (two tables that stay in L1 where a per-cell one would
+  /// not), and the zone bits each spans (tile_partition.hpp).
+  AxisRoles roles_;
+  std::vector<std::uint16_t> column_zone_, row_zone_;
   edmd::CellGrid grid_;
   edmd::CalendarQueue queue_;
 
@@ -181,7 +186,7 @@ class Domain {
   std::vector<ImageUndo> image_undo_;
   std::vector<std::uint32_t> band_;
   std::vector<std::uint8_t> band_owned_;
-  std::vector<ZoneEvent> zone_left_, zone_right_;
+  std::array<std::vector<ZoneEvent>, direction_count> zone_;
   Tally tally_, halo_tally_, tally_saved_;
   Tally* sink_ = &tally_;
   /// Stress profile deposit of owned collisions (stress_on_ = &stress_ when collecting, else
@@ -197,7 +202,7 @@ class Domain {
   const std::vector<std::uint32_t>* ids_ = nullptr;
   std::vector<edmd::EventRecord> event_log_;
   std::vector<std::uint8_t> renumber_done_;  ///< scratch of renumber()
-  std::vector<std::uint64_t> column_events_;
+  std::vector<std::uint64_t> column_events_, row_events_;
   std::uint32_t sample_ = 0;
   double origin_ = 0;  ///< for the event log only
   DomainWork work_;

@@ -1,8 +1,10 @@
 #include "core/pedmd/parallel_engine.hpp"
 
+#include <sys/resource.h>
 #include <time.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -27,9 +29,15 @@ constexpr double inf = std::numeric_limits<double>::infinity();
 constexpr int max_stuck_windows = 64;
 
 int columns_of(const Scene& s) { return std::max(1, static_cast<int>(std::floor(s.Lx / s.diameter))); }
+int rows_of(const Scene& s) { return std::max(1, static_cast<int>(std::floor(s.Ly / s.diameter))); }
 
-int strips_that_fit(const Scene& s, int wanted, int halo) {
-  return std::max(1, std::min(wanted, columns_of(s) / (2 * halo + 2)));
+/// The tile grid: as asked (both counts given, each reduced to what fits along its axis), or
+/// the model's choice for `wanted` domains (tile_partition.hpp).
+std::array<int, 2> grid_that_fits(const Scene& s, int wanted, int tiles_x, int tiles_y, int halo) {
+  const int min_w = 2 * halo + 2;
+  if (tiles_x > 0 && tiles_y > 0)
+    return {std::max(1, std::min(tiles_x, columns_of(s) / min_w)), std::max(1, std::min(tiles_y, rows_of(s) / min_w))};
+  return choose_tile_grid(columns_of(s), rows_of(s), halo, wanted);
 }
 }  // namespace
 
@@ -41,6 +49,12 @@ struct ParallelEventDrivenEngine::ThreadClock {
 namespace {
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+/// Peak resident set of the process (getrusage: kilobytes on Linux).
+double peak_rss_bytes() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return 1024.0 * static_cast<double>(u.ru_maxrss);
 }
 double thread_cpu_seconds() {
   timespec ts;
@@ -59,10 +73,14 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   if (n >= std::numeric_limits<std::uint32_t>::max())
     throw std::invalid_argument("parallel event-driven engine: too many spheres");
   const int wanted = options.domains > 0 ? options.domains : std::max(1, options.threads);
-  const int D = strips_that_fit(scene, wanted, options.halo);
+  const std::array<int, 2> grid = grid_that_fits(scene, wanted, options.tiles_x, options.tiles_y, options.halo);
+  const int D = grid[0] * grid[1];
   if (D > 65534) throw std::invalid_argument("parallel event-driven engine: too many domains");
   threads_ = std::max(1, std::min(options.threads, D));
-  partition_ = StripPartition(columns_of(scene), scene.geometry == Geometry::bulk, options.halo, D);
+  partition_ = TilePartition(columns_of(scene), rows_of(scene), scene.geometry == Geometry::bulk, options.halo,
+                             grid[0], grid[1]);
+  neighbours_.resize(D);
+  for (int d = 0; d < D; ++d) neighbours_[d] = partition_.neighbours(d);
   domains_.resize(D);
   id_.resize(n);
   for (std::uint32_t i = 0; i < n; ++i) id_[i] = i;
@@ -74,13 +92,15 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   }
   team_ = std::make_unique<WorkerTeam>(threads_);
   for_each_domain([&](int d) {
-    domains_[d]->load(initial, now_, partition_.column_roles(d));
+    domains_[d]->load(initial, now_, partition_.roles(d));
     domains_[d]->set_event_log(options.event_log);
   });
   owner_.resize(n);
   const CellGrid& g = domains_[0]->grid();
-  for (std::uint32_t i = 0; i < n; ++i)
-    owner_[i] = static_cast<std::uint16_t>(partition_.owner_of_column(g.cx(g.locate(initial.x[i], initial.y[i]))));
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::uint32_t cell = g.locate(initial.x[i], initial.y[i]);
+    owner_[i] = static_cast<std::uint16_t>(partition_.owner_of_cell(g.cx(cell), g.cy(cell)));
+  }
   sync_stamp_.assign(D, std::vector<std::uint32_t>(n, 0));
   claim_.assign(D, std::vector<std::uint16_t>(n, 0));
   candidates_.resize(D);
@@ -268,13 +288,17 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
     const double w2 = wall_seconds();
     clk.wait += w2 - w1;
     if (error_flag) break;
-    // Exactness check, boundary d between domain d and its right neighbour. Every thread checks
-    // every boundary (cheap: zone events are a few percent) so no barrier is needed after it.
+    // Exactness check: the zone of every pair of adjacent domains, sides and corners, compared
+    // once (domain d's zone towards the four directions east, north, north-east and south-east
+    // against the neighbour's zone back towards d). Every thread checks every zone (cheap:
+    // zone events are a few percent) so no barrier is needed after it.
     double t_commit = T_end;
     for (int d = 0; d < D; ++d)
-      if (partition_.has_right(d))
-        t_commit = std::min(t_commit, first_disagreement(domains_[d]->zone_right(),
-                                                         domains_[partition_.right(d)]->zone_left()));
+      for (int k = self_direction + 1; k < direction_count; ++k) {
+        const int e = partition_.neighbour(d, k);
+        if (e >= 0)
+          t_commit = std::min(t_commit, first_disagreement(domains_[d]->zone(k), domains_[e]->zone(opposite(k))));
+      }
     const bool failed = t_commit < T_end;
     const double w3 = wall_seconds();
     clk.check += w3 - w2;
@@ -309,12 +333,12 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
     if (error_flag) break;
     if (rebalance_due_) {
       barrier.arrive_and_wait();
-      mine([&](int d) { gather_columns(d, next_partition_); });
+      mine([&](int d) { gather_cells(d, next_partition_); });
       barrier.arrive_and_wait();
-      mine([&](int d) { prune_columns(d, next_partition_); });
+      mine([&](int d) { prune_cells(d, next_partition_); });
       barrier.arrive_and_wait();
       if (tid == 0) {
-        partition_ = next_partition_;
+        partition_ = next_partition_;  // the same grid, so the same neighbours
         rebalance_due_ = false;
         ++stats_.rebalances;
       }
@@ -374,18 +398,27 @@ void ParallelEventDrivenEngine::decide_next_window(double t_stop, double t_commi
 
   if (options_.rebalance_every > 0 && D > 1 && ++windows_since_check_ >= options_.rebalance_every) {
     windows_since_check_ = 0;
-    std::vector<double> profile(partition_.nx(), 0.0);
+    // Tiles stay a regular grid: the column cuts follow the events per column, the row cuts
+    // the events per row (each axis balanced as strips are), so every tile keeps its eight
+    // neighbours. A cluster that is small along both axes is balanced only in part.
+    std::vector<double> columns(partition_.nx(), 0.0), rows(partition_.ny(), 0.0);
     for (int d = 0; d < D; ++d) {
       const std::vector<std::uint64_t> p = domains_[d]->take_column_profile();
-      for (int c = 0; c < partition_.nx(); ++c) profile[c] += static_cast<double>(p[c]);
+      for (int c = 0; c < partition_.nx(); ++c) columns[c] += static_cast<double>(p[c]);
+      const std::vector<std::uint64_t> q = domains_[d]->take_row_profile();
+      for (int c = 0; c < partition_.ny(); ++c) rows[c] += static_cast<double>(q[c]);
     }
     const double imb = imbalance(load_since_check_);
     std::fill(load_since_check_.begin(), load_since_check_.end(), 0.0);
     last_imbalance_ = imb;
     if (imb > options_.rebalance_threshold) {
-      const std::vector<int> first = balance_strips(profile, D, partition_.min_width());
-      if (first != partition_.firsts()) {
-        next_partition_ = StripPartition(partition_.nx(), partition_.periodic(), partition_.halo(), first);
+      const StripPartition& px = partition_.x();
+      const StripPartition& py = partition_.y();
+      const std::vector<int> fx = px.domains() > 1 ? balance_strips(columns, px.domains(), px.min_width()) : px.firsts();
+      const std::vector<int> fy = py.domains() > 1 ? balance_strips(rows, py.domains(), py.min_width()) : py.firsts();
+      if (fx != px.firsts() || fy != py.firsts()) {
+        next_partition_ = TilePartition(StripPartition(px.nx(), px.periodic(), px.halo(), fx),
+                                        StripPartition(py.nx(), py.periodic(), py.halo(), fy));
         rebalance_due_ = true;
       }
     }
@@ -406,8 +439,7 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   constexpr std::uint16_t nobody = 0xffff;
   const std::uint32_t epoch = ++sync_epoch_[d];
   cand.clear();
-  const int left = partition_.has_left(d) ? partition_.left(d) : -1;
-  const int right = partition_.has_right(d) ? partition_.right(d) : -1;
+  const std::vector<int>& near = neighbours_[d];
   auto scan = [&](int e) {
     const std::vector<std::uint32_t>& band = domains_[e]->band_touched();
     const std::vector<std::uint8_t>& owned = domains_[e]->band_owned();
@@ -421,13 +453,14 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
       if (owned[k]) who[i] = static_cast<std::uint16_t>(e);
     }
   };
+  // The neighbours' lists, corners included: a tile's halo frame touches all eight.
   scan(d);
-  if (left >= 0) scan(left);
-  if (right >= 0 && right != left) scan(right);
+  for (const int e : near) scan(e);
   auto claims = [&](int x, std::uint32_t i) {
     const Domain& dom = *domains_[x];
-    return dom.known(i) && (dom.cell_role(dom.sphere(i).cell) & role_owned);
+    return dom.known(i) && (dom.cell_role(dom.sphere(i).cell) & cell_owned);
   };
+  auto is_near = [&](int x) { return x == d || std::find(near.begin(), near.end(), x) != near.end(); };
   std::vector<Refresh>& out = staged_[d];
   out.clear();
   for (const std::uint32_t i : cand) {
@@ -436,13 +469,13 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
       // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
       // unchanged -- if that owner still has it in an owned column (else it went beyond).
       const int prev = owner_[i];
-      o = (prev == d || prev == left || prev == right) && claims(prev, i) ? prev : -1;
+      o = is_near(prev) && claims(prev, i) ? prev : -1;
     }
     if (o == d) continue;
     if (o >= 0) {
       const Domain& src = *domains_[o];
       const Sphere& s = src.sphere(i);
-      if (me.cell_role(s.cell) & role_known) {
+      if (me.cell_role(s.cell) & cell_known) {
         out.push_back({s, src.plan(i), src.image_x(i), src.image_y(i), i, true});
         continue;
       }
@@ -467,7 +500,7 @@ void ParallelEventDrivenEngine::apply_halo(int d) {
 }
 
 void ParallelEventDrivenEngine::plan_renumbering() {
-  // Spheres sorted by strip, then by cell row, then column (counting sort on a cell rank), so
+  // Spheres sorted by tile, then by cell row, then column (counting sort on a cell rank), so
   // that each domain's spheres are contiguous and neighbours share cache lines and pages.
   events_since_renumber_ = 0;
   ++stats_.renumberings;
@@ -476,9 +509,11 @@ void ParallelEventDrivenEngine::plan_renumbering() {
   const std::size_t ncell = static_cast<std::size_t>(g.nx()) * g.ny();
   std::vector<std::uint32_t> rank(ncell);
   std::uint32_t r = 0;
-  for (int d = 0; d < partition_.domains(); ++d)
-    for (int cy = 0; cy < g.ny(); ++cy)
-      for (int cx = partition_.first(d); cx < partition_.end(d); ++cx) rank[g.index(cx, cy)] = r++;
+  for (int d = 0; d < partition_.domains(); ++d) {
+    const int a = partition_.tile_x(d), b = partition_.tile_y(d);
+    for (int cy = partition_.y().first(b); cy < partition_.y().end(b); ++cy)
+      for (int cx = partition_.x().first(a); cx < partition_.x().end(a); ++cx) rank[g.index(cx, cy)] = r++;
+  }
   std::vector<std::uint32_t> start(ncell + 1, 0), key(n);
   for (std::uint32_t i = 0; i < n; ++i) {
     key[i] = rank[domains_[owner_[i]]->sphere(i).cell];
@@ -499,37 +534,42 @@ void ParallelEventDrivenEngine::plan_renumbering() {
   std::fill(sync_epoch_.begin(), sync_epoch_.end(), 0);
 }
 
-void ParallelEventDrivenEngine::gather_columns(int d, const StripPartition& next) {
+void ParallelEventDrivenEngine::gather_cells(int d, const TilePartition& next) {
+  // Cells newly known after the move are copied from their present owners (exact there).
   Domain& me = *domains_[d];
-  const std::vector<std::uint8_t>& now_roles = me.column_roles();
-  const std::vector<std::uint8_t> next_roles = next.column_roles(d);
+  const AxisRoles& now_roles = me.roles();
+  const AxisRoles next_roles = next.roles(d);
   const CellGrid& g = me.grid();
-  for (int c = 0; c < g.nx(); ++c) {
-    if (!(next_roles[c] & role_known) || (now_roles[c] & role_known)) continue;
-    const Domain& src = *domains_[partition_.owner_of_column(c)];
-    for (int cy = 0; cy < g.ny(); ++cy)
-      src.grid().for_each(g.index(c, cy), [&](std::uint32_t i) {
+  for (int cy = 0; cy < g.ny(); ++cy)
+    for (int cx = 0; cx < g.nx(); ++cx) {
+      const bool known_next = next_roles.column[cx] & next_roles.row[cy] & role_known;
+      const bool known_now = now_roles.column[cx] & now_roles.row[cy] & role_known;
+      if (!known_next || known_now) continue;
+      const Domain& src = *domains_[partition_.owner_of_cell(cx, cy)];
+      src.grid().for_each(g.index(cx, cy), [&](std::uint32_t i) {
         me.adopt(i, src.sphere(i), src.plan(i), src.image_x(i), src.image_y(i));
       });
-  }
+    }
 }
 
-void ParallelEventDrivenEngine::prune_columns(int d, const StripPartition& next) {
+void ParallelEventDrivenEngine::prune_cells(int d, const TilePartition& next) {
   Domain& me = *domains_[d];
-  const std::vector<std::uint8_t> now_roles = me.column_roles();
-  const std::vector<std::uint8_t> next_roles = next.column_roles(d);
+  const AxisRoles now_roles = me.roles();
+  const AxisRoles next_roles = next.roles(d);
   const CellGrid& g = me.grid();
   std::vector<std::uint32_t> gone;
-  for (int c = 0; c < g.nx(); ++c) {
-    const bool lose = (now_roles[c] & role_known) && !(next_roles[c] & role_known);
-    const bool gain_owner = (next_roles[c] & role_owned) && !(now_roles[c] & role_owned);
-    if (!lose && !gain_owner) continue;
-    for (int cy = 0; cy < g.ny(); ++cy)
-      g.for_each(g.index(c, cy), [&](std::uint32_t j) {
+  for (int cy = 0; cy < g.ny(); ++cy)
+    for (int cx = 0; cx < g.nx(); ++cx) {
+      const std::uint8_t now = now_roles.column[cx] & now_roles.row[cy];
+      const std::uint8_t after = next_roles.column[cx] & next_roles.row[cy];
+      const bool lose = (now & role_known) && !(after & role_known);
+      const bool gain_owner = (after & role_owned) && !(now & role_owned);
+      if (!lose && !gain_owner) continue;
+      g.for_each(g.index(cx, cy), [&](std::uint32_t j) {
         if (lose) gone.push_back(j);
         if (gain_owner) owner_[j] = static_cast<std::uint16_t>(d);
       });
-  }
+    }
   for (const std::uint32_t i : gone) me.forget(i);
   me.set_roles(next_roles);
 }
@@ -667,7 +707,13 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
   for (const auto& d : domains_) stale += d->stale_events();
   return {{"stale_predictions", static_cast<double>(stale)},
           {"cells_x", static_cast<double>(partition_.nx())},
+          {"cells_y", static_cast<double>(partition_.ny())},
+          {"tiles_x", static_cast<double>(partition_.tiles_x())},
+          {"tiles_y", static_cast<double>(partition_.tiles_y())},
           {"halo_columns", static_cast<double>(partition_.halo())},
+          // Peak resident memory of the process over the spheres (everything the process
+          // holds, the engine's domains included): the memory per sphere.
+          {"memory_per_sphere_bytes", peak_rss_bytes() / std::max<double>(1.0, static_cast<double>(size()))},
           {"windows", static_cast<double>(s.windows)},
           {"failed_windows", static_cast<double>(s.failed_windows)},
           {"rebalances", static_cast<double>(s.rebalances)},
@@ -699,10 +745,13 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
 }
 
 std::unique_ptr<Engine> make_parallel_event_driven_engine(const Scene& scene, const ParticleSnapshot& initial,
-                                                          double phase, int threads) {
+                                                          double phase, int threads, int tiles_x, int tiles_y) {
   ParallelOptions o;
   o.threads = threads;
-  if (threads <= 1 || strips_that_fit(scene, threads, o.halo) <= 1)
+  o.tiles_x = tiles_x;
+  o.tiles_y = tiles_y;
+  const std::array<int, 2> grid = grid_that_fits(scene, threads, tiles_x, tiles_y, o.halo);
+  if (threads <= 1 || grid[0] * grid[1] <= 1)
     return std::make_unique<edmd::EventDrivenEngine<edmd::CalendarQueue>>(scene, initial, phase);
   return std::make_unique<ParallelEventDrivenEngine>(scene, initial, phase, o);
 }

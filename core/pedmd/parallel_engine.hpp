@@ -26,7 +26,7 @@
 #include "core/edmd/sphere.hpp"
 #include "core/engine/engine.hpp"
 #include "core/pedmd/domain.hpp"
-#include "core/pedmd/strip_partition.hpp"
+#include "core/pedmd/tile_partition.hpp"
 #include "core/pedmd/worker_team.hpp"
 #include "core/scene/scene.hpp"
 
@@ -34,8 +34,11 @@ namespace shaker::pedmd {
 
 struct ParallelOptions {
   int threads = 2;
-  int domains = 0;                 ///< strips; 0 = one per thread. Results depend on this only.
-  int halo = 4;                    ///< halo columns on each side of a strip
+  int domains = 0;                 ///< domains; 0 = one per thread. Results depend on the grid only.
+  /// The grid of tiles, columns x rows (both > 0: that grid, e.g. 2 x 2; else the grid the
+  /// scaling model prefers for `domains`, choose_tile_grid: strips up to a few domains).
+  int tiles_x = 0, tiles_y = 0;
+  int halo = 4;                    ///< halo cells on each side of a tile
   double window_events = 16000;    ///< target events per domain per window, at most ...
   double window_events_per_sphere = 0.4;  ///< ... this many per sphere of the domain: the error
                                           ///< from the halo edge spreads with events per sphere
@@ -108,7 +111,7 @@ class ParallelEventDrivenEngine final : public Engine {
 
   /// Counters and per-phase times so far (times summed over threads).
   const ParallelStats& stats() const;
-  const StripPartition& partition() const { return partition_; }
+  const TilePartition& partition() const { return partition_; }
   /// Every owned event executed so far, sorted by (time, sphere, partner, kind); needs
   /// options.event_log.
   std::vector<edmd::EventRecord> event_log() const;
@@ -130,8 +133,8 @@ class ParallelEventDrivenEngine final : public Engine {
   void gather_halo(int d);
   void apply_halo(int d);
   void decide_next_window(double t_stop, double t_commit, bool failed);
-  void gather_columns(int d, const StripPartition& next);
-  void prune_columns(int d, const StripPartition& next);
+  void gather_cells(int d, const TilePartition& next);
+  void prune_cells(int d, const TilePartition& next);
   void plan_renumbering();
   /// f(d) for every domain, spread over the team (exceptions rethrown on the caller).
   void for_each_domain(const std::function<void(int)>& f);
@@ -144,7 +147,8 @@ class ParallelEventDrivenEngine final : public Engine {
   static constexpr double rebase_interval = edmd::EventDrivenEngine<edmd::CalendarQueue>::rebase_interval;
   double origin_;
   double now_;
-  StripPartition partition_, next_partition_;
+  TilePartition partition_, next_partition_;
+  std::vector<std::vector<int>> neighbours_;  ///< distinct neighbours of each domain
   std::vector<std::unique_ptr<Domain>> domains_;
   std::vector<std::uint16_t> owner_;  ///< domain that owns each sphere (authoritative copy)
   std::vector<std::uint32_t> id_;     ///< original number of each (internal) sphere
@@ -194,9 +198,12 @@ class ParallelEventDrivenEngine final : public Engine {
 };
 
 /// The engine for `threads` threads: the serial engine for threads <= 1 (bit-identical by
-/// construction), the parallel engine otherwise. A box too narrow for that many strips (each
-/// needs 2 halo + 2 columns) gets fewer; if only one fits, the serial engine.
+/// construction), the parallel engine otherwise, on `tiles_x` x `tiles_y` tiles if both are
+/// given, else on the grid the model prefers for one domain per thread. A box too small for
+/// that many domains (each needs 2 halo + 2 cells along a split axis) gets fewer; if only one
+/// fits, the serial engine.
 std::unique_ptr<Engine> make_parallel_event_driven_engine(const Scene& scene, const ParticleSnapshot& initial,
-                                                          double phase, int threads);
+                                                          double phase, int threads, int tiles_x = 0,
+                                                          int tiles_y = 0);
 
 }  // namespace shaker::pedmd
