@@ -1,14 +1,22 @@
-// Events per second of the parallel event-driven engine against the serial one (issue 5,
-// "Benchmarks"): bulk boxes L = 100, 200, 400 at A1 = 0.002 and A3 = 0.05 and the strong-cooling
-// quench A3 -> A1, for
+// Events per second of the parallel event-driven engine against the serial one (issues 5, 21,
+// "Benchmarks"): bulk boxes L = 100, 200, 400, 800, 1600 at A1 = 0.002 and A3 = 0.05 and the
+// strong-cooling quench A3 -> A1, for
 //   serial   the serial engine (what threads = 1 gives: the factory returns it),
 //   p1d1     the parallel engine on 1 thread with 1 strip: the cost of its window machinery,
 //   p1d2     1 thread running 2 strips: all the work of the 2-strip scheme on one core
 //            (halo, journal, checks), so p1d2/serial is the work overhead, independent of
 //            how busy the machine is,
-//   p2d2     2 threads, 2 strips: the real thing.
-// Each case equilibrates (untimed), then times a production window of about 3e6 events
-// (SHAKER_BENCH_EVENTS overrides).
+//   p2d2     2 threads, 2 strips: the real thing,
+//   p1t4     1 thread running 2 x 2 tiles: the work of the tile scheme (corners included),
+//   p2t4     2 threads, 2 x 2 tiles,
+//   pNauto   N threads (4 ... 64), the grid the model chooses (for a machine with the cores),
+//   p1autoN  1 thread running the N domains (4, 16, 64) of that grid: their work (halo,
+//            zones, failed windows, counted) and memory, on any machine.
+// Each case equilibrates (untimed, SHAKER_BENCH_EQUILIBRATE tau0, default 3 at A1 and 1 at A3),
+// then times a production of about 3e6 events (SHAKER_BENCH_EVENTS overrides), stopped early
+// after SHAKER_BENCH_TIME_LIMIT seconds (events/s then counts what ran).
+// memory_per_sphere_bytes is the process's peak resident set over N: run one case per process
+// (benchmarks/parallel_scaling.py does) for it to be that case's.
 // Counters: events_per_second = (pair + plate + wall) per wall second (the issue's definition),
 // all_events_per_second includes cell crossings; halo/zone/rerun fractions of the events a
 // thread executed; failed_windows, rebalances; and the seconds (summed over threads) spent
@@ -23,6 +31,8 @@
 #include <memory>
 #include <string>
 
+#include <sys/resource.h>
+
 #include "core/edmd/edmd_engine.hpp"
 #include "core/engine/initial_state.hpp"
 #include "core/pedmd/parallel_engine.hpp"
@@ -34,10 +44,25 @@ using namespace shaker;
 
 constexpr double kA1 = 0.002, kA3 = 0.05;
 
-enum Variant { serial = 0, p1d1 = 1, p1d2 = 2, p2d2 = 3 };
-const char* kVariant[] = {"serial", "p1d1", "p1d2", "p2d2"};
+/// A variant: threads, and the tile grid (0 x 0: the model's choice for `threads` domains).
+struct Variant {
+  std::string name;
+  int threads, tiles_x, tiles_y;
+  int domains = 0;  ///< with tiles 0 x 0: this many domains on the model's grid (0: one per thread)
+};
 
-void run_case(benchmark::State& state, double L, int regime, Variant variant) {
+double peak_rss_bytes() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return 1024.0 * static_cast<double>(u.ru_maxrss);
+}
+
+double env_or(const char* name, double fallback) {
+  const char* v = std::getenv(name);
+  return v ? std::atof(v) : fallback;
+}
+
+void run_case(benchmark::State& state, double L, int regime, const Variant& variant) {
   // regime 0: A1 steady, 1: A3 steady, 2: quench A3 -> A1 at t = 0.
   const double amplitude = regime == 0 ? kA1 : kA3;
   std::vector<std::string> set = {"driving.amplitude=" + std::to_string(amplitude)};
@@ -46,9 +71,9 @@ void run_case(benchmark::State& state, double L, int regime, Variant variant) {
   const double phase = 1.0;
   // Events per sphere per tau0 in steady state (pair + plate + cell): ~3.3 at A1, ~35 at A3.
   const double per_sphere = regime == 0 ? 3.3 : regime == 1 ? 35.0 : 12.0;
-  const char* env = std::getenv("SHAKER_BENCH_EVENTS");  // production events (default 3e6)
-  const double production = (env ? std::atof(env) : 3e6) / (per_sphere * static_cast<double>(s.N));
-  const double equilibrate = regime == 0 ? 3.0 : 1.0;
+  const double production = env_or("SHAKER_BENCH_EVENTS", 3e6) / (per_sphere * static_cast<double>(s.N));
+  const double equilibrate = env_or("SHAKER_BENCH_EQUILIBRATE", regime == 0 ? 3.0 : 1.0);
+  const double time_limit = env_or("SHAKER_BENCH_TIME_LIMIT", 1e30);
   for (auto _ : state) {
     state.PauseTiming();
     ParticleSnapshot init =
@@ -56,12 +81,15 @@ void run_case(benchmark::State& state, double L, int regime, Variant variant) {
     init.time = -equilibrate;
     std::unique_ptr<Engine> e;
     pedmd::ParallelEventDrivenEngine* par = nullptr;
-    if (variant == serial) {
+    if (variant.threads == 0) {
       e = std::make_unique<edmd::EventDrivenEngine<edmd::CalendarQueue>>(s, init, phase);
     } else {
       pedmd::ParallelOptions o;
-      o.threads = variant == p2d2 ? 2 : 1;
-      o.domains = variant == p1d1 ? 1 : 2;
+      o.threads = variant.threads;
+      o.tiles_x = variant.tiles_x;
+      o.tiles_y = variant.tiles_y;
+      o.domains = variant.domains;
+      o.adaptive = false;  // measure the threads as asked, not the shared-cores fallback
       auto p = std::make_unique<pedmd::ParallelEventDrivenEngine>(s, init, phase, o);
       par = p.get();
       e = std::move(p);
@@ -73,8 +101,11 @@ void run_case(benchmark::State& state, double L, int regime, Variant variant) {
     const int steps = 20;
     state.ResumeTiming();
     const auto t0 = std::chrono::steady_clock::now();
-    for (int k = 1; k <= steps; ++k) e->advance_to(production * k / steps);
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    double wall = 0;
+    for (int k = 1; k <= steps && wall < time_limit; ++k) {
+      e->advance_to(production * k / steps);
+      wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
     state.PauseTiming();
     const Tally t = e->take_tally();
     const double physical = static_cast<double>(t.pair + t.plate + t.wall);
@@ -84,7 +115,11 @@ void run_case(benchmark::State& state, double L, int regime, Variant variant) {
     state.counters["all_events_per_second"] = (physical + static_cast<double>(t.cell)) / wall;
     state.counters["threads"] = e->threads();
     state.counters["domains"] = e->domains();
+    state.counters["memory_per_sphere_bytes"] = peak_rss_bytes() / static_cast<double>(s.N);
+    state.counters["events"] = physical;
     if (par) {
+      state.counters["tiles_x"] = par->partition().tiles_x();
+      state.counters["tiles_y"] = par->partition().tiles_y();
       const pedmd::ParallelStats& a = par->stats();
       const double ev = std::max(1.0, static_cast<double>(a.work.events - before.work.events));
       state.counters["halo_fraction"] = (a.work.halo_events - before.work.halo_events) / ev;
@@ -115,13 +150,17 @@ void run_case(benchmark::State& state, double L, int regime, Variant variant) {
 
 const int registered = [] {
   const char* regime[] = {"A1", "A3", "quench_A3_A1"};
-  for (double L : {100.0, 200.0, 400.0})
+  std::vector<Variant> variants = {{"serial", 0, 0, 0}, {"p1d1", 1, 1, 1}, {"p1d2", 1, 2, 1},
+                                   {"p2d2", 2, 2, 1},   {"p1t4", 1, 2, 2}, {"p2t4", 2, 2, 2}};
+  for (int p : {4, 8, 16, 32, 64}) variants.push_back({"p" + std::to_string(p) + "auto", p, 0, 0});
+  for (int d : {4, 16, 64}) variants.push_back({"p1auto" + std::to_string(d), 1, 0, 0, d});
+  for (double L : {100.0, 200.0, 400.0, 800.0, 1600.0})
     for (int r = 0; r < 3; ++r)
-      for (int v = 0; v < 4; ++v) {
+      for (const Variant& v : variants) {
         const std::string name = std::string("parallel_edmd/L:") + std::to_string(static_cast<int>(L)) + "/" +
-                                 regime[r] + "/" + kVariant[v];
+                                 regime[r] + "/" + v.name;
         benchmark::RegisterBenchmark(name.c_str(), [L, r, v](benchmark::State& st) {
-          run_case(st, L, r, static_cast<Variant>(v));
+          run_case(st, L, r, v);
         })->Iterations(1)->UseRealTime()->Unit(benchmark::kSecond);
       }
   return 0;

@@ -1,14 +1,21 @@
 #!/usr/bin/python3
-"""Parallel event-driven engine: events/s versus threads and the scaling model (issue 5).
+"""Parallel event-driven engine: events/s and memory versus threads, and the scaling model
+(issues 5, 21).
 
-Runs benchmarks/bench_parallel_edmd for the chosen boxes and regimes (variants serial, p1d1,
-p1d2, p2d2: see that file), prints events/s, speed-up and parallel efficiency of two threads,
-where the time goes, and the model of docs/parallel.md ("Scaling model") evaluated with the
-measured parameters for 2, 16 and 64 cores.
+Runs benchmarks/bench_parallel_edmd for the chosen boxes, regimes and variants (serial, p1d1,
+p1d2, p2d2, p1t4, p2t4, pNauto: see that file), one case per process, and prints events/s, the
+speed-up over serial, memory per sphere (peak RSS / N), where the time goes, and the model of
+docs/parallel.md ("Scaling model") for strips and tiles on 2, 16 and 64 cores.
 
-    benchmarks/parallel_scaling.py [--bench build-par/benchmarks/bench_parallel_edmd]
-                                   [--sizes 100 200 400] [--regimes A1 A3 quench_A3_A1]
-                                   [--events 3e6] [--model-only]
+    benchmarks/parallel_scaling.py [--bench build/benchmarks/bench_parallel_edmd]
+                                   [--sizes 100 200 400 800 1600] [--regimes A1 A3 quench_A3_A1]
+                                   [--variants serial p2d2 p2t4 p16auto ...] [--events 3e6]
+                                   [--time-limit 60] [--equilibrate 1] [--model-only]
+
+On a machine with 16 cores, one command with a fixed event count and a time limit per case:
+
+    benchmarks/parallel_scaling.py --sizes 400 1600 --regimes A3 \
+        --variants serial p2d2 p4auto p8auto p16auto --events 2e7 --time-limit 120 --equilibrate 0.3
 """
 import argparse
 import json
@@ -17,12 +24,16 @@ import os
 import subprocess
 import sys
 
-VARIANTS = ["serial", "p1d1", "p1d2", "p2d2"]
+VARIANTS = ["serial", "p1d1", "p1d2", "p2d2", "p1t4", "p2t4"]
 
 
-def run(bench, L, regime, variant, events):
+def run(bench, L, regime, variant, events, time_limit=None, equilibrate=None):
     name = f"parallel_edmd/L:{L}/{regime}/{variant}/"
     env = dict(os.environ, SHAKER_BENCH_EVENTS=str(events))
+    if time_limit:
+        env["SHAKER_BENCH_TIME_LIMIT"] = str(time_limit)
+    if equilibrate is not None:
+        env["SHAKER_BENCH_EQUILIBRATE"] = str(equilibrate)
     out = subprocess.run([bench, "--benchmark_filter=^" + name, "--benchmark_format=json"],
                          capture_output=True, text=True, env=env, check=True).stdout
     return json.loads(out)["benchmarks"][0]
@@ -34,23 +45,20 @@ def max_normal(P):
     return table.get(P, math.sqrt(2 * math.log(P)))
 
 
-def model(P, L, tiles, p):
-    """Speed-up on P cores of a bulk box L x L (rho = 0.5) cut into P strips or sqrt(P)^2 tiles."""
+def model(P, L, grid, p):
+    """Speed-up on P cores of a bulk box L x L (rho = 0.5) cut into grid = (A, B) tiles, A B = P
+    (strips: B = 1). None where a tile is narrower than 2 halo + 2 cells along a split axis."""
+    A, B = grid
     h, q, rho = p["halo"], p["events_per_sphere"], 0.5
     N = rho * L * L
-    if tiles:
-        k = int(round(math.sqrt(P)))
-        a = L / k
-        if k * k != P or k < 2 or a < 2 * h + 2:
-            return None
-        f_h = ((a + 2 * h) ** 2 - a * a) / (a * a)
-        boundary = P * 2 * a  # each tile's 4 sides, each shared by two tiles
-    else:
-        w = L / P
-        if w < 2 * h + 2:
-            return None
-        f_h = 2 * h / w
-        boundary = P * L
+    w, v = L / A, L / B
+    if (A > 1 and w < 2 * h + 2) or (B > 1 and v < 2 * h + 2):
+        return None
+    hx, hy = (2 * h if A > 1 else 0), (2 * h if B > 1 else 0)
+    # The halo frame, corners included, relative to the tile; p["halo_calibration"] is the
+    # measured halo work over this geometric count (2 x 2 tiles and strips, L = 400).
+    f_h = p["halo_calibration"] * ((w + hx) * (v + hy) - w * v) / (w * v)
+    boundary = (A * L if A > 1 else 0) + (B * L if B > 1 else 0)
     E_w = q * N / P                                   # events per domain per window
     phi = p["fail_per_window_per_800"] * boundary / 800.0
     imb = p["kappa"] * max_normal(P) / math.sqrt(E_w)
@@ -59,48 +67,62 @@ def model(P, L, tiles, p):
     return P / denom, dict(f_h=f_h, phi=phi, imb=imb, barrier=barrier)
 
 
+def grids(P):
+    return [(a, P // a) for a in range(P, 0, -1) if P % a == 0]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench", default="build-par/benchmarks/bench_parallel_edmd")
+    default_bench = "build/benchmarks/bench_parallel_edmd"
+    if not os.path.exists(default_bench) and os.path.exists("build-par/benchmarks/bench_parallel_edmd"):
+        default_bench = "build-par/benchmarks/bench_parallel_edmd"
+    ap.add_argument("--bench", default=default_bench)
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400])
     ap.add_argument("--regimes", nargs="+", default=["A1", "A3", "quench_A3_A1"])
-    ap.add_argument("--events", type=float, default=3e6)
+    ap.add_argument("--variants", nargs="+", default=VARIANTS)
+    ap.add_argument("--events", type=float, default=3e6, help="production events per case")
+    ap.add_argument("--time-limit", type=float, default=None, help="seconds of production per case, at most")
+    ap.add_argument("--equilibrate", type=float, default=None, help="untimed tau0 before (default 3 A1, 1 A3)")
     ap.add_argument("--model-only", action="store_true")
     args = ap.parse_args()
-    # Model parameters; the defaults are the docs' measured values (L = 400, two strips).
+    # Model parameters; the defaults are the docs' measured values (L = 400, strips and 2 x 2
+    # tiles, docs/parallel.md "Scaling model").
     p = dict(halo=4, events_per_sphere=0.4, o=0.027, r=0.3, fail_per_window_per_800=0.0024,
-             kappa=1.5, barrier_us=1.0, event_s=0.6e-6)
+             kappa=1.5, barrier_us=1.0, event_s=0.6e-6, halo_calibration=1.0)
     if not args.model_only:
-        rows = {}
         for L in args.sizes:
             for regime in args.regimes:
-                for v in VARIANTS:
-                    b = run(args.bench, L, regime, v, args.events)
-                    rows[(L, regime, v)] = b
-                s, w = rows[(L, regime, "serial")], rows[(L, regime, "p1d2")]
-                two = rows[(L, regime, "p2d2")]
-                speed = two["events_per_second"] / s["events_per_second"]
-                busy = two["s_run_cpu"] / max(1e-9, two["s_run"])
-                print(f"L={L:4d} {regime:13s} serial {s['events_per_second']:.3e}/s  "
-                      f"p1d1 {rows[(L, regime, 'p1d1')]['events_per_second']:.3e}  "
-                      f"p1d2 {w['events_per_second']:.3e}  p2d2 {two['events_per_second']:.3e}  "
-                      f"speed-up {speed:.2f} efficiency {speed / 2:.2f}  | halo {two['halo_fraction']:.3f} "
-                      f"zone {two['zone_fraction']:.3f} rerun {two['rerun_fraction']:.4f} "
-                      f"failed {two['failed_windows']:.0f}/{two['windows']:.0f} rebalances {two['rebalances']:.0f} "
-                      f"| thread-s run {two['s_run']:.2f} wait {two['s_wait']:.3f} check {two['s_check']:.4f} "
-                      f"rerun {two['s_rerun']:.3f} refresh {two['s_sync']:.3f} rebalance {two['s_rebalance']:.3f} "
-                      f"| cpu/wall in run {busy:.2f}", flush=True)
-    print("\nmodel (docs/parallel.md): predicted speed-up")
-    for L in (400, 800):
+                rows = {}
+                for v in args.variants:
+                    rows[v] = run(args.bench, L, regime, v, args.events, args.time_limit, args.equilibrate)
+                base = rows.get("serial")
+                for v, b in rows.items():
+                    line = (f"L={L:4d} {regime:13s} {v:8s} threads {b['threads']:.0f} domains {b['domains']:.0f}"
+                            f" {b['events_per_second']:.3e} events/s over {b['events']:.3g} in {b['wall_s']:.2f} s"
+                            f"  memory {b['memory_per_sphere_bytes']:.0f} B/sphere")
+                    if base is not None and v != "serial":
+                        line += f"  speed-up {b['events_per_second'] / base['events_per_second']:.2f}"
+                    if "halo_fraction" in b:
+                        busy = b["s_run_cpu"] / max(1e-9, b["s_run"])
+                        line += (f"  | grid {b['tiles_x']:.0f}x{b['tiles_y']:.0f} halo {b['halo_fraction']:.3f}"
+                                 f" zone {b['zone_fraction']:.3f} rerun {b['rerun_fraction']:.4f}"
+                                 f" failed {b['failed_windows']:.0f}/{b['windows']:.0f}"
+                                 f" rebalances {b['rebalances']:.0f} | thread-s run {b['s_run']:.2f}"
+                                 f" wait {b['s_wait']:.3f} check {b['s_check']:.4f} rerun {b['s_rerun']:.3f}"
+                                 f" refresh {b['s_sync']:.3f} | cpu/wall in run {busy:.2f}")
+                    print(line, flush=True)
+    print("\nmodel (docs/parallel.md): predicted speed-up, strips and the best tile grid")
+    for L in (400, 800, 1600):
         for P in (2, 16, 64):
-            for tiles in (False, True):
-                m = model(P, L, tiles, p)
-                kind = "tiles" if tiles else "strips"
-                if m is None:
-                    continue
-                S, t = m
-                print(f"  L={L} P={P:2d} {kind:6s}: {S:5.2f}x  (halo {t['f_h']:.3f}, failed {t['phi']:.3f}, "
-                      f"imbalance {t['imb']:.3f}, barriers {t['barrier']:.4f})")
+            strips = model(P, L, (P, 1), p)
+            tiled = [(model(P, L, g, p), g) for g in grids(P) if g[1] > 1]
+            tiled = [(m, g) for m, g in tiled if m is not None]
+            out = f"  L={L:4d} P={P:2d}  strips: " + (f"{strips[0]:5.2f}x" if strips else "  -   ")
+            if tiled:
+                (S, t), g = max(tiled, key=lambda x: x[0][0])
+                out += (f"   tiles {g[0]}x{g[1]}: {S:5.2f}x  (halo {t['f_h']:.3f}, failed {t['phi']:.3f}, "
+                        f"imbalance {t['imb']:.3f}, barriers {t['barrier']:.4f})")
+            print(out)
 
 
 if __name__ == "__main__":

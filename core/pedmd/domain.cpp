@@ -270,9 +270,11 @@ void Domain::begin_window() {
 
 void Domain::finish_window() {
   band_owned_.resize(band_.size());
+  band_cell_.resize(band_.size());
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
     band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & cell_owned) ? 1 : 0;
+    band_cell_[k] = known_[i] ? spheres_[i].cell : no_cell;
   }
 }
 
@@ -418,6 +420,7 @@ void Domain::renumber(const std::vector<std::uint32_t>& order, const std::vector
   image_undo_.clear();
   band_.clear();
   band_owned_.clear();
+  band_cell_.clear();
 }
 
 Tally Domain::take_tally() {

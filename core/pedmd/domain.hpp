@@ -99,6 +99,10 @@ class Domain {
   /// whether it ends the window in an owned column (set by finish_window()).
   const std::vector<std::uint32_t>& band_touched() const { return band_; }
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
+  /// The cell each band sphere ends the window in, as this domain simulates it (no_cell if
+  /// it dropped the sphere): lets a neighbour skip the entries far from its own halo.
+  const std::vector<std::uint32_t>& band_cell() const { return band_cell_; }
+  static constexpr std::uint32_t no_cell = ~std::uint32_t{0};
   /// Marks which band spheres end the window owned (after run_until, before the barrier).
   void finish_window();
   /// Events that touched the zone shared with the neighbour in direction k (tile_partition.hpp).
@@ -186,6 +190,7 @@ class Domain {
   std::vector<ImageUndo> image_undo_;
   std::vector<std::uint32_t> band_;
   std::vector<std::uint8_t> band_owned_;
+  std::vector<std::uint32_t> band_cell_;
   std::array<std::vector<ZoneEvent>, direction_count> zone_;
   Tally tally_, halo_tally_, tally_saved_;
   Tally* sink_ = &tally_;

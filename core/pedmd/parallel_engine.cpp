@@ -443,8 +443,17 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   auto scan = [&](int e) {
     const std::vector<std::uint32_t>& band = domains_[e]->band_touched();
     const std::vector<std::uint8_t>& owned = domains_[e]->band_owned();
+    const std::vector<std::uint32_t>& cell = domains_[e]->band_cell();
     for (std::size_t k = 0; k < band.size(); ++k) {
       const std::uint32_t i = band[k];
+      // A neighbour's entry matters only for a sphere this domain knows, or one that ends in
+      // its known cells (in the neighbour's simulation). Skipping the rest is safe: a sphere
+      // whose true end lies in them is either owned there by the domain that touched it (its
+      // entry, with the true cell, passes) or was untouched by its owner, so it began there
+      // and this domain knows it, or dropped it and listed it itself. A tile's band lists
+      // hold all four sides; a neighbour needs one side or one corner of them.
+      if (e != d && !me.known(i) && (cell[k] == Domain::no_cell || !(me.cell_role(cell[k]) & cell_known)))
+        continue;
       if (stamp[i] != epoch) {
         stamp[i] = epoch;
         who[i] = nobody;
