@@ -63,7 +63,8 @@ def model(P, L, grid, p):
     phi = p["fail_per_window_per_800"] * boundary / 800.0
     imb = p["kappa"] * max_normal(P) / math.sqrt(E_w)
     barrier = 2 * p["barrier_us"] * max(1.0, math.log2(P)) * 1e-6 / (E_w * p["event_s"])
-    denom = (1 + p["o"]) * (1 + f_h) * (1 + phi) + p["r"] * f_h + imb + barrier
+    r = p["r_tiles"] if A > 1 and B > 1 else p["r"]
+    denom = (1 + p["o"]) * (1 + f_h) * (1 + phi) + r * f_h + imb + barrier
     return P / denom, dict(f_h=f_h, phi=phi, imb=imb, barrier=barrier)
 
 
@@ -85,9 +86,10 @@ def main():
     ap.add_argument("--equilibrate", type=float, default=None, help="untimed tau0 before (default 3 A1, 1 A3)")
     ap.add_argument("--model-only", action="store_true")
     args = ap.parse_args()
-    # Model parameters; the defaults are the docs' measured values (L = 400, strips and 2 x 2
-    # tiles, docs/parallel.md "Scaling model").
-    p = dict(halo=4, events_per_sphere=0.4, o=0.027, r=0.3, fail_per_window_per_800=0.0024,
+    # Model parameters; the defaults are the docs' measured values (L = 400, strips and 2 x 2,
+    # 4 x 4, 8 x 8 tiles, docs/parallel.md "Scaling model"): r is the refresh and check per
+    # halo event for strips, r_tiles for tiles (measured 0.45-0.57, the 4 x 4 value taken).
+    p = dict(halo=4, events_per_sphere=0.4, o=0.027, r=0.28, r_tiles=0.57, fail_per_window_per_800=0.0024,
              kappa=1.5, barrier_us=1.0, event_s=0.6e-6, halo_calibration=1.0)
     if not args.model_only:
         for L in args.sizes:
@@ -115,7 +117,7 @@ def main():
     for L in (400, 800, 1600):
         for P in (2, 16, 64):
             strips = model(P, L, (P, 1), p)
-            tiled = [(model(P, L, g, p), g) for g in grids(P) if g[1] > 1]
+            tiled = [(model(P, L, g, p), g) for g in grids(P) if g[0] > 1 and g[1] > 1]
             tiled = [(m, g) for m, g in tiled if m is not None]
             out = f"  L={L:4d} P={P:2d}  strips: " + (f"{strips[0]:5.2f}x" if strips else "  -   ")
             if tiled:

@@ -44,8 +44,9 @@ std::vector<int> TilePartition::neighbours(int d) const {
 
 namespace {
 // The model's per-event costs (docs/parallel.md, "Scaling model"): bookkeeping o, refresh and
-// check r per halo event, failed windows phi per 800 cells of boundary.
-constexpr double model_o = 0.027, model_r = 0.3, model_phi_per_800 = 0.0024;
+// check r per halo event (measured: 0.28 for strips, 0.57 for tiles, whose refresh reads up to
+// eight neighbours' lists), failed windows phi per 800 cells of boundary.
+constexpr double model_o = 0.027, model_r_strips = 0.28, model_r_tiles = 0.57, model_phi_per_800 = 0.0024;
 
 double tile_cost(int nx, int ny, int halo, int a, int b, bool periodic_x) {
   const double w = static_cast<double>(nx) / a, v = static_cast<double>(ny) / b;
@@ -54,7 +55,8 @@ double tile_cost(int nx, int ny, int halo, int a, int b, bool periodic_x) {
   const double cuts_x = a > 1 ? (periodic_x ? a : a - 1) : 0, cuts_y = b > 1 ? b : 0;
   const double boundary = cuts_x * ny + cuts_y * nx;
   const double phi = model_phi_per_800 * boundary / 800.0;
-  return (1 + model_o) * (1 + fh) * (1 + phi) + model_r * fh;
+  const double r = a > 1 && b > 1 ? model_r_tiles : model_r_strips;
+  return (1 + model_o) * (1 + fh) * (1 + phi) + r * fh;
 }
 }  // namespace
 
