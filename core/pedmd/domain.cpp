@@ -62,6 +62,11 @@ void Domain::set_roles(const AxisRoles& roles) {
   row_zone_.resize(roles_.row.size());
   for (std::size_t c = 0; c < roles_.column.size(); ++c) column_zone_[c] = column_zone_span(axis_zone_sides(roles_.column[c]));
   for (std::size_t r = 0; r < roles_.row.size(); ++r) row_zone_[r] = row_zone_span(axis_zone_sides(roles_.row[r]));
+  column_reach_.resize(roles_.column.size());
+  row_reach_.resize(roles_.row.size());
+  for (std::size_t c = 0; c < roles_.column.size(); ++c)
+    column_reach_[c] = column_zone_span(axis_reach_sides(roles_.column[c]));
+  for (std::size_t r = 0; r < roles_.row.size(); ++r) row_reach_[r] = row_zone_span(axis_reach_sides(roles_.row[r]));
 }
 
 void Domain::load(const ParticleSnapshot& initial, double now, const AxisRoles& roles) {
@@ -255,6 +260,7 @@ void Domain::clear_window_logs() {
   dropped_.clear();
   image_undo_.clear();
   band_.clear();
+  band_reach_.clear();
   for (auto& z : zone_) z.clear();
   window_events_ = 0;
 }
@@ -270,11 +276,10 @@ void Domain::begin_window() {
 
 void Domain::finish_window() {
   band_owned_.resize(band_.size());
-  band_cell_.resize(band_.size());
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
     band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & cell_owned) ? 1 : 0;
-    band_cell_[k] = known_[i] ? spheres_[i].cell : no_cell;
+    if (known_[i]) band_reach_[k] |= reach(spheres_[i].cell);
   }
 }
 
@@ -420,7 +425,7 @@ void Domain::renumber(const std::vector<std::uint32_t>& order, const std::vector
   image_undo_.clear();
   band_.clear();
   band_owned_.clear();
-  band_cell_.clear();
+  band_reach_.clear();
 }
 
 Tally Domain::take_tally() {

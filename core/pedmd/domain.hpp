@@ -99,10 +99,10 @@ class Domain {
   /// whether it ends the window in an owned column (set by finish_window()).
   const std::vector<std::uint32_t>& band_touched() const { return band_; }
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
-  /// The cell each band sphere ends the window in, as this domain simulates it (no_cell if
-  /// it dropped the sphere): lets a neighbour skip the entries far from its own halo.
-  const std::vector<std::uint32_t>& band_cell() const { return band_cell_; }
-  static constexpr std::uint32_t no_cell = ~std::uint32_t{0};
+  /// For each band sphere, the directions (bit k, tile_partition.hpp) of the neighbours that
+  /// know a cell it was in when listed (its start cell, if that is in the band) or at the end
+  /// of the window: a neighbour reads only its own entries, without looking up its spheres.
+  const std::vector<std::uint16_t>& band_reach() const { return band_reach_; }
   /// Marks which band spheres end the window owned (after run_until, before the barrier).
   void finish_window();
   /// Events that touched the zone shared with the neighbour in direction k (tile_partition.hpp).
@@ -166,6 +166,7 @@ class Domain {
     if (band_stamp_[i] == epoch_now_) return;
     band_stamp_[i] = epoch_now_;
     band_.push_back(i);
+    band_reach_.push_back(reach(spheres_[i].cell));
   }
 
   Scene scene_;
@@ -190,7 +191,13 @@ class Domain {
   std::vector<ImageUndo> image_undo_;
   std::vector<std::uint32_t> band_;
   std::vector<std::uint8_t> band_owned_;
-  std::vector<std::uint32_t> band_cell_;
+  std::vector<std::uint16_t> band_reach_;
+  std::vector<std::uint16_t> column_reach_, row_reach_;  ///< spans of axis_reach_sides
+  std::uint16_t reach(std::uint32_t cell) const {
+    const int cy = grid_.cy(cell);
+    const int cx = static_cast<int>(cell - static_cast<std::uint32_t>(cy) * static_cast<std::uint32_t>(grid_.nx()));
+    return static_cast<std::uint16_t>(column_reach_[cx] & row_reach_[cy] & ~(1u << self_direction));
+  }
   std::array<std::vector<ZoneEvent>, direction_count> zone_;
   Tally tally_, halo_tally_, tally_saved_;
   Tally* sink_ = &tally_;

@@ -443,17 +443,22 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   auto scan = [&](int e) {
     const std::vector<std::uint32_t>& band = domains_[e]->band_touched();
     const std::vector<std::uint8_t>& owned = domains_[e]->band_owned();
-    const std::vector<std::uint32_t>& cell = domains_[e]->band_cell();
+    const std::vector<std::uint16_t>& reach = domains_[e]->band_reach();
+    // The directions in which this domain lies as seen from e (two along an axis of two tiles).
+    std::uint16_t towards_me = 0;
+    for (int k = 0; k < direction_count; ++k)
+      if (k != self_direction && partition_.neighbour(e, k) == d) towards_me |= static_cast<std::uint16_t>(1u << k);
     for (std::size_t k = 0; k < band.size(); ++k) {
       const std::uint32_t i = band[k];
-      // A neighbour's entry matters only for a sphere this domain knows, or one that ends in
-      // its known cells (in the neighbour's simulation). Skipping the rest is safe: a sphere
-      // whose true end lies in them is either owned there by the domain that touched it (its
-      // entry, with the true cell, passes) or was untouched by its owner, so it began there
-      // and this domain knows it, or dropped it and listed it itself. A tile's band lists
-      // hold all four sides; a neighbour needs one side or one corner of them.
-      if (e != d && !me.known(i) && (cell[k] == Domain::no_cell || !(me.cell_role(cell[k]) & cell_known)))
-        continue;
+      // A neighbour's entry matters only for a sphere that began in this domain's known cells
+      // (so this domain knows it, or dropped it and listed it itself) or that ends in them in
+      // the neighbour's simulation. Skipping the rest is safe: a sphere whose true end lies in
+      // them is either owned there by the domain that touched it (its entry, with the true
+      // cell, passes) or was untouched by its owner, so it began there. The neighbour marked
+      // both (band_reach: a start cell this domain knows is in the neighbour's band, so it was
+      // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
+      // one side or one corner of them.
+      if (e != d && !(reach[k] & towards_me)) continue;
       if (stamp[i] != epoch) {
         stamp[i] = epoch;
         who[i] = nobody;

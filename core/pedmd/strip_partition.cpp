@@ -54,13 +54,13 @@ std::vector<std::uint8_t> StripPartition::column_roles(int d) const {
     for (int k = 1; k <= halo_; ++k) add(a - k, role_known);
     add(a - 1, role_zone_left);
     add(a, role_zone_left);
-    for (int k = -halo_; k < halo_; ++k) add(a + k, role_band);
+    for (int k = -halo_; k < halo_; ++k) add(a + k, role_band | role_band_left);
   }
   if (has_right(d)) {
     for (int k = 0; k < halo_; ++k) add(b + k, role_known);
     add(b - 1, role_zone_right);
     add(b, role_zone_right);
-    for (int k = -halo_; k < halo_; ++k) add(b + k, role_band);
+    for (int k = -halo_; k < halo_; ++k) add(b + k, role_band | role_band_right);
   }
   return role;
 }

@@ -25,6 +25,8 @@ enum ColumnRole : std::uint8_t {
   role_zone_left = 4,   ///< one of the two columns at the domain's left boundary
   role_zone_right = 8,  ///< one of the two columns at the domain's right boundary
   role_band = 16,       ///< within `halo` columns of a boundary
+  role_band_left = 32,  ///< within `halo` columns of the left boundary: the left neighbour knows it
+  role_band_right = 64, ///< within `halo` columns of the right boundary: the right neighbour knows it
 };
 
 class StripPartition {

@@ -50,6 +50,13 @@ inline std::uint8_t axis_zone_sides(std::uint8_t role) {
   return static_cast<std::uint8_t>(((role & role_zone_left) ? 1 : 0) | ((role & role_owned) ? 2 : 0) |
                                    ((role & role_zone_right) ? 4 : 0));
 }
+/// The neighbours that know a cell of this axis role, as sides: the low neighbour knows the low
+/// band, the high one the high band, the neighbours across (same strip along this axis) every
+/// known column. Spanned like the zones, they give the directions whose neighbours know a cell.
+inline std::uint8_t axis_reach_sides(std::uint8_t role) {
+  return static_cast<std::uint8_t>(((role & role_band_left) ? 1 : 0) | ((role & role_known) ? 2 : 0) |
+                                   ((role & role_band_right) ? 4 : 0));
+}
 /// Zone bits spanned by a column with these sides (every dy) or a row (every dx), so that a
 /// cell's zones are the AND of its column's and its row's spans.
 inline std::uint16_t column_zone_span(std::uint8_t sides) {
