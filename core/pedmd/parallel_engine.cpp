@@ -164,15 +164,16 @@ void ParallelEventDrivenEngine::advance_within(double t_abs) {
     window_end_ = std::min(now_ + dt_, t_stop);
     std::exception_ptr error;
     std::mutex error_mutex;
-    std::atomic<bool> error_flag{false};
+    PhaseFailures failed_in;
     stuck_ = 0;
-    auto guarded = [&](auto&& f) {
+    // f, with its exception kept for the caller and the phase's flag raised.
+    auto guarded = [&](std::atomic<bool>& phase, auto&& f) {
       try {
         f();
       } catch (...) {
         std::lock_guard<std::mutex> lock(error_mutex);
         if (!error) error = std::current_exception();
-        error_flag = true;
+        phase = true;
       }
     };
     // The mode (the team, or every strip on this thread) may change at a window boundary
@@ -184,11 +185,11 @@ void ParallelEventDrivenEngine::advance_within(double t_abs) {
       window_clock_ = start;
       const bool solo = adaptive() && solo_;
       if (solo) {
-        window_loop(0, 1, t_stop, guarded, error_flag, solo_barrier_, clocks_[threads_]);
+        window_loop(0, 1, t_stop, guarded, failed_in, solo_barrier_, clocks_[threads_]);
         solo_s_ += wall_seconds() - start;
       } else {
         team_->run([&](int tid, int nt) {
-          window_loop(tid, nt, t_stop, guarded, error_flag, team_->barrier(), clocks_[tid]);
+          window_loop(tid, nt, t_stop, guarded, failed_in, team_->barrier(), clocks_[tid]);
         });
       }
       if (error || window_start_ >= t_stop) break;
@@ -263,7 +264,7 @@ void ParallelEventDrivenEngine::judge_mode(bool solo) {
 
 template <class Guard>
 void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guard& guarded,
-                                            std::atomic<bool>& error_flag, Barrier& barrier,
+                                            PhaseFailures& failed_in, Barrier& barrier,
                                             ThreadClock& clk) {
   const int D = static_cast<int>(domains_.size());
   auto mine = [&](auto&& f) {
@@ -275,7 +276,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
     const double T_end = window_end_;
     const double w0 = wall_seconds(), c0 = thread_cpu_seconds();
     mine([&](int d) {
-      guarded([&] {
+      guarded(failed_in.run, [&] {
         domains_[d]->begin_window();
         domains_[d]->run_until(T_end, origin_);
         domains_[d]->finish_window();
@@ -287,7 +288,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
     barrier.arrive_and_wait();
     const double w2 = wall_seconds();
     clk.wait += w2 - w1;
-    if (error_flag) break;
+    if (failed_in.run) break;
     // Exactness check: the zone of every pair of adjacent domains, sides and corners, compared
     // once (domain d's zone towards the four directions east, north, north-east and south-east
     // against the neighbour's zone back towards d). Every thread checks every zone (cheap:
@@ -308,7 +309,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
       // The barrier first: other threads may still be reading the zone logs a restore clears.
       barrier.arrive_and_wait();
       mine([&](int d) {
-        guarded([&] {
+        guarded(failed_in.rerun, [&] {
           domains_[d]->restore();
           domains_[d]->set_rerun(true);
           domains_[d]->run_until(t_commit, origin_);
@@ -316,12 +317,12 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
         });
       });
       barrier.arrive_and_wait();
-      if (error_flag) break;
+      if (failed_in.rerun) break;
     }
     const double w4 = wall_seconds();
     clk.rerun += w4 - w3;
     if (tid == 0)
-      guarded([&] {
+      guarded(failed_in.decide, [&] {
         decide_next_window(t_stop, t_commit, failed);
         judge_mode(nt == 1);
       });
@@ -330,7 +331,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
     mine([&](int d) { apply_halo(d); });
     const double w5 = wall_seconds();
     clk.sync += w5 - w4;
-    if (error_flag) break;
+    if (failed_in.decide) break;
     if (rebalance_due_) {
       barrier.arrive_and_wait();
       mine([&](int d) { gather_cells(d, next_partition_); });

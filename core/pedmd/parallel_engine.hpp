@@ -120,10 +120,17 @@ class ParallelEventDrivenEngine final : public Engine {
 
  private:
   struct ThreadClock;
+  /// A failure in each phase of a window, each read only after the barrier that ends its phase
+  /// (window_loop): a thread that is ahead may already be in the next window's run phase, and
+  /// its failure there must not make a late thread leave this window, which would leave the
+  /// first one waiting at a barrier for good.
+  struct PhaseFailures {
+    std::atomic<bool> run{false}, rerun{false}, decide{false};
+  };
   /// advance_to for a stop at most rebase_interval ahead (the serial engine's slices).
   void advance_within(double t_abs);
   template <class Guard>
-  void window_loop(int tid, int nthreads, double t_stop, Guard& guarded, std::atomic<bool>& error_flag,
+  void window_loop(int tid, int nthreads, double t_stop, Guard& guarded, PhaseFailures& failed_in,
                    Barrier& barrier, ThreadClock& clk);
   /// Team or every strip on one thread from the next window on (ParallelOptions::adaptive),
   /// from the events per second each mode achieved lately; sets mode_changed_ (thread 0).
