@@ -230,12 +230,15 @@ TEST(ImmersedBodies, TheEngineExecutesTheBruteForceEventsWithBodies) {
   EXPECT_GT(body_events, 500u);  // the comparison did cover body contacts
 }
 
-TEST(ImmersedBodies, TwoThreadsExecuteExactlyTheSerialEventsWithBodies) {
-  // Bulk box of 48 with two plates and two cylinders, two strips (a plate inside each, the
-  // cylinders near the strip boundaries), windows long enough to force rollbacks.
+class BodiesInDomains : public ::testing::TestWithParam<int> {};
+
+TEST_P(BodiesInDomains, TwoThreadsExecuteExactlyTheSerialEventsWithBodies) {
+  // Bulk box of 48 with two plates and two cylinders, on two strips (a plate inside each, the
+  // cylinders near the strip boundaries) or 2 x 2 tiles (a cylinder at a corner zone), windows
+  // long enough to force rollbacks.
   const Scene s = parse_scene("[geometry]\nL = 48\n", "t",
                               {"bodies.plate_x=[10, 34]", "bodies.cylinder_x=[23, 46]",
-                               "bodies.cylinder_y=[12, 30]", "bodies.cylinder_radius=[3, 2]",
+                               "bodies.cylinder_y=[24, 30]", "bodies.cylinder_radius=[3, 2]",
                                "driving.amplitude=0.05"});
   const double phase = 0.4;
   std::vector<edmd::EventRecord> serial_log;
@@ -248,7 +251,9 @@ TEST(ImmersedBodies, TwoThreadsExecuteExactlyTheSerialEventsWithBodies) {
   po.halo = 2;
   po.window_events_per_sphere = 6.0;
   po.window_events = 1e9;
+  if (GetParam() == 1) po.tiles_x = po.tiles_y = 2;
   pedmd::ParallelEventDrivenEngine par(s, start(s, phase, 0.0, 3), phase, po);
+  ASSERT_EQ(par.domains(), GetParam() == 1 ? 4 : 2);
   for (double t = 0.25; t < 2.0 + 1e-9; t += 0.25) {
     serial.advance_to(t);
     par.advance_to(t);
@@ -274,6 +279,11 @@ TEST(ImmersedBodies, TwoThreadsExecuteExactlyTheSerialEventsWithBodies) {
       EXPECT_NEAR(ts.body_impulse[k][c], tp.body_impulse[k][c], 1e-9 * (1 + std::abs(ts.body_impulse[k][c])));
   EXPECT_LE(par.max_overlap(), 1e-9);
 }
+
+INSTANTIATE_TEST_SUITE_P(Partitions, BodiesInDomains, ::testing::Values(0, 1),
+                         [](const ::testing::TestParamInfo<int>& i) {
+                           return std::string(i.param == 1 ? "Tiles2x2" : "Strips");
+                         });
 
 TEST(ImmersedBodies, ElasticGasPressesBothFacesAlikeByTheVirialLaw) {
   // Elastic everywhere, plates at rest: an equilibrium gas. Two plates at L/4 and 3L/4 of a
