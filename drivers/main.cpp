@@ -38,7 +38,8 @@ struct CommonFlags {
   std::optional<std::int64_t> seed;
   // 64-bit, so that the scene's range checks see the value as given (4294967298 is refused,
   // not cut to 2).
-  std::optional<std::int64_t> threads, domains;
+  std::optional<std::int64_t> threads;
+  std::optional<std::string> domains;  ///< "N" (strips of the serial engine) or "AxB" (tiles)
   std::optional<std::string> engine;
   std::optional<double> amplitude, quench_to, equilibrate, time, restitution, density,
       sample_interval, stiffness, dt, steps_per_contact, max_overlap, snapshot_every;
@@ -58,7 +59,10 @@ struct CommonFlags {
     app.add_flag("--json", json, "Print a JSON summary on stdout at the end");
     app.add_option("--seed", seed, "Random seed (run.seed)" + dflt("run.seed"));
     app.add_option("--threads", threads, "Threads (run.threads)" + dflt("run.threads"));
-    app.add_option("--domains", domains, "Event-driven domains (strips of cells) [default: 1]");
+    app.add_option("--domains", domains,
+                   "Event-driven domains: N strips of cells (the serial engine's calendars), or "
+                   "AxB: the parallel engine's grid of A x B tiles (with --threads >= 2; "
+                   "default: the scaling model's grid for the threads) [default: 1]");
     app.add_option("--engine", engine, "event-driven | soft (run.engine)" + dflt("run.engine"));
     app.add_option("--amplitude", amplitude,
                    "Plate amplitude A_I in sigma (driving.amplitude; A1 = 0.002, A2 = 0.005, "
@@ -169,18 +173,43 @@ std::string flag_hint(const CLI::App* sub, const std::vector<std::string>& extra
   return {};
 }
 
+/// `--domains N` (strips of the serial engine, [1, 4096]) or `--domains AxB` (the parallel
+/// engine's tile grid, A and B in [1, 64]); anything else is refused naming the forms.
+void parse_domains(const std::string& text, std::int64_t& domains, std::int64_t& tiles_x,
+                   std::int64_t& tiles_y) {
+  const auto refuse = [&](const std::string& why) {
+    throw SceneError("--domains = '" + text + "' " + why +
+                     ": allowed N in [1, 4096] (strips) or AxB with A, B in [1, 64] (tiles)");
+  };
+  auto whole = [&](const std::string& s, std::int64_t& v) {
+    if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string::npos)
+      refuse("is not of that form");
+    v = std::stoll(s);
+  };
+  const auto x = text.find_first_of("xX");
+  if (x == std::string::npos) {
+    whole(text, domains);
+    if (domains < 1 || domains > 4096) refuse("is out of range");
+    return;
+  }
+  whole(text.substr(0, x), tiles_x);
+  whole(text.substr(x + 1), tiles_y);
+  if (tiles_x < 1 || tiles_x > 64 || tiles_y < 1 || tiles_y > 64) refuse("is out of range");
+}
+
 int execute(const Scene& scene, const CommonFlags& f) {
   RunOptions opt;
   opt.overwrite = f.overwrite;
   opt.progress = !f.quiet && isatty(STDERR_FILENO);
   opt.verbose = !f.quiet && !f.json;
   // Range checks (core/run/input_checks.hpp) before the values are narrowed to int.
-  const std::int64_t domains = f.domains.value_or(1);
-  if (domains < 1 || domains > 4096)
-    throw SceneError("--domains = " + std::to_string(domains) + " is out of range: allowed [1, 4096]");
+  std::int64_t domains = 1, tiles_x = 0, tiles_y = 0;
+  if (f.domains) parse_domains(*f.domains, domains, tiles_x, tiles_y);
   if (f.first_realization < 0 || f.first_realization > std::numeric_limits<int>::max())
     (void)check_run_input(scene, f.first_realization, 1, 1);  // throws, naming the range
   opt.domains = static_cast<int>(domains);
+  opt.tiles_x = static_cast<int>(tiles_x);
+  opt.tiles_y = static_cast<int>(tiles_y);
   opt.first_realization = static_cast<int>(f.first_realization);
   opt.warnings = !f.quiet;
   opt.core_check = f.core_check == "off"      ? CoreCheck::off

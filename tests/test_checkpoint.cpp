@@ -192,8 +192,13 @@ TEST(Checkpoint, ForeignOrTruncatedFilesAreRefused) {
   EXPECT_THROW(read_checkpoint(p), std::runtime_error);
   RunCheckpoint c;
   c.scene_toml = "x";
+  c.tiles_x = 3;  // the parallel engine's grid (--domains AxB) is resumed with the run
+  c.tiles_y = 2;
   write_checkpoint(p, c);
-  EXPECT_EQ(read_checkpoint(p).scene_toml, "x");
+  const RunCheckpoint back = read_checkpoint(p);
+  EXPECT_EQ(back.scene_toml, "x");
+  EXPECT_EQ(back.tiles_x, 3);
+  EXPECT_EQ(back.tiles_y, 2);
   fs::resize_file(p, fs::file_size(p) - 3);
   EXPECT_THROW(read_checkpoint(p), std::runtime_error);
 }

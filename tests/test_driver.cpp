@@ -112,3 +112,29 @@ TEST(Driver, HelpOnEverySubcommand) {
     EXPECT_NE(r.out.find("--json"), std::string::npos) << sub;
   }
 }
+
+TEST(Driver, DomainsAsATileGridReachTheParallelEngine) {
+  // `--domains AxB` sets the parallel engine's tile grid; results depend on the grid only and
+  // every grid executes the serial events, so 2 x 2 tiles and 1 x 2 strips give the same
+  // temperatures (from the same positions and velocities) bit for bit. Malformed grids are
+  // refused with the allowed forms. (N = 4050: the driver runs smaller single systems serially.)
+  const std::string base = "bulk --L 90 --amplitude 0.05 --equilibrate 0.5 --time 1 --seed 5 "
+                           "--threads 2 --core-check off --quiet --json --overwrite ";
+  nlohmann::json j[2];
+  const char* grids[2] = {"2x2", "1x2"};
+  for (int k = 0; k < 2; ++k) {
+    const Result r = shell(base + "--domains " + grids[k] + " --out " +
+                           (scratch() / ("grid" + std::to_string(k) + ".h5")).string());
+    ASSERT_EQ(r.status, 0) << r.out;
+    j[k] = nlohmann::json::parse(r.out);
+  }
+  EXPECT_EQ(j[0]["domains"], 4);
+  EXPECT_EQ(j[1]["domains"], 2);
+  EXPECT_EQ(j[0]["temperature"]["mean"], j[1]["temperature"]["mean"]);
+  EXPECT_EQ(j[0]["events"]["pair"], j[1]["events"]["pair"]);
+  for (const char* bad : {"2x", "x2", "0x2", "2x65", "2y2"}) {
+    const Result r = shell(base + "--domains " + bad + " --out " + (scratch() / "bad.h5").string());
+    EXPECT_EQ(r.status, 2) << bad;
+    EXPECT_NE(r.out.find("AxB with A, B in [1, 64]"), std::string::npos) << r.out;
+  }
+}

@@ -19,7 +19,8 @@ namespace shaker {
 namespace {
 
 constexpr char magic[8] = {'S', 'H', 'K', 'C', 'K', 'P', 'T', '1'};
-constexpr std::uint32_t format_version = 2;  // 2: the tally holds the immersed bodies' impulses
+// 2: the tally holds the immersed bodies' impulses; the parallel engine's tile grid
+constexpr std::uint32_t format_version = 2;
 
 double wall_now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -142,6 +143,8 @@ void write_checkpoint(const std::string& path, const RunCheckpoint& c) {
   o.put_string(c.scene_toml);
   o.put<std::int32_t>(c.first_realization);
   o.put<std::int32_t>(c.domains);
+  o.put<std::int32_t>(c.tiles_x);
+  o.put<std::int32_t>(c.tiles_y);
   o.put(c.queue);
   o.put(c.initial_temperature);
   o.put<std::uint8_t>(c.overwrite ? 1 : 0);
@@ -193,6 +196,8 @@ RunCheckpoint read_checkpoint(const std::string& path) {
   c.scene_toml = in.get_string();
   c.first_realization = in.get<std::int32_t>();
   c.domains = in.get<std::int32_t>();
+  c.tiles_x = in.get<std::int32_t>();
+  c.tiles_y = in.get<std::int32_t>();
   c.queue = in.get<std::int32_t>();
   c.initial_temperature = in.get<double>();
   c.overwrite = in.get<std::uint8_t>() != 0;
@@ -222,6 +227,8 @@ nlohmann::json resume_run(const std::string& path, RunOptions base) {
                              "' also exists: resume that one");
   base.first_realization = c->first_realization;
   base.domains = c->domains;
+  base.tiles_x = c->tiles_x;
+  base.tiles_y = c->tiles_y;
   base.queue = static_cast<QueueKind>(c->queue);
   base.initial_temperature = c->initial_temperature;
   base.overwrite = c->overwrite;
@@ -241,6 +248,8 @@ Checkpointer::Checkpointer(const Scene& scene, const RunOptions& options,
   base_.scene_toml = scene_to_toml(scene);
   base_.first_realization = options.first_realization;
   base_.domains = options.domains;
+  base_.tiles_x = options.tiles_x;
+  base_.tiles_y = options.tiles_y;
   base_.queue = static_cast<std::int32_t>(options.queue);
   base_.initial_temperature = options.initial_temperature;
   base_.overwrite = options.overwrite;

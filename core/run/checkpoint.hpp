@@ -73,6 +73,7 @@ struct RunCheckpoint {
   std::string scene_toml;  ///< the scene, canonical TOML (scene_to_toml)
   int first_realization = 0;
   int domains = 1;
+  int tiles_x = 0, tiles_y = 0;  ///< the parallel engine's tile grid (RunOptions)
   std::int32_t queue = 0;  ///< QueueKind
   double initial_temperature = 1.0;
   bool overwrite = false;

@@ -18,7 +18,8 @@ std::unique_ptr<Engine> make_engine(const Scene& scene, const ParticleSnapshot& 
       break;
   }
   if (scene.threads > 1 && options.queue == QueueKind::calendar)
-    return pedmd::make_parallel_event_driven_engine(scene, initial, phase, scene.threads);
+    return pedmd::make_parallel_event_driven_engine(scene, initial, phase, scene.threads,
+                                                    options.tiles_x, options.tiles_y);
   edmd::EdmdOptions eo;
   eo.domains = options.domains;
   if (options.queue == QueueKind::reference)

@@ -32,6 +32,9 @@ struct RunOptions {
   bool progress = false;          ///< progress line on stderr
   QueueKind queue = QueueKind::calendar;
   int domains = 1;                ///< event-driven strips (serial engine: any count, same result)
+  /// The parallel engine's tile grid (`--domains AxB`: A columns x B rows of tiles, results
+  /// depend on the grid only); 0 x 0 = the grid the scaling model prefers for the threads.
+  int tiles_x = 0, tiles_y = 0;
   double initial_temperature = 1.0;
   bool verbose = false;           ///< say on stderr how the threads are used
   /// Stream of the first realization: realization k of this run uses stream
