@@ -106,6 +106,11 @@ TEST(ImmersedStudies, SteadyStudyRunsAndItsAnalysisIsTheRunsOwn) {
     const double outer = b.at("plate0_pressure_left").value[i] + b.at("plate1_pressure_right").value[i];
     const double inner = b.at("plate0_pressure_right").value[i] + b.at("plate1_pressure_left").value[i];
     EXPECT_NEAR(net.value[i], 0.5 * (outer - inner), 1e-9 * (1 + std::abs(outer)));
+    // Each plate's own net force along +x; the pair's net pressure is half their difference.
+    const double f0 = b.at("plate0_force_x").value[i], f1 = b.at("plate1_force_x").value[i];
+    EXPECT_NEAR(f0, b.at("plate0_pressure_left").value[i] - b.at("plate0_pressure_right").value[i],
+                1e-9 * (1 + std::abs(outer)));
+    EXPECT_NEAR(net.value[i], 0.5 * (f0 - f1), 1e-9 * (1 + std::abs(outer)));
   }
   EXPECT_NEAR(e["rows"][0]["net"][0].get<double>(), steady_mean(net).value, 1e-12);
   const double diff = steady_mean(slit_out.pressure_wall).value - steady_mean(slit_in.pressure_wall).value;

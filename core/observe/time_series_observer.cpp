@@ -48,6 +48,7 @@ std::vector<std::pair<std::string, std::string>> body_series(const Scene& s) {
   for (std::size_t k = 0; k < b.plate_x.size(); ++k) {
     out.emplace_back("plate" + std::to_string(k) + "_pressure_left", "m / tau0^2");
     out.emplace_back("plate" + std::to_string(k) + "_pressure_right", "m / tau0^2");
+    out.emplace_back("plate" + std::to_string(k) + "_force_x", "m / tau0^2");
   }
   if (b.plate_x.size() == 2) out.emplace_back("plate_net_pressure", "m / tau0^2");
   for (std::size_t k = 0; k < b.cylinders.size(); ++k) {
@@ -69,6 +70,9 @@ void add_body_values(const Scene& s, const Tally& t, double dt,
   for (std::size_t k = 0; k < np; ++k) {
     v["plate" + std::to_string(k) + "_pressure_left"].push_back(t.body_impulse[k][0] * per_length);
     v["plate" + std::to_string(k) + "_pressure_right"].push_back(t.body_impulse[k][1] * per_length);
+    // The net force on the plate per unit length along +x: its -x face is pushed towards +x.
+    v["plate" + std::to_string(k) + "_force_x"].push_back(
+        (t.body_impulse[k][0] - t.body_impulse[k][1]) * per_length);
   }
   if (np == 2) {
     // Outer minus inner face, the inside being the fluid between plate 0 and plate 1: > 0

@@ -21,7 +21,7 @@ namespace shaker::observe {
 
 /// The immersed bodies' series (docs/immersed.md), empty without bodies: events/body; each
 /// plate's face pressures plate<k>_pressure_left / _right (impulse per Ly dt, at its -x and +x
-/// faces), plate_net_pressure for two plates (outer minus inner, mean of the two); each
+/// faces) and net force per unit length plate<k>_force_x (left - right), plate_net_pressure for two plates (outer minus inner, mean of the two); each
 /// cylinder's force cylinder<k>_force_x / _y (impulse per dt), cylinder_attraction for two.
 std::vector<std::pair<std::string, std::string>> body_series(const Scene& scene);
 /// Appends one bin's values of body_series from its tally.
