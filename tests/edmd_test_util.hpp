@@ -1,6 +1,7 @@
 #pragma once
 // Helpers shared by the event-driven engine tests.
 #include <cmath>
+#include <vector>
 
 #include "core/edmd/edmd_engine.hpp"
 #include "core/engine/initial_state.hpp"
@@ -18,6 +19,16 @@ inline ParticleSnapshot start(const Scene& s, double phase, double t0, std::uint
       initial_state(s, s.driving.amplitude * std::sin(s.driving.omega * t0 + phase), 1.0, seed);
   p.time = t0;
   return p;
+}
+
+/// The engine's events from index `from` on, without its cell crossings (the brute-force
+/// reference has no cells).
+inline std::vector<edmd::EventRecord> collisions(const std::vector<edmd::EventRecord>& log,
+                                                 std::size_t from) {
+  std::vector<edmd::EventRecord> out;
+  for (std::size_t k = from; k < log.size(); ++k)
+    if (log[k].kind != edmd::EventKind::cell) out.push_back(log[k]);
+  return out;
 }
 
 /// Total energy m v^2/2 + m g z (z relative to the static midplane).

@@ -31,16 +31,6 @@ namespace {
 constexpr std::size_t kEvents = 60;
 constexpr double kTimeTolerance = 1e-4;  // tau0
 
-/// The engine's events from index `from` on, without its cell crossings (the reference has
-/// no cells).
-std::vector<edmd::EventRecord> collisions(const std::vector<edmd::EventRecord>& log,
-                                          std::size_t from) {
-  std::vector<edmd::EventRecord> out;
-  for (std::size_t k = from; k < log.size(); ++k)
-    if (log[k].kind != edmd::EventKind::cell) out.push_back(log[k]);
-  return out;
-}
-
 /// Runs the reference and asserts that its first kEvents events are `fast`'s first ones.
 void expect_same_events(BruteForceEdmd& ref, const std::vector<edmd::EventRecord>& fast,
                         const std::string& what) {

@@ -178,14 +178,6 @@ std::vector<std::pair<std::string, Scene>> body_scenes() {
   return out;
 }
 
-std::vector<edmd::EventRecord> collisions_from(const std::vector<edmd::EventRecord>& log,
-                                               std::size_t from) {
-  std::vector<edmd::EventRecord> out;
-  for (std::size_t k = from; k < log.size(); ++k)
-    if (log[k].kind != edmd::EventKind::cell) out.push_back(log[k]);
-  return out;
-}
-
 }  // namespace
 
 TEST(ImmersedBodies, TheEngineExecutesTheBruteForceEventsWithBodies) {
@@ -214,8 +206,8 @@ TEST(ImmersedBodies, TheEngineExecutesTheBruteForceEventsWithBodies) {
       BruteForceEdmd ref(s, p, phase);
       for (std::uint32_t i = 0; i < s.N; ++i) ref.set_last_collision(i, last_collision[i]);
       const std::size_t from = log.size();
-      while (collisions_from(log, from).size() < kEvents) engine.step();
-      const std::vector<edmd::EventRecord> fast = collisions_from(log, from);
+      while (collisions(log, from).size() < kEvents) engine.step();
+      const std::vector<edmd::EventRecord> fast = collisions(log, from);
       for (std::size_t k = 0; k < kEvents; ++k) {
         const edmd::EventRecord r = ref.step();
         const std::string what = name + ", window " + std::to_string(w) + ", event " + std::to_string(k);
