@@ -64,8 +64,10 @@ SteadyParams steady_params(Budget b) {
     case Budget::medium:
       return {100, 80, {2, 3, 4, 6, 8, 12, 16, 32, 64}, {0, 1, 2}, {300, 100, 30}, {3000, 1500, 800}, 4};
     case Budget::paper:
+      // 16 realizations of a quarter the length: as many collisions as 4 long ones, and a
+      // 16-core node busy (the runs go one after the other, their realizations together).
       return {400, 200, {2, 3, 4, 5, 6, 8, 12, 16, 24, 32, 64, 128}, {0, 1, 2}, {300, 100, 30},
-              {4000, 2000, 1000}, 4};
+              {1000, 500, 250}, 16};
   }
   throw std::logic_error("budget");
 }
@@ -92,7 +94,7 @@ InclusionParams inclusion_params(Budget b) {
               {3000, 1500, 1000}, 4};
     case Budget::paper:
       return {200, {2, 4, 8}, {0.5, 0.8, 1.2, 1.5, 2, 2.5, 3, 4, 6, 10, 20, 40}, {0, 1, 2}, {300, 100, 30},
-              {4000, 2000, 1000}, 4};
+              {1000, 500, 250}, 16};
   }
   throw std::logic_error("budget");
 }
