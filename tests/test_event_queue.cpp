@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "core/edmd/calendar_queue.hpp"
 #include "core/edmd/event_queue.hpp"
@@ -152,4 +153,25 @@ TEST(CalendarQueue, OneSphereWhoseTimesSpanManyOrdersOfMagnitude) {
     EXPECT_EQ(q.top(), 0u);
     EXPECT_EQ(q.top_time(), t);
   }
+}
+
+TEST(CalendarQueue, KeysBreakTiesInsteadOfIndices) {
+  // The parallel engine's domains number spheres locally and break ties by global number:
+  // with keys, equal times pop in key order; different times still in time order.
+  CalendarQueue q;
+  q.reset(4);
+  const std::uint32_t keys[4] = {30, 10, 40, 20};
+  q.set_keys(keys);
+  for (std::uint32_t i = 0; i < 4; ++i) q.update(i, 1.0);
+  std::vector<std::uint32_t> order;
+  for (int k = 0; k < 4; ++k) {
+    order.push_back(q.top());
+    q.update(q.top(), inf);
+  }
+  EXPECT_EQ(order, (std::vector<std::uint32_t>{1, 3, 0, 2}));
+  q.update(2, 0.5);
+  q.update(1, 0.75);
+  EXPECT_EQ(q.top(), 2u);
+  q.update(2, 0.75);  // a tie now: key 10 (index 1) before key 40 (index 2)
+  EXPECT_EQ(q.top(), 1u);
 }

@@ -191,3 +191,28 @@ TEST(ParallelTiles, RunsRepeatExactlyAndTheFactoryTakesAGrid) {
     if (k == "memory_per_sphere_bytes") reported = v > 0;
   EXPECT_TRUE(reported);
 }
+
+TEST(ParallelTiles, EachDomainHoldsOnlyItsTileAndHaloAndStillRunsTheSerialEvents) {
+  // Compact storage: 4 x 4 tiles of 12 cells (halo 2) on two threads, windows long enough to
+  // fail, cuts moved and spheres renumbered often: the serial events bit for bit, while the
+  // domains together hold about (12 + 4)^2 / 12^2 = 1.8 slots per sphere (known spheres and
+  // the unknown partners their plans name), not the 16 of arrays sized for every sphere.
+  ParallelOptions o = options(2, true);
+  o.tiles_x = 4;
+  o.tiles_y = 4;
+  o.halo = 2;
+  o.window_events_per_sphere = 2.0;
+  o.rebalance_every = 4;
+  o.rebalance_threshold = 0.0;
+  o.renumber_every = 20000;
+  std::unique_ptr<ParallelEventDrivenEngine> par;
+  expect_serial_events(kCases[1], o, 3.0, 11, par);
+  ASSERT_NE(par, nullptr);
+  EXPECT_EQ(par->domains(), 16);
+  EXPECT_GT(par->stats().renumberings, 0u);
+  double slots = -1;
+  for (auto& [k, v] : par->extra_stats())
+    if (k == "domain_slots_per_sphere") slots = v;
+  EXPECT_GT(slots, 1.0);
+  EXPECT_LT(slots, 3.0);
+}

@@ -139,10 +139,10 @@ void CalendarQueue::settle() {
     std::int32_t second = empty;  // the bucket's runner-up: most often the next event
     for (i = node_[i].next; i != empty; i = node_[i].next) {
       const double ti = node_[i].time;
-      if (event_before(ti, static_cast<std::uint32_t>(i), node_[best].time, best)) {
+      if (before(ti, static_cast<std::uint32_t>(i), node_[best].time, best)) {
         second = static_cast<std::int32_t>(best);
         best = static_cast<std::uint32_t>(i);
-      } else if (second == empty || event_before(ti, static_cast<std::uint32_t>(i),
+      } else if (second == empty || before(ti, static_cast<std::uint32_t>(i),
                                                  node_[second].time,
                                                  static_cast<std::uint32_t>(second))) {
         second = i;

@@ -55,9 +55,13 @@ class CalendarQueue {
     node_[i].time = t;
     const std::uint32_t slot = slot_for(t);
     link(i, slot);
-    if (!dirty_ && slot == current_slot() && event_before(t, i, node_[top_].time, top_)) top_ = i;
+    if (!dirty_ && slot == current_slot() && before(t, i, node_[top_].time, top_)) top_ = i;
   }
   std::size_t size() const { return n_; }
+  /// Ties in time are broken by keys[i] instead of i (null: by i, the default). The parallel
+  /// engine's domains number their spheres locally and break ties by the global number, as
+  /// the serial engine does. The array must outlive its use (set again after it moves).
+  void set_keys(const std::uint32_t* keys) { key_ = keys; }
   /// Files every entry afresh from the current minimum (O(N)), keeping the width: after many
   /// times were set before the current bucket (a rolled-back window of the parallel engine),
   /// which would otherwise all wait in the current bucket.
@@ -80,6 +84,12 @@ class CalendarQueue {
 
  private:
   static constexpr std::int32_t empty = -1;
+  const std::uint32_t* key_ = nullptr;
+  std::uint32_t key(std::uint32_t i) const { return key_ ? key_[i] : i; }
+  /// (time, key) order; the key is read only on a tie in time.
+  bool before(double ta, std::uint32_t a, double tb, std::uint32_t b) const {
+    return ta < tb || (ta == tb && key(a) < key(b));
+  }
   struct Node {
     double time;
     std::int32_t next, prev;

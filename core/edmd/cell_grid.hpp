@@ -104,6 +104,29 @@ class CellGrid {
     if (extra.empty()) overflow_.erase(it);
   }
 
+  /// Room for sphere indices below n (a grid over a growing local numbering).
+  void reserve_spheres(std::size_t n) {
+    if (n > position_.size()) position_.resize(n, 0);
+  }
+  /// Gives the pages of the (empty) cell rows back to the system, to be faulted in as zero
+  /// pages (an empty row) when first written: a grid of which only a part is ever used (a
+  /// domain of the parallel engine) then holds only that part. Call on an empty grid.
+  void release_rows() {
+    const auto page = static_cast<std::uintptr_t>(4096);
+    const std::size_t bytes = rows_.size() * sizeof(Row);
+    const auto lo = (reinterpret_cast<std::uintptr_t>(rows_.data()) + page - 1) & ~(page - 1);
+    auto hi = reinterpret_cast<std::uintptr_t>(rows_.data() + rows_.size()) & ~(page - 1);
+    // A block of huge pages (HugePageAllocator) is whole 2 MB pages from its start: its tail
+    // beyond the rows is ours too, and resident once the last huge page was touched.
+    if (bytes >= memory::kHugeThreshold)
+      hi = reinterpret_cast<std::uintptr_t>(rows_.data()) + (bytes + memory::kHugePage - 1) / memory::kHugePage * memory::kHugePage;
+    if (hi <= lo) return;
+#ifdef MADV_NOHUGEPAGE
+    madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_NOHUGEPAGE);
+#endif
+    madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_DONTNEED);
+  }
+
   /// Empties every cell (the grid keeps its size and memory).
   void clear() {
     for (Row& r : rows_) r.count = 0;

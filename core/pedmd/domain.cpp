@@ -7,7 +7,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
 #include "core/edmd/stress_deposit.hpp"
 
@@ -39,21 +38,60 @@ bool same_plan(const Plan& a, const Plan& b) {
 }
 }  // namespace
 
-Domain::Domain(const Scene& scene, double phase, double origin, int index, std::size_t n)
+Domain::Domain(const Scene& scene, double phase, double origin, int index, std::size_t /*n*/)
     : scene_(scene), index_(index) {
   // The serial engine's local clock: times relative to `origin`, phase reduced likewise.
   k_ = edmd::EventConstants::of(scene, phase, origin);
-  grid_ = CellGrid(scene.Lx, scene.Ly, k_.sigma, !k_.slit, n);
-  queue_.reset(n);
-  spheres_.resize(n);
-  plans_.resize(n);
-  image_x_.assign(n, 0);
-  image_y_.assign(n, 0);
-  known_.assign(n, 0);
-  epoch_.assign(n, 0);
-  band_stamp_.assign(n, 0);
+  // The grid spans the box (cell numbers are global), but only the rows of the known cells
+  // are ever written, so only their pages become resident.
+  grid_ = CellGrid(scene.Lx, scene.Ly, k_.sigma, !k_.slit, 0);
+  grid_.release_rows();
+  set_capacity(64);
   column_events_.assign(grid_.nx(), 0);
   row_events_.assign(grid_.ny(), 0);
+}
+
+void Domain::set_capacity(std::uint32_t cap) {
+  capacity_ = cap;
+  spheres_.resize(cap);
+  plans_.resize(cap);
+  image_x_.resize(cap, 0);
+  image_y_.resize(cap, 0);
+  known_.resize(cap, 0);
+  epoch_.resize(cap, 0);
+  band_stamp_.resize(cap, 0);
+  gid_.resize(cap, npos);
+  grid_.reserve_spheres(cap);
+  // The calendar has one node per slot: refiled with every known sphere.
+  queue_.reset(cap);
+  queue_.set_keys(gid_.data());
+  for (std::uint32_t k = 0; k < n_slots_; ++k)
+    if (known_[k]) schedule(k);
+}
+
+void Domain::reserve_slots(std::uint32_t n) {
+  if (n <= capacity_) return;
+  std::uint32_t cap = std::max<std::uint32_t>(64, capacity_);
+  while (cap < n) cap = cap + cap / 2;
+  set_capacity(cap);
+}
+
+std::uint32_t Domain::slot_or_ghost(std::uint32_t i) {
+  const std::uint32_t found = map_.find(i);
+  if (found != npos) return found;
+  reserve_slots(n_slots_ + 1);
+  const std::uint32_t k = n_slots_++;
+  gid_[k] = i;
+  known_[k] = 0;
+  epoch_[k] = 0;
+  band_stamp_[k] = 0;
+  spheres_[k] = {};
+  plans_[k] = {};
+  plans_[k].last_collision = -inf;
+  image_x_[k] = image_y_[k] = 0;
+  queue_.update(k, inf);
+  map_.insert(i, k);
+  return k;
 }
 
 void Domain::set_roles(const AxisRoles& roles) {
@@ -71,24 +109,44 @@ void Domain::set_roles(const AxisRoles& roles) {
 
 void Domain::load(const ParticleSnapshot& initial, double now, const AxisRoles& roles) {
   set_roles(roles);
-  const std::size_t n = spheres_.size();
-  image_x_ = initial.image_x;
-  image_y_ = initial.image_y;
-  // The serial engine's construction, in its order (cells list their members in insertion
-  // order, so the same order gives the same cells).
+  const std::size_t n = initial.size();
+  const int nx = grid_.nx(), ny = grid_.ny();
+  // The known spheres, and those in the cells around the known ones (the partners their
+  // plans may name), in global order: the serial engine's construction, in its order (cells
+  // list their members in insertion order, so the same order gives the same cells).
+  auto near_known = [&](std::uint32_t cell) {
+    const int cx = grid_.cx(cell), cy = grid_.cy(cell);
+    for (int oy = -1; oy <= 1; ++oy)
+      for (int ox = -1; ox <= 1; ++ox) {
+        const int x = (cx + ox + nx) % nx, y = (cy + oy + ny) % ny;
+        if (cell_role(grid_.index(x, y)) & cell_known) return true;
+      }
+    return false;
+  };
+  std::vector<std::uint32_t> cells(n);
+  std::uint32_t count = 0;
   for (std::uint32_t i = 0; i < n; ++i) {
-    Sphere& s = spheres_[i];
-    s = {initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i], initial.vz[i], now, 0, 0};
-    s.cell = grid_.locate(s.x, s.y);
-    grid_.insert(s.cell, i);
-    plans_[i] = {};
-    plans_[i].last_collision = -inf;
-    known_[i] = (cell_role(s.cell) & cell_known) ? 1 : 0;
+    cells[i] = grid_.locate(initial.x[i], initial.y[i]);
+    if (near_known(cells[i])) ++count;
   }
-  for (std::uint32_t i = 0; i < n; ++i)
-    if (known_[i]) predict_all(i, now);
-  for (std::uint32_t i = 0; i < n; ++i)
-    if (!known_[i]) grid_.remove(spheres_[i].cell, i);
+  reserve_slots(count);
+  map_.clear(count);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    if (!near_known(cells[i])) continue;
+    const std::uint32_t k = slot_or_ghost(i);
+    Sphere& s = spheres_[k];
+    s = {initial.x[i], initial.y[i], initial.z[i], initial.vx[i], initial.vy[i], initial.vz[i], now, 0, 0};
+    s.cell = cells[i];
+    grid_.insert(s.cell, k);
+    image_x_[k] = initial.image_x[i];
+    image_y_[k] = initial.image_y[i];
+    known_[k] = (cell_role(s.cell) & cell_known) ? 1 : 0;
+  }
+  for (std::uint32_t k = 0; k < n_slots_; ++k)
+    if (known_[k]) predict_all(k, now);
+  for (std::uint32_t k = 0; k < n_slots_; ++k)
+    if (!known_[k]) grid_.remove(spheres_[k].cell, k);
+  compact(true);  // the ring of unknown neighbours no plan names goes
 }
 
 // ---- the dynamics, shared with the serial engine (core/edmd/collision_rules.hpp) ---------
@@ -185,7 +243,7 @@ void Domain::drop_in_window(std::uint32_t i) {
 }
 
 void Domain::log_zone(std::uint32_t roles, double t, std::uint32_t i, std::uint32_t j, EventKind kind) {
-  ZoneEvent e{t, i, j, kind, spheres_[i], {}};
+  ZoneEvent e{t, gid_[i], gid_[j], kind, spheres_[i], {}};
   if (j != i) e.after_j = spheres_[j];
   // An event at a tile's corner touches up to three zones (two sides and the diagonal).
   for (std::uint32_t z = (roles & zone_mask) >> zone_shift; z != 0; z &= z - 1)
@@ -249,7 +307,7 @@ void Domain::process_next() {
   }
   if (roles & zone_mask) log_zone(roles, t, i, j, kind);
   if (owned) {
-    if (log_events_) event_log_.push_back({origin_ + t, (*ids_)[i], (*ids_)[j], kind});
+    if (log_events_) event_log_.push_back({origin_ + t, (*ids_)[gid_[i]], (*ids_)[gid_[j]], kind});
     if ((++sample_ & 7u) == 0) {
       ++column_events_[grid_.cx(cell_before)];
       ++row_events_[grid_.cy(cell_before)];
@@ -272,6 +330,7 @@ void Domain::clear_window_logs() {
   dropped_.clear();
   image_undo_.clear();
   band_.clear();
+  band_gid_.clear();
   band_reach_.clear();
   for (auto& z : zone_) z.clear();
   window_events_ = 0;
@@ -288,8 +347,10 @@ void Domain::begin_window() {
 
 void Domain::finish_window() {
   band_owned_.resize(band_.size());
+  band_gid_.resize(band_.size());
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
+    band_gid_[k] = gid_[i];
     band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & cell_owned) ? 1 : 0;
     if (known_[i]) band_reach_[k] |= reach(spheres_[i].cell);
   }
@@ -350,7 +411,7 @@ void Domain::set_amplitude(double amplitude, double now) {
   const double phase = k_.drive.omega * now + k_.drive.phase;
   const double delta = (amplitude - k_.drive.amplitude) * std::sin(phase);
   k_.drive.amplitude = amplitude;
-  const std::size_t n = spheres_.size();
+  const std::size_t n = n_slots_;
   for (std::uint32_t i = 0; i < n; ++i)
     if (known_[i]) spheres_[i].z += delta;
   for (std::uint32_t i = 0; i < n; ++i) {
@@ -365,8 +426,8 @@ void Domain::set_amplitude(double amplitude, double now) {
 
 void Domain::rebase(double delta) {
   k_.drive.phase = std::remainder(k_.drive.phase + k_.drive.omega * delta, 2.0 * M_PI);
-  const std::size_t n = spheres_.size();
-  queue_.reset(n);  // every key moves back by delta (as in the serial engine)
+  const std::size_t n = n_slots_;
+  queue_.reset(capacity_);  // every key moves back by delta (as in the serial engine)
   for (std::uint32_t i = 0; i < n; ++i) {
     if (!known_[i]) continue;
     spheres_[i].t -= delta;
@@ -381,7 +442,15 @@ void Domain::rebase(double delta) {
   }
 }
 
-bool Domain::adopt(std::uint32_t i, const Sphere& s, const Plan& p, std::int32_t image_x, std::int32_t image_y) {
+bool Domain::adopt(std::uint32_t gi, const Sphere& s, const Plan& portable, std::int32_t image_x,
+                   std::int32_t image_y) {
+  // The partners by slot: an unknown partner that the plan may still need keeps a slot.
+  Plan p = portable;
+  const std::uint32_t partner = p.t_pair < inf ? slot_or_ghost(p.partner) : map_.find(p.partner);
+  const std::uint32_t partner2 = p.t_pair2 < inf ? slot_or_ghost(p.partner2) : map_.find(p.partner2);
+  const std::uint32_t i = slot_or_ghost(gi);
+  p.partner = partner != npos ? partner : i;
+  p.partner2 = partner2 != npos ? partner2 : i;
   if (known_[i]) {
     if (same_sphere(spheres_[i], s) && same_plan(plans_[i], p) && image_x_[i] == image_x &&
         image_y_[i] == image_y)
@@ -403,41 +472,89 @@ bool Domain::adopt(std::uint32_t i, const Sphere& s, const Plan& p, std::int32_t
   return true;
 }
 
-void Domain::forget(std::uint32_t i) {
-  if (!known_[i]) return;
+bool Domain::holds(std::uint32_t k, const Sphere& s, const Plan& portable, std::int32_t image_x,
+                   std::int32_t image_y) const {
+  return known_[k] && same_sphere(spheres_[k], s) && same_plan(portable_plan(k), portable) &&
+         image_x_[k] == image_x && image_y_[k] == image_y;
+}
+
+void Domain::forget(std::uint32_t gi) {
+  const std::uint32_t i = map_.find(gi);
+  if (i == npos || !known_[i]) return;
   grid_.remove(spheres_[i].cell, i);
   known_[i] = 0;
   queue_.update(i, inf);
 }
 
-void Domain::renumber(const std::vector<std::uint32_t>& order, const std::vector<std::uint32_t>& new_of_old) {
-  const std::uint32_t n = static_cast<std::uint32_t>(spheres_.size());
-  std::vector<std::uint8_t>& done = renumber_done_;  // scratch kept between renumberings
-  edmd::permute_in_place(spheres_, order, done);
-  edmd::permute_in_place(plans_, order, done);
-  edmd::permute_in_place(image_x_, order, done);
-  edmd::permute_in_place(image_y_, order, done);
-  edmd::permute_in_place(known_, order, done);
-  for (Plan& p : plans_) {
-    p.partner = new_of_old[p.partner];
-    p.partner2 = new_of_old[p.partner2];
+void Domain::compact(bool force) {
+  std::uint32_t known = 0;
+  for (std::uint32_t k = 0; k < n_slots_; ++k) known += known_[k];
+  if (!force && n_slots_ <= known + known / 4 + 64) return;
+  // Kept: the known spheres and the partners of their pending pair predictions.
+  std::vector<std::uint8_t> keep(n_slots_, 0);
+  for (std::uint32_t k = 0; k < n_slots_; ++k) {
+    if (!known_[k]) continue;
+    keep[k] = 1;
+    if (plans_[k].t_pair < inf) keep[plans_[k].partner] = 1;
+    if (plans_[k].t_pair2 < inf) keep[plans_[k].partner2] = 1;
   }
-  // As the serial engine: cell lists in index order, calendar rebuilt.
-  grid_.clear();
-  for (std::uint32_t k = 0; k < n; ++k)
+  std::vector<std::uint32_t> order;
+  order.reserve(n_slots_);
+  for (std::uint32_t k = 0; k < n_slots_; ++k)
+    if (keep[k]) order.push_back(k);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return gid_[a] < gid_[b]; });
+  std::vector<std::uint32_t> new_of_old(n_slots_, npos);
+  for (std::uint32_t k = 0; k < order.size(); ++k) new_of_old[order[k]] = k;
+  for (std::uint32_t k = 0; k < n_slots_; ++k)
+    if (known_[k]) grid_.remove(spheres_[k].cell, k);
+  const std::uint32_t m = static_cast<std::uint32_t>(order.size());
+  memory::huge_vector<Sphere> spheres(m);
+  memory::huge_vector<Plan> plans(m);
+  std::vector<std::int32_t> ix(m), iy(m);
+  std::vector<std::uint8_t> known_new(m);
+  std::vector<std::uint32_t> gids(m);
+  for (std::uint32_t k = 0; k < m; ++k) {
+    const std::uint32_t o = order[k];
+    spheres[k] = spheres_[o];
+    plans[k] = plans_[o];
+    ix[k] = image_x_[o];
+    iy[k] = image_y_[o];
+    known_new[k] = known_[o];
+    gids[k] = gid_[o];
+    Plan& p = plans[k];
+    // A partner without a pending prediction is never read; it names the sphere itself.
+    p.partner = p.partner < n_slots_ && new_of_old[p.partner] != npos ? new_of_old[p.partner] : k;
+    p.partner2 = p.partner2 < n_slots_ && new_of_old[p.partner2] != npos ? new_of_old[p.partner2] : k;
+  }
+  const std::uint32_t cap = m + m / 8 + 64;
+  spheres_.swap(spheres);
+  plans_.swap(plans);
+  image_x_ = std::move(ix);
+  image_y_ = std::move(iy);
+  known_ = std::move(known_new);
+  gid_ = std::move(gids);
+  n_slots_ = m;
+  epoch_.assign(m, 0);
+  band_stamp_.assign(m, 0);
+  map_.clear(m);
+  for (std::uint32_t k = 0; k < m; ++k) map_.insert(gid_[k], k);
+  // As the serial engine's renumbering: cell lists in slot (= global) order, calendar rebuilt.
+  for (std::uint32_t k = 0; k < m; ++k)
     if (known_[k]) grid_.insert(spheres_[k].cell, k);
-  queue_.reset(n);
-  for (std::uint32_t k = 0; k < n; ++k)
-    if (known_[k]) schedule(k);
-  std::fill(epoch_.begin(), epoch_.end(), 0);
-  std::fill(band_stamp_.begin(), band_stamp_.end(), 0);
   epoch_now_ = 1;
   undo_.clear();
   dropped_.clear();
   image_undo_.clear();
   band_.clear();
+  band_gid_.clear();
   band_owned_.clear();
   band_reach_.clear();
+  set_capacity(cap);  // resizes to cap and refiles the calendar
+}
+
+void Domain::renumber(const std::vector<std::uint32_t>& new_of_old) {
+  for (std::uint32_t k = 0; k < n_slots_; ++k) gid_[k] = new_of_old[gid_[k]];
+  compact(true);
 }
 
 Tally Domain::take_tally() {

@@ -15,6 +15,7 @@
 ///   - a list of the spheres it touched near a boundary, for the halo refresh;
 ///   - tallies only for events whose sphere it owns, so every event is counted once.
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -72,19 +73,47 @@ class Domain {
   /// The quench rule of the serial engine, applied to every known sphere.
   void set_amplitude(double amplitude, double now);
 
-  /// Makes sphere i known with exactly this state (halo refresh, repartition). Returns whether
-  /// anything changed.
+  /// Makes sphere i (global number) known with exactly this state (halo refresh, repartition);
+  /// `p` is a portable plan (partners named by global numbers, portable_plan()). Returns
+  /// whether anything changed. Outside a window.
   bool adopt(std::uint32_t i, const edmd::Sphere& s, const edmd::Plan& p, std::int32_t image_x,
              std::int32_t image_y);
-  /// Forgets sphere i (outside a window).
+  /// Forgets sphere i (global number; outside a window).
   void forget(std::uint32_t i);
+  /// Drops the slots no known sphere needs (forgotten spheres no plan names) and numbers the
+  /// rest in global order, if they are many (`force`: always). Outside a window.
+  void compact(bool force = false);
 
+  // Compact storage: the domain holds its known spheres (and the unknown partners their plans
+  // name) in local slots; slot k holds global sphere gid(k). Ties in time are broken by the
+  // global number (the serial engine's order), whatever the slots.
+  static constexpr std::uint32_t npos = 0xffffffffu;
+  /// Slot of global sphere i, or npos.
+  std::uint32_t find(std::uint32_t i) const { return map_.find(i); }
+  std::uint32_t slots() const { return n_slots_; }
+  std::uint32_t gid(std::uint32_t k) const { return gid_[k]; }
+  bool known_slot(std::uint32_t k) const { return known_[k] != 0; }
+  /// Whether global sphere i is known.
+  bool known(std::uint32_t i) const {
+    const std::uint32_t k = find(i);
+    return k != npos && known_[k] != 0;
+  }
   int index() const { return index_; }
-  const edmd::Sphere& sphere(std::uint32_t i) const { return spheres_[i]; }
-  const edmd::Plan& plan(std::uint32_t i) const { return plans_[i]; }
-  std::int32_t image_x(std::uint32_t i) const { return image_x_[i]; }
-  std::int32_t image_y(std::uint32_t i) const { return image_y_[i]; }
-  bool known(std::uint32_t i) const { return known_[i] != 0; }
+  const edmd::Sphere& sphere(std::uint32_t k) const { return spheres_[k]; }
+  const edmd::Plan& plan(std::uint32_t k) const { return plans_[k]; }
+  /// Slot k's plan with its partners named by global numbers (for adopt in another domain).
+  edmd::Plan portable_plan(std::uint32_t k) const {
+    edmd::Plan p = plans_[k];
+    p.partner = p.partner < n_slots_ ? gid_[p.partner] : 0;
+    p.partner2 = p.partner2 < n_slots_ ? gid_[p.partner2] : 0;
+    return p;
+  }
+  /// Whether known slot k holds exactly this state (a portable plan): adopting it would
+  /// change nothing.
+  bool holds(std::uint32_t k, const edmd::Sphere& s, const edmd::Plan& portable, std::int32_t image_x,
+             std::int32_t image_y) const;
+  std::int32_t image_x(std::uint32_t k) const { return image_x_[k]; }
+  std::int32_t image_y(std::uint32_t k) const { return image_y_[k]; }
   /// Combined role of a cell (CellRoleBit): its column's and its row's roles.
   std::uint32_t cell_role(std::uint32_t cell) const {
     const int cy = grid_.cy(cell);
@@ -97,7 +126,8 @@ class Domain {
 
   /// Spheres touched this window while in (or on entering) a band column, and for each
   /// whether it ends the window in an owned column (set by finish_window()).
-  const std::vector<std::uint32_t>& band_touched() const { return band_; }
+  /// Global numbers (band_ holds slots).
+  const std::vector<std::uint32_t>& band_touched() const { return band_gid_; }
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
   /// For each band sphere, the directions (bit k, tile_partition.hpp) of the neighbours that
   /// know a cell it was in when listed (its start cell, if that is in the band) or at the end
@@ -123,10 +153,9 @@ class Domain {
   /// Events popped in the current window (first run or re-run).
   std::uint64_t window_events() const { return window_events_; }
 
-  /// Renumbers the spheres: new index k holds old index order[k] (partners remapped through
-  /// new_of_old); cell lists and calendar rebuilt. Outside a window.
-  void renumber(const std::vector<std::uint32_t>& order,
-                const std::vector<std::uint32_t>& new_of_old);
+  /// Renumbers the spheres globally (global sphere i becomes new_of_old[i]); the slots are
+  /// put in the new global order, cell lists and calendar rebuilt. Outside a window.
+  void renumber(const std::vector<std::uint32_t>& new_of_old);
   /// Original sphere numbers (for the event log), owned by the engine.
   void set_ids(const std::vector<std::uint32_t>* ids) { ids_ = ids; }
 
@@ -153,6 +182,13 @@ class Domain {
   void log_zone(std::uint32_t roles, double t, std::uint32_t i, std::uint32_t j,
                 edmd::EventKind kind);
 
+  /// Slot of global sphere i, made (unknown, a "ghost") if it has none: an unknown partner
+  /// keeps its identity, so that it becomes the partner again if it is adopted later.
+  std::uint32_t slot_or_ghost(std::uint32_t i);
+  /// Room for one more slot (arrays, cell positions, calendar rebuilt when they grow).
+  void reserve_slots(std::uint32_t n);
+  void set_capacity(std::uint32_t cap);
+
   void touch(std::uint32_t i) {
     if (epoch_[i] == epoch_now_) return;
     epoch_[i] = epoch_now_;
@@ -172,6 +208,53 @@ class Domain {
   Scene scene_;
   int index_;
   edmd::EventConstants k_;  ///< the scene's constants of the event rules
+  /// Open-addressing map from global number to slot (no erase: slots go only in compact()).
+  class SlotMap {
+   public:
+    std::uint32_t find(std::uint32_t key) const {
+      if (keys_.empty()) return npos;
+      for (std::size_t h = hash(key);; h = (h + 1) & mask_) {
+        if (keys_[h] == key) return vals_[h];
+        if (keys_[h] == npos) return npos;
+      }
+    }
+    void insert(std::uint32_t key, std::uint32_t val) {
+      if (4 * (size_ + 1) > 3 * keys_.size()) rehash(std::max<std::size_t>(64, 2 * keys_.size()));
+      std::size_t h = hash(key);
+      while (keys_[h] != npos && keys_[h] != key) h = (h + 1) & mask_;
+      if (keys_[h] == npos) ++size_;
+      keys_[h] = key;
+      vals_[h] = val;
+    }
+    void clear(std::size_t expect) {
+      std::size_t cap = 64;
+      while (3 * cap < 4 * expect + 4) cap *= 2;
+      keys_.assign(cap, npos);
+      vals_.assign(cap, 0);
+      mask_ = cap - 1;
+      size_ = 0;
+    }
+    std::size_t memory() const { return keys_.size() * 8; }
+
+   private:
+    std::size_t hash(std::uint32_t key) const {
+      return static_cast<std::size_t>((static_cast<std::uint64_t>(key) * 0x9E3779B97F4A7C15ull) >> 20) & mask_;
+    }
+    void rehash(std::size_t cap) {
+      std::vector<std::uint32_t> k = std::move(keys_), v = std::move(vals_);
+      keys_.assign(cap, npos);
+      vals_.assign(cap, 0);
+      mask_ = cap - 1;
+      size_ = 0;
+      for (std::size_t a = 0; a < k.size(); ++a)
+        if (k[a] != npos) insert(k[a], v[a]);
+    }
+    std::vector<std::uint32_t> keys_, vals_;
+    std::size_t mask_ = 0, size_ = 0;
+  };
+  SlotMap map_;
+  std::vector<std::uint32_t> gid_;  ///< global number of each slot (the calendar's tie key)
+  std::uint32_t n_slots_ = 0, capacity_ = 0, known_count_ = 0;
   memory::huge_vector<edmd::Sphere> spheres_;
   memory::huge_vector<edmd::Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
@@ -189,7 +272,7 @@ class Domain {
   Journal undo_;
   std::vector<std::uint32_t> dropped_;  ///< spheres dropped this window (known at its start)
   std::vector<ImageUndo> image_undo_;
-  std::vector<std::uint32_t> band_;
+  std::vector<std::uint32_t> band_, band_gid_;
   std::vector<std::uint8_t> band_owned_;
   std::vector<std::uint16_t> band_reach_;
   std::vector<std::uint16_t> column_reach_, row_reach_;  ///< spans of axis_reach_sides
@@ -213,7 +296,6 @@ class Domain {
   bool log_events_ = false;
   const std::vector<std::uint32_t>* ids_ = nullptr;
   std::vector<edmd::EventRecord> event_log_;
-  std::vector<std::uint8_t> renumber_done_;  ///< scratch of renumber()
   std::vector<std::uint64_t> column_events_, row_events_;
   std::uint32_t sample_ = 0;
   double origin_ = 0;  ///< for the event log only

@@ -101,10 +101,7 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
     const std::uint32_t cell = g.locate(initial.x[i], initial.y[i]);
     owner_[i] = static_cast<std::uint16_t>(partition_.owner_of_cell(g.cx(cell), g.cy(cell)));
   }
-  sync_stamp_.assign(D, std::vector<std::uint32_t>(n, 0));
-  claim_.assign(D, std::vector<std::uint16_t>(n, 0));
   candidates_.resize(D);
-  sync_epoch_.assign(D, 0);
   staged_.resize(D);
   load_since_check_.assign(D, 0.0);
   max_target_events_ = std::max(
@@ -120,6 +117,7 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
 }
 
 ParallelEventDrivenEngine::~ParallelEventDrivenEngine() = default;
+
 
 void ParallelEventDrivenEngine::advance_to(double t_abs) {
   // In slices as in the serial engine (the same slices, so the same rebases and roundoff).
@@ -351,7 +349,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
       barrier.arrive_and_wait();
       if (tid == 0) plan_renumbering();
       barrier.arrive_and_wait();
-      mine([&](int d) { domains_[d]->renumber(order_, new_of_old_); });
+      mine([&](int d) { domains_[d]->renumber(new_of_old_); });
       barrier.arrive_and_wait();
       if (tid == 0) renumber_due_ = false;
       barrier.arrive_and_wait();
@@ -433,12 +431,10 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   // columns are exact once the window is checked). Band lists carry that flag, so the owner is
   // found without reading other domains' spheres; only the records to copy are read. They are
   // staged here and applied after the barrier, so no domain writes what another reads.
+  // Spheres are named by global numbers here (each domain numbers its slots locally).
   const Domain& me = *domains_[d];
-  std::vector<std::uint32_t>& stamp = sync_stamp_[d];
-  std::vector<std::uint16_t>& who = claim_[d];
-  std::vector<std::uint32_t>& cand = candidates_[d];
   constexpr std::uint16_t nobody = 0xffff;
-  const std::uint32_t epoch = ++sync_epoch_[d];
+  std::vector<std::pair<std::uint32_t, std::uint16_t>>& cand = candidates_[d];
   cand.clear();
   const std::vector<int>& near = neighbours_[d];
   auto scan = [&](int e) {
@@ -450,7 +446,6 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     for (int k = 0; k < direction_count; ++k)
       if (k != self_direction && partition_.neighbour(e, k) == d) towards_me |= static_cast<std::uint16_t>(1u << k);
     for (std::size_t k = 0; k < band.size(); ++k) {
-      const std::uint32_t i = band[k];
       // A neighbour's entry matters only for a sphere that began in this domain's known cells
       // (so this domain knows it, or dropped it and listed it itself) or that ends in them in
       // the neighbour's simulation. Skipping the rest is safe: a sphere whose true end lies in
@@ -460,26 +455,29 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
       // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
       // one side or one corner of them.
       if (e != d && !(reach[k] & towards_me)) continue;
-      if (stamp[i] != epoch) {
-        stamp[i] = epoch;
-        who[i] = nobody;
-        cand.push_back(i);
-      }
-      if (owned[k]) who[i] = static_cast<std::uint16_t>(e);
+      cand.push_back({band[k], owned[k] ? static_cast<std::uint16_t>(e) : nobody});
     }
   };
   // The neighbours' lists, corners included: a tile's halo frame touches all eight.
   scan(d);
   for (const int e : near) scan(e);
+  // One entry per sphere, with the domain that claims it (at most one: owned cells are
+  // disjoint and exact), in global order.
+  std::sort(cand.begin(), cand.end(), [](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first < b.first : a.second < b.second;
+  });
   auto claims = [&](int x, std::uint32_t i) {
     const Domain& dom = *domains_[x];
-    return dom.known(i) && (dom.cell_role(dom.sphere(i).cell) & cell_owned);
+    const std::uint32_t k = dom.find(i);
+    return k != Domain::npos && dom.known_slot(k) && (dom.cell_role(dom.sphere(k).cell) & cell_owned);
   };
   auto is_near = [&](int x) { return x == d || std::find(near.begin(), near.end(), x) != near.end(); };
   std::vector<Refresh>& out = staged_[d];
   out.clear();
-  for (const std::uint32_t i : cand) {
-    int o = who[i];
+  for (std::size_t a = 0; a < cand.size();) {
+    const std::uint32_t i = cand[a].first;
+    int o = cand[a].second;  // the smallest claimer; nobody sorts last
+    while (a < cand.size() && cand[a].first == i) ++a;
     if (o == nobody) {
       // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
       // unchanged -- if that owner still has it in an owned column (else it went beyond).
@@ -489,9 +487,14 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     if (o == d) continue;
     if (o >= 0) {
       const Domain& src = *domains_[o];
-      const Sphere& s = src.sphere(i);
+      const std::uint32_t k = src.find(i);
+      const Sphere& s = src.sphere(k);
       if (me.cell_role(s.cell) & cell_known) {
-        out.push_back({s, src.plan(i), src.image_x(i), src.image_y(i), i, true});
+        // Most are this domain's own halo simulation, already exact: staged only if not.
+        const edmd::Plan p = src.portable_plan(k);
+        const std::uint32_t mine = me.find(i);
+        if (mine == Domain::npos || !me.holds(mine, s, p, src.image_x(k), src.image_y(k)))
+          out.push_back({s, p, src.image_x(k), src.image_y(k), i, true});
         continue;
       }
     }
@@ -512,6 +515,7 @@ void ParallelEventDrivenEngine::apply_halo(int d) {
   const std::vector<std::uint8_t>& owned = me.band_owned();
   for (std::size_t k = 0; k < band.size(); ++k)
     if (owned[k]) owner_[band[k]] = static_cast<std::uint16_t>(d);
+  me.compact();  // when forgotten spheres hold many slots
 }
 
 void ParallelEventDrivenEngine::plan_renumbering() {
@@ -530,10 +534,13 @@ void ParallelEventDrivenEngine::plan_renumbering() {
       for (int cx = partition_.x().first(a); cx < partition_.x().end(a); ++cx) rank[g.index(cx, cy)] = r++;
   }
   std::vector<std::uint32_t> start(ncell + 1, 0), key(n);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    key[i] = rank[domains_[owner_[i]]->sphere(i).cell];
-    ++start[key[i] + 1];
+  // Each sphere's cell in its owner's copy (the owner knows it).
+  for (int d = 0; d < partition_.domains(); ++d) {
+    const Domain& dom = *domains_[d];
+    for (std::uint32_t k = 0; k < dom.slots(); ++k)
+      if (dom.known_slot(k) && owner_[dom.gid(k)] == d) key[dom.gid(k)] = rank[dom.sphere(k).cell];
   }
+  for (std::uint32_t i = 0; i < n; ++i) ++start[key[i] + 1];
   for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
   order_.resize(n);
   new_of_old_.resize(n);
@@ -545,30 +552,33 @@ void ParallelEventDrivenEngine::plan_renumbering() {
   };
   permute(owner_);
   permute(id_);
-  for (auto& s : sync_stamp_) std::fill(s.begin(), s.end(), 0);
-  std::fill(sync_epoch_.begin(), sync_epoch_.end(), 0);
 }
 
 void ParallelEventDrivenEngine::gather_cells(int d, const TilePartition& next) {
-  // Cells newly known after the move are copied from their present owners (exact there).
-  Domain& me = *domains_[d];
+  // Cells newly known after the move are copied from their present owners (exact there),
+  // staged and adopted after the barrier (prune_cells): adopting may move a domain's arrays.
+  const Domain& me = *domains_[d];
   const AxisRoles& now_roles = me.roles();
   const AxisRoles next_roles = next.roles(d);
   const CellGrid& g = me.grid();
+  std::vector<Refresh>& out = staged_[d];
+  out.clear();
   for (int cy = 0; cy < g.ny(); ++cy)
     for (int cx = 0; cx < g.nx(); ++cx) {
       const bool known_next = next_roles.column[cx] & next_roles.row[cy] & role_known;
       const bool known_now = now_roles.column[cx] & now_roles.row[cy] & role_known;
       if (!known_next || known_now) continue;
       const Domain& src = *domains_[partition_.owner_of_cell(cx, cy)];
-      src.grid().for_each(g.index(cx, cy), [&](std::uint32_t i) {
-        me.adopt(i, src.sphere(i), src.plan(i), src.image_x(i), src.image_y(i));
+      src.grid().for_each(g.index(cx, cy), [&](std::uint32_t k) {
+        out.push_back({src.sphere(k), src.portable_plan(k), src.image_x(k), src.image_y(k), src.gid(k), true});
       });
     }
 }
 
 void ParallelEventDrivenEngine::prune_cells(int d, const TilePartition& next) {
   Domain& me = *domains_[d];
+  for (const Refresh& r : staged_[d]) me.adopt(r.index, r.sphere, r.plan, r.image_x, r.image_y);
+  staged_[d].clear();
   const AxisRoles now_roles = me.roles();
   const AxisRoles next_roles = next.roles(d);
   const CellGrid& g = me.grid();
@@ -580,13 +590,15 @@ void ParallelEventDrivenEngine::prune_cells(int d, const TilePartition& next) {
       const bool lose = (now & role_known) && !(after & role_known);
       const bool gain_owner = (after & role_owned) && !(now & role_owned);
       if (!lose && !gain_owner) continue;
-      g.for_each(g.index(cx, cy), [&](std::uint32_t j) {
+      g.for_each(g.index(cx, cy), [&](std::uint32_t k) {
+        const std::uint32_t j = me.gid(k);
         if (lose) gone.push_back(j);
         if (gain_owner) owner_[j] = static_cast<std::uint16_t>(d);
       });
     }
   for (const std::uint32_t i : gone) me.forget(i);
   me.set_roles(next_roles);
+  me.compact();
 }
 
 void ParallelEventDrivenEngine::snapshot(ParticleSnapshot& out) const {
@@ -595,27 +607,33 @@ void ParallelEventDrivenEngine::snapshot(ParticleSnapshot& out) const {
   out.time = origin_ + now_;
   const double g = scene_.driving.gravity;
   const bool slit = scene_.geometry == Geometry::slit;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Domain& src = *domains_[owner_[i]];
-    Sphere s = src.sphere(static_cast<std::uint32_t>(i));
-    // The serial engine's advance_sphere and wrapping, so snapshots agree bit for bit.
-    const double dt = now_ - s.t;
-    s.x += s.vx * dt;
-    s.y += s.vy * dt;
-    s.z += (s.vz - 0.5 * g * dt) * dt;
-    s.vz -= g * dt;
-    int ix = src.image_x(static_cast<std::uint32_t>(i)), iy = src.image_y(static_cast<std::uint32_t>(i));
-    if (!slit) {
-      if (s.x < 0.0) { s.x += scene_.Lx; --ix; }
-      else if (s.x >= scene_.Lx) { s.x -= scene_.Lx; ++ix; }
+  // Each sphere from its owner's copy (the owner knows it).
+  for (int d = 0; d < static_cast<int>(domains_.size()); ++d) {
+    const Domain& src = *domains_[d];
+    for (std::uint32_t k = 0; k < src.slots(); ++k) {
+      if (!src.known_slot(k)) continue;
+      const std::uint32_t i = src.gid(k);
+      if (owner_[i] != d) continue;
+      Sphere s = src.sphere(k);
+      // The serial engine's advance_sphere and wrapping, so snapshots agree bit for bit.
+      const double dt = now_ - s.t;
+      s.x += s.vx * dt;
+      s.y += s.vy * dt;
+      s.z += (s.vz - 0.5 * g * dt) * dt;
+      s.vz -= g * dt;
+      int ix = src.image_x(k), iy = src.image_y(k);
+      if (!slit) {
+        if (s.x < 0.0) { s.x += scene_.Lx; --ix; }
+        else if (s.x >= scene_.Lx) { s.x -= scene_.Lx; ++ix; }
+      }
+      if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
+      else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
+      const std::uint32_t o = id_[i];
+      out.x[o] = s.x; out.y[o] = s.y; out.z[o] = s.z;
+      out.vx[o] = s.vx; out.vy[o] = s.vy; out.vz[o] = s.vz;
+      out.image_x[o] = ix;
+      out.image_y[o] = iy;
     }
-    if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
-    else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
-    const std::uint32_t o = id_[i];
-    out.x[o] = s.x; out.y[o] = s.y; out.z[o] = s.z;
-    out.vx[o] = s.vx; out.vy[o] = s.vy; out.vz[o] = s.vz;
-    out.image_x[o] = ix;
-    out.image_y[o] = iy;
   }
 }
 
@@ -719,7 +737,11 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
   const double ev = std::max<double>(1.0, static_cast<double>(s.work.events));
   const double nt = static_cast<double>(threads_);
   std::uint64_t stale = 0;
-  for (const auto& d : domains_) stale += d->stale_events();
+  double slots = 0;
+  for (const auto& d : domains_) {
+    stale += d->stale_events();
+    slots += d->slots();
+  }
   return {{"stale_predictions", static_cast<double>(stale)},
           {"cells_x", static_cast<double>(partition_.nx())},
           {"cells_y", static_cast<double>(partition_.ny())},
@@ -729,6 +751,9 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
           // Peak resident memory of the process over the spheres (everything the process
           // holds, the engine's domains included): the memory per sphere.
           {"memory_per_sphere_bytes", peak_rss_bytes() / std::max<double>(1.0, static_cast<double>(size()))},
+          // Slots the domains hold (known spheres and the unknown partners their plans
+          // name), summed over domains, per sphere: compact storage, about 1 + the halo.
+          {"domain_slots_per_sphere", slots / std::max<double>(1.0, static_cast<double>(size()))},
           {"windows", static_cast<double>(s.windows)},
           {"failed_windows", static_cast<double>(s.failed_windows)},
           {"rebalances", static_cast<double>(s.rebalances)},

@@ -162,9 +162,8 @@ class ParallelEventDrivenEngine final : public Engine {
   std::vector<std::uint32_t> order_, new_of_old_;  ///< the pending renumbering
   std::uint64_t renumber_every_ = 0, events_since_renumber_ = 0;
   bool renumber_due_ = false;
-  std::vector<std::vector<std::uint32_t>> sync_stamp_, candidates_;
-  std::vector<std::vector<std::uint16_t>> claim_;
-  std::vector<std::uint32_t> sync_epoch_;
+  /// Per domain, scratch of the halo refresh: (global sphere, claiming domain) pairs.
+  std::vector<std::vector<std::pair<std::uint32_t, std::uint16_t>>> candidates_;
 
   // Window decisions, written by thread 0 between barriers.
   double window_start_ = 0, window_end_ = 0, dt_ = 1e-4, target_events_ = 0, max_target_events_ = 0;
@@ -172,7 +171,7 @@ class ParallelEventDrivenEngine final : public Engine {
     edmd::Sphere sphere;
     edmd::Plan plan;
     std::int32_t image_x, image_y;
-    std::uint32_t index;
+    std::uint32_t index;  ///< global number; the plan's partners too (Domain::portable_plan)
     bool keep;  ///< false: forget the sphere
   };
   std::vector<std::vector<Refresh>> staged_;
