@@ -490,6 +490,7 @@ void Domain::compact(bool force) {
   std::uint32_t known = 0;
   for (std::uint32_t k = 0; k < n_slots_; ++k) known += known_[k];
   if (!force && n_slots_ <= known + known / 4 + 64) return;
+  ++work_.compactions;
   // Kept: the known spheres and the partners of their pending pair predictions.
   std::vector<std::uint8_t> keep(n_slots_, 0);
   for (std::uint32_t k = 0; k < n_slots_; ++k) {

@@ -46,6 +46,7 @@ struct DomainWork {
   std::uint64_t drops = 0;         ///< spheres dropped at the outer halo edge
   std::uint64_t adopted = 0;       ///< halo spheres refreshed from their owner
   std::uint64_t rerun_events = 0;  ///< events executed again after a rollback
+  std::uint64_t compactions = 0;   ///< slot compactions (compact storage; renumberings too)
 };
 
 class Domain {

@@ -102,6 +102,10 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
     owner_[i] = static_cast<std::uint16_t>(partition_.owner_of_cell(g.cx(cell), g.cy(cell)));
   }
   candidates_.resize(D);
+  slot_candidates_.resize(D);
+  sync_stamp_.resize(D);
+  claim_.resize(D);
+  sync_epoch_.assign(D, 0);
   staged_.resize(D);
   load_since_check_.assign(D, 0.0);
   max_target_events_ = std::max(
@@ -434,8 +438,19 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   // Spheres are named by global numbers here (each domain numbers its slots locally).
   const Domain& me = *domains_[d];
   constexpr std::uint16_t nobody = 0xffff;
-  std::vector<std::pair<std::uint32_t, std::uint16_t>>& cand = candidates_[d];
+  // Spheres this domain has a slot for are deduplicated by per-slot stamps; the few others
+  // (beyond its halo, or dropped and forgotten) by sorting them.
+  std::vector<std::uint32_t>& stamp = sync_stamp_[d];
+  std::vector<std::uint16_t>& who = claim_[d];
+  std::vector<std::uint32_t>& cand = slot_candidates_[d];
+  std::vector<std::pair<std::uint32_t, std::uint16_t>>& others = candidates_[d];
+  if (stamp.size() < me.slots()) {
+    stamp.resize(me.slots(), 0);
+    who.resize(me.slots(), nobody);
+  }
+  const std::uint32_t epoch = ++sync_epoch_[d];
   cand.clear();
+  others.clear();
   const std::vector<int>& near = neighbours_[d];
   auto scan = [&](int e) {
     const std::vector<std::uint32_t>& band = domains_[e]->band_touched();
@@ -455,15 +470,25 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
       // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
       // one side or one corner of them.
       if (e != d && !(reach[k] & towards_me)) continue;
-      cand.push_back({band[k], owned[k] ? static_cast<std::uint16_t>(e) : nobody});
+      const std::uint16_t claim = owned[k] ? static_cast<std::uint16_t>(e) : nobody;
+      const std::uint32_t slot = me.find(band[k]);
+      if (slot == Domain::npos) {
+        others.push_back({band[k], claim});
+        continue;
+      }
+      if (stamp[slot] != epoch) {
+        stamp[slot] = epoch;
+        who[slot] = nobody;
+        cand.push_back(slot);
+      }
+      if (claim != nobody) who[slot] = claim;
     }
   };
   // The neighbours' lists, corners included: a tile's halo frame touches all eight.
   scan(d);
   for (const int e : near) scan(e);
-  // One entry per sphere, with the domain that claims it (at most one: owned cells are
-  // disjoint and exact), in global order.
-  std::sort(cand.begin(), cand.end(), [](const auto& a, const auto& b) {
+  // One claim per sphere at most (owned cells are disjoint and exact); nobody sorts last.
+  std::sort(others.begin(), others.end(), [](const auto& a, const auto& b) {
     return a.first != b.first ? a.first < b.first : a.second < b.second;
   });
   auto claims = [&](int x, std::uint32_t i) {
@@ -474,17 +499,16 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   auto is_near = [&](int x) { return x == d || std::find(near.begin(), near.end(), x) != near.end(); };
   std::vector<Refresh>& out = staged_[d];
   out.clear();
-  for (std::size_t a = 0; a < cand.size();) {
-    const std::uint32_t i = cand[a].first;
-    int o = cand[a].second;  // the smallest claimer; nobody sorts last
-    while (a < cand.size() && cand[a].first == i) ++a;
+  // mine: this domain's slot of sphere i, or npos.
+  auto resolve = [&](std::uint32_t i, int o, std::uint32_t mine) {
     if (o == nobody) {
       // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
       // unchanged -- if that owner still has it in an owned column (else it went beyond).
       const int prev = owner_[i];
       o = is_near(prev) && claims(prev, i) ? prev : -1;
     }
-    if (o == d) continue;
+    if (o == d) return;
+    const bool known = mine != Domain::npos && me.known_slot(mine);
     if (o >= 0) {
       const Domain& src = *domains_[o];
       const std::uint32_t k = src.find(i);
@@ -492,13 +516,19 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
       if (me.cell_role(s.cell) & cell_known) {
         // Most are this domain's own halo simulation, already exact: staged only if not.
         const edmd::Plan p = src.portable_plan(k);
-        const std::uint32_t mine = me.find(i);
-        if (mine == Domain::npos || !me.holds(mine, s, p, src.image_x(k), src.image_y(k)))
+        if (!known || !me.holds(mine, s, p, src.image_x(k), src.image_y(k)))
           out.push_back({s, p, src.image_x(k), src.image_y(k), i, true});
-        continue;
+        return;
       }
     }
-    if (me.known(i)) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
+    if (known) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
+  };
+  for (const std::uint32_t k : cand) resolve(me.gid(k), who[k], k);
+  for (std::size_t a = 0; a < others.size();) {
+    const std::uint32_t i = others[a].first;
+    const int o = others[a].second;  // the smallest claimer, or nobody
+    while (a < others.size() && others[a].first == i) ++a;
+    resolve(i, o, Domain::npos);
   }
 }
 
@@ -692,6 +722,7 @@ const ParallelStats& ParallelEventDrivenEngine::stats() const {
     stats_cache_.work.drops += w.drops;
     stats_cache_.work.adopted += w.adopted;
     stats_cache_.work.rerun_events += w.rerun_events;
+    stats_cache_.work.compactions += w.compactions;
   }
   stats_cache_.barrier_sleeps = team_->sleeps();
   stats_cache_.thread_run_s.clear();
@@ -754,6 +785,7 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
           // Slots the domains hold (known spheres and the unknown partners their plans
           // name), summed over domains, per sphere: compact storage, about 1 + the halo.
           {"domain_slots_per_sphere", slots / std::max<double>(1.0, static_cast<double>(size()))},
+          {"domain_compactions", static_cast<double>(s.work.compactions)},
           {"windows", static_cast<double>(s.windows)},
           {"failed_windows", static_cast<double>(s.failed_windows)},
           {"rebalances", static_cast<double>(s.rebalances)},

@@ -162,7 +162,11 @@ class ParallelEventDrivenEngine final : public Engine {
   std::vector<std::uint32_t> order_, new_of_old_;  ///< the pending renumbering
   std::uint64_t renumber_every_ = 0, events_since_renumber_ = 0;
   bool renumber_due_ = false;
-  /// Per domain, scratch of the halo refresh: (global sphere, claiming domain) pairs.
+  /// Per domain, scratch of the halo refresh: per-slot stamps and claims, the candidate
+  /// slots, and the candidates without a slot here as (global sphere, claiming domain) pairs.
+  std::vector<std::vector<std::uint32_t>> sync_stamp_, slot_candidates_;
+  std::vector<std::vector<std::uint16_t>> claim_;
+  std::vector<std::uint32_t> sync_epoch_;
   std::vector<std::vector<std::pair<std::uint32_t, std::uint16_t>>> candidates_;
 
   // Window decisions, written by thread 0 between barriers.
