@@ -77,7 +77,7 @@ void Domain::reserve_slots(std::uint32_t n) {
 }
 
 std::uint32_t Domain::slot_or_ghost(std::uint32_t i) {
-  const std::uint32_t found = map_.find(i);
+  const std::uint32_t found = find(i);
   if (found != npos) return found;
   reserve_slots(n_slots_ + 1);
   const std::uint32_t k = n_slots_++;
@@ -90,7 +90,7 @@ std::uint32_t Domain::slot_or_ghost(std::uint32_t i) {
   plans_[k].last_collision = -inf;
   image_x_[k] = image_y_[k] = 0;
   queue_.update(k, inf);
-  map_.insert(i, k);
+  map_.insert(i, k, gid_.data());
   return k;
 }
 
@@ -446,8 +446,8 @@ bool Domain::adopt(std::uint32_t gi, const Sphere& s, const Plan& portable, std:
                    std::int32_t image_y) {
   // The partners by slot: an unknown partner that the plan may still need keeps a slot.
   Plan p = portable;
-  const std::uint32_t partner = p.t_pair < inf ? slot_or_ghost(p.partner) : map_.find(p.partner);
-  const std::uint32_t partner2 = p.t_pair2 < inf ? slot_or_ghost(p.partner2) : map_.find(p.partner2);
+  const std::uint32_t partner = p.t_pair < inf ? slot_or_ghost(p.partner) : find(p.partner);
+  const std::uint32_t partner2 = p.t_pair2 < inf ? slot_or_ghost(p.partner2) : find(p.partner2);
   const std::uint32_t i = slot_or_ghost(gi);
   p.partner = partner != npos ? partner : i;
   p.partner2 = partner2 != npos ? partner2 : i;
@@ -479,7 +479,7 @@ bool Domain::holds(std::uint32_t k, const Sphere& s, const Plan& portable, std::
 }
 
 void Domain::forget(std::uint32_t gi) {
-  const std::uint32_t i = map_.find(gi);
+  const std::uint32_t i = find(gi);
   if (i == npos || !known_[i]) return;
   grid_.remove(spheres_[i].cell, i);
   known_[i] = 0;
@@ -527,7 +527,7 @@ void Domain::compact(bool force) {
     p.partner = p.partner < n_slots_ && new_of_old[p.partner] != npos ? new_of_old[p.partner] : k;
     p.partner2 = p.partner2 < n_slots_ && new_of_old[p.partner2] != npos ? new_of_old[p.partner2] : k;
   }
-  const std::uint32_t cap = m + m / 8 + 64;
+  const std::uint32_t cap = m + m / 16 + 64;
   spheres_.swap(spheres);
   plans_.swap(plans);
   image_x_ = std::move(ix);
@@ -538,7 +538,7 @@ void Domain::compact(bool force) {
   epoch_.assign(m, 0);
   band_stamp_.assign(m, 0);
   map_.clear(m);
-  for (std::uint32_t k = 0; k < m; ++k) map_.insert(gid_[k], k);
+  for (std::uint32_t k = 0; k < m; ++k) map_.insert(gid_[k], k, gid_.data());
   // As the serial engine's renumbering: cell lists in slot (= global) order, calendar rebuilt.
   for (std::uint32_t k = 0; k < m; ++k)
     if (known_[k]) grid_.insert(spheres_[k].cell, k);

@@ -90,7 +90,7 @@ class Domain {
   // global number (the serial engine's order), whatever the slots.
   static constexpr std::uint32_t npos = 0xffffffffu;
   /// Slot of global sphere i, or npos.
-  std::uint32_t find(std::uint32_t i) const { return map_.find(i); }
+  std::uint32_t find(std::uint32_t i) const { return map_.find(i, gid_.data()); }
   std::uint32_t slots() const { return n_slots_; }
   std::uint32_t gid(std::uint32_t k) const { return gid_[k]; }
   bool known_slot(std::uint32_t k) const { return known_[k] != 0; }
@@ -210,47 +210,45 @@ class Domain {
   int index_;
   edmd::EventConstants k_;  ///< the scene's constants of the event rules
   /// Open-addressing map from global number to slot (no erase: slots go only in compact()).
+  /// It stores slots alone; a slot's key is its global number, gid[slot].
   class SlotMap {
    public:
-    std::uint32_t find(std::uint32_t key) const {
-      if (keys_.empty()) return npos;
+    std::uint32_t find(std::uint32_t key, const std::uint32_t* gid) const {
+      if (slots_.empty()) return npos;
       for (std::size_t h = hash(key);; h = (h + 1) & mask_) {
-        if (keys_[h] == key) return vals_[h];
-        if (keys_[h] == npos) return npos;
+        const std::uint32_t k = slots_[h];
+        if (k == npos || gid[k] == key) return k;
       }
     }
-    void insert(std::uint32_t key, std::uint32_t val) {
-      if (4 * (size_ + 1) > 3 * keys_.size()) rehash(std::max<std::size_t>(64, 2 * keys_.size()));
+    /// Slot `slot`, whose gid[slot] == key is not in the map yet.
+    void insert(std::uint32_t key, std::uint32_t slot, const std::uint32_t* gid) {
+      if (4 * (size_ + 1) > 3 * slots_.size()) rehash(std::max<std::size_t>(64, 2 * slots_.size()), gid);
       std::size_t h = hash(key);
-      while (keys_[h] != npos && keys_[h] != key) h = (h + 1) & mask_;
-      if (keys_[h] == npos) ++size_;
-      keys_[h] = key;
-      vals_[h] = val;
+      while (slots_[h] != npos) h = (h + 1) & mask_;
+      slots_[h] = slot;
+      ++size_;
     }
     void clear(std::size_t expect) {
       std::size_t cap = 64;
       while (3 * cap < 4 * expect + 4) cap *= 2;
-      keys_.assign(cap, npos);
-      vals_.assign(cap, 0);
+      slots_.assign(cap, npos);
       mask_ = cap - 1;
       size_ = 0;
     }
-    std::size_t memory() const { return keys_.size() * 8; }
 
    private:
     std::size_t hash(std::uint32_t key) const {
       return static_cast<std::size_t>((static_cast<std::uint64_t>(key) * 0x9E3779B97F4A7C15ull) >> 20) & mask_;
     }
-    void rehash(std::size_t cap) {
-      std::vector<std::uint32_t> k = std::move(keys_), v = std::move(vals_);
-      keys_.assign(cap, npos);
-      vals_.assign(cap, 0);
+    void rehash(std::size_t cap, const std::uint32_t* gid) {
+      std::vector<std::uint32_t> old = std::move(slots_);
+      clear(0);
+      slots_.assign(cap, npos);
       mask_ = cap - 1;
-      size_ = 0;
-      for (std::size_t a = 0; a < k.size(); ++a)
-        if (k[a] != npos) insert(k[a], v[a]);
+      for (const std::uint32_t k : old)
+        if (k != npos) insert(gid[k], k, gid);
     }
-    std::vector<std::uint32_t> keys_, vals_;
+    std::vector<std::uint32_t> slots_;
     std::size_t mask_ = 0, size_ = 0;
   };
   SlotMap map_;
