@@ -131,6 +131,8 @@ void run_case(benchmark::State& state, double L, int regime, const Variant& vari
       state.counters["failed_windows"] = static_cast<double>(a.failed_windows - before.failed_windows);
       state.counters["rebalances"] = static_cast<double>(a.rebalances - before.rebalances);
       state.counters["compactions"] = static_cast<double>(a.work.compactions - before.work.compactions);
+      for (const auto& [k, v] : par->extra_stats())
+        if (k == "domain_slots_per_sphere") state.counters["slots_per_sphere"] = v;
       state.counters["s_run"] = a.run_s - before.run_s;
       state.counters["s_run_cpu"] = a.run_cpu_s - before.run_cpu_s;
       state.counters["s_wait"] = a.imbalance_wait_s - before.imbalance_wait_s;

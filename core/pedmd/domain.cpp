@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/edmd/permute.hpp"
 #include "core/edmd/plan_rules.hpp"
 #include "core/edmd/stress_deposit.hpp"
 
@@ -72,7 +73,7 @@ void Domain::set_capacity(std::uint32_t cap) {
 void Domain::reserve_slots(std::uint32_t n) {
   if (n <= capacity_) return;
   std::uint32_t cap = std::max<std::uint32_t>(64, capacity_);
-  while (cap < n) cap = cap + cap / 2;
+  while (cap < n) cap = cap + cap / 4;
   set_capacity(cap);
 }
 
@@ -509,34 +510,54 @@ void Domain::compact(bool force) {
   for (std::uint32_t k = 0; k < n_slots_; ++k)
     if (known_[k]) grid_.remove(spheres_[k].cell, k);
   const std::uint32_t m = static_cast<std::uint32_t>(order.size());
-  memory::huge_vector<Sphere> spheres(m);
-  memory::huge_vector<Plan> plans(m);
-  std::vector<std::int32_t> ix(m), iy(m);
-  std::vector<std::uint8_t> known_new(m);
-  std::vector<std::uint32_t> gids(m);
+  // In place (no second set of arrays, which would fragment the heap): the kept slots in
+  // global order, then the dropped ones, then the free tail, as one permutation.
+  std::vector<std::uint32_t> full = order;
+  full.reserve(capacity_);
+  for (std::uint32_t k = 0; k < n_slots_; ++k)
+    if (!keep[k]) full.push_back(k);
+  for (std::uint32_t k = n_slots_; k < capacity_; ++k) full.push_back(k);
+  std::vector<std::uint8_t> done;
+  edmd::permute_in_place(spheres_, full, done);
+  edmd::permute_in_place(plans_, full, done);
+  edmd::permute_in_place(image_x_, full, done);
+  edmd::permute_in_place(image_y_, full, done);
+  edmd::permute_in_place(known_, full, done);
+  edmd::permute_in_place(gid_, full, done);
   for (std::uint32_t k = 0; k < m; ++k) {
-    const std::uint32_t o = order[k];
-    spheres[k] = spheres_[o];
-    plans[k] = plans_[o];
-    ix[k] = image_x_[o];
-    iy[k] = image_y_[o];
-    known_new[k] = known_[o];
-    gids[k] = gid_[o];
-    Plan& p = plans[k];
+    Plan& p = plans_[k];
     // A partner without a pending prediction is never read; it names the sphere itself.
     p.partner = p.partner < n_slots_ && new_of_old[p.partner] != npos ? new_of_old[p.partner] : k;
     p.partner2 = p.partner2 < n_slots_ && new_of_old[p.partner2] != npos ? new_of_old[p.partner2] : k;
   }
-  const std::uint32_t cap = m + m / 16 + 64;
-  spheres_.swap(spheres);
-  plans_.swap(plans);
-  image_x_ = std::move(ix);
-  image_y_ = std::move(iy);
-  known_ = std::move(known_new);
-  gid_ = std::move(gids);
+  for (std::uint32_t k = m; k < capacity_; ++k) {
+    known_[k] = 0;
+    gid_[k] = npos;
+  }
   n_slots_ = m;
-  epoch_.assign(m, 0);
-  band_stamp_.assign(m, 0);
+  std::fill(epoch_.begin(), epoch_.end(), 0);
+  std::fill(band_stamp_.begin(), band_stamp_.end(), 0);
+  // Keep the arrays unless they are far too large (shrinking reallocates them).
+  std::uint32_t cap = capacity_;
+  if (capacity_ > 2 * (m + 64)) {
+    cap = m + m / 16 + 64;
+    for (auto* v : {&image_x_, &image_y_}) {
+      v->resize(cap);
+      v->shrink_to_fit();
+    }
+    spheres_.resize(cap);
+    spheres_.shrink_to_fit();
+    plans_.resize(cap);
+    plans_.shrink_to_fit();
+    known_.resize(cap);
+    known_.shrink_to_fit();
+    gid_.resize(cap);
+    gid_.shrink_to_fit();
+    epoch_.resize(cap);
+    epoch_.shrink_to_fit();
+    band_stamp_.resize(cap);
+    band_stamp_.shrink_to_fit();
+  }
   map_.clear(m);
   for (std::uint32_t k = 0; k < m; ++k) map_.insert(gid_[k], k, gid_.data());
   // As the serial engine's renumbering: cell lists in slot (= global) order, calendar rebuilt.

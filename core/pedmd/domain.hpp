@@ -79,6 +79,8 @@ class Domain {
   /// whether anything changed. Outside a window.
   bool adopt(std::uint32_t i, const edmd::Sphere& s, const edmd::Plan& p, std::int32_t image_x,
              std::int32_t image_y);
+  /// Room for `more` slots beyond those in use (one growth before many adoptions).
+  void reserve_more(std::uint32_t more) { reserve_slots(n_slots_ + more); }
   /// Forgets sphere i (global number; outside a window).
   void forget(std::uint32_t i);
   /// Drops the slots no known sphere needs (forgotten spheres no plan names) and numbers the

@@ -1,5 +1,6 @@
 #include "core/pedmd/parallel_engine.hpp"
 
+#include <malloc.h>
 #include <sys/resource.h>
 #include <time.h>
 
@@ -344,6 +345,8 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
         partition_ = next_partition_;  // the same grid, so the same neighbours
         rebalance_due_ = false;
         ++stats_.rebalances;
+        // The domains' arrays were rebuilt (compact storage): give the freed heap pages back.
+        malloc_trim(0);
       }
       barrier.arrive_and_wait();
     }
@@ -607,8 +610,9 @@ void ParallelEventDrivenEngine::gather_cells(int d, const TilePartition& next) {
 
 void ParallelEventDrivenEngine::prune_cells(int d, const TilePartition& next) {
   Domain& me = *domains_[d];
+  me.reserve_more(static_cast<std::uint32_t>(staged_[d].size()));
   for (const Refresh& r : staged_[d]) me.adopt(r.index, r.sphere, r.plan, r.image_x, r.image_y);
-  staged_[d].clear();
+  std::vector<Refresh>().swap(staged_[d]);  // whole cells: far more than a refresh stages
   const AxisRoles now_roles = me.roles();
   const AxisRoles next_roles = next.roles(d);
   const CellGrid& g = me.grid();
@@ -628,7 +632,7 @@ void ParallelEventDrivenEngine::prune_cells(int d, const TilePartition& next) {
     }
   for (const std::uint32_t i : gone) me.forget(i);
   me.set_roles(next_roles);
-  me.compact();
+  me.compact(true);  // the slots of the cells gained and lost, and their slack
 }
 
 void ParallelEventDrivenEngine::snapshot(ParticleSnapshot& out) const {
