@@ -82,6 +82,7 @@ std::uint32_t Domain::slot_or_ghost(std::uint32_t i) {
   if (found != npos) return found;
   reserve_slots(n_slots_ + 1);
   const std::uint32_t k = n_slots_++;
+  ++appended_;
   gid_[k] = i;
   known_[k] = 0;
   epoch_[k] = 0;
@@ -490,7 +491,8 @@ void Domain::forget(std::uint32_t gi) {
 void Domain::compact(bool force) {
   std::uint32_t known = 0;
   for (std::uint32_t k = 0; k < n_slots_; ++k) known += known_[k];
-  if (!force && n_slots_ <= known + known / 4 + 64) return;
+  if (!force && n_slots_ <= known + known / 4 + 64 && appended_ <= known / 32 + 64) return;
+  appended_ = 0;
   ++work_.compactions;
   // Kept: the known spheres and the partners of their pending pair predictions.
   std::vector<std::uint8_t> keep(n_slots_, 0);

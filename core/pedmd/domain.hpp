@@ -255,7 +255,8 @@ class Domain {
   };
   SlotMap map_;
   std::vector<std::uint32_t> gid_;  ///< global number of each slot (the calendar's tie key)
-  std::uint32_t n_slots_ = 0, capacity_ = 0, known_count_ = 0;
+  std::uint32_t n_slots_ = 0, capacity_ = 0;
+  std::uint32_t appended_ = 0;  ///< slots made since the last compaction (they sit at the end)
   memory::huge_vector<edmd::Sphere> spheres_;
   memory::huge_vector<edmd::Plan> plans_;
   std::vector<std::int32_t> image_x_, image_y_;
