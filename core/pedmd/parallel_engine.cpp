@@ -1,5 +1,6 @@
 #include "core/pedmd/parallel_engine.hpp"
 
+#include <malloc.h>
 #include <sys/resource.h>
 #include <time.h>
 
@@ -101,9 +102,10 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
     const std::uint32_t cell = g.locate(initial.x[i], initial.y[i]);
     owner_[i] = static_cast<std::uint16_t>(partition_.owner_of_cell(g.cx(cell), g.cy(cell)));
   }
-  sync_stamp_.assign(D, std::vector<std::uint32_t>(n, 0));
-  claim_.assign(D, std::vector<std::uint16_t>(n, 0));
   candidates_.resize(D);
+  slot_candidates_.resize(D);
+  sync_stamp_.resize(D);
+  claim_.resize(D);
   sync_epoch_.assign(D, 0);
   staged_.resize(D);
   load_since_check_.assign(D, 0.0);
@@ -120,6 +122,7 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
 }
 
 ParallelEventDrivenEngine::~ParallelEventDrivenEngine() = default;
+
 
 void ParallelEventDrivenEngine::advance_to(double t_abs) {
   // In slices as in the serial engine (the same slices, so the same rebases and roundoff).
@@ -342,6 +345,8 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
         partition_ = next_partition_;  // the same grid, so the same neighbours
         rebalance_due_ = false;
         ++stats_.rebalances;
+        // The domains' arrays were rebuilt (compact storage): give the freed heap pages back.
+        malloc_trim(0);
       }
       barrier.arrive_and_wait();
     }
@@ -351,7 +356,7 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
       barrier.arrive_and_wait();
       if (tid == 0) plan_renumbering();
       barrier.arrive_and_wait();
-      mine([&](int d) { domains_[d]->renumber(order_, new_of_old_); });
+      mine([&](int d) { domains_[d]->renumber(new_of_old_); });
       barrier.arrive_and_wait();
       if (tid == 0) renumber_due_ = false;
       barrier.arrive_and_wait();
@@ -433,13 +438,22 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   // columns are exact once the window is checked). Band lists carry that flag, so the owner is
   // found without reading other domains' spheres; only the records to copy are read. They are
   // staged here and applied after the barrier, so no domain writes what another reads.
+  // Spheres are named by global numbers here (each domain numbers its slots locally).
   const Domain& me = *domains_[d];
+  constexpr std::uint16_t nobody = 0xffff;
+  // Spheres this domain has a slot for are deduplicated by per-slot stamps; the few others
+  // (beyond its halo, or dropped and forgotten) by sorting them.
   std::vector<std::uint32_t>& stamp = sync_stamp_[d];
   std::vector<std::uint16_t>& who = claim_[d];
-  std::vector<std::uint32_t>& cand = candidates_[d];
-  constexpr std::uint16_t nobody = 0xffff;
+  std::vector<std::uint32_t>& cand = slot_candidates_[d];
+  std::vector<std::pair<std::uint32_t, std::uint16_t>>& others = candidates_[d];
+  if (stamp.size() < me.slots()) {
+    stamp.resize(me.slots(), 0);
+    who.resize(me.slots(), nobody);
+  }
   const std::uint32_t epoch = ++sync_epoch_[d];
   cand.clear();
+  others.clear();
   const std::vector<int>& near = neighbours_[d];
   auto scan = [&](int e) {
     const std::vector<std::uint32_t>& band = domains_[e]->band_touched();
@@ -450,7 +464,6 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     for (int k = 0; k < direction_count; ++k)
       if (k != self_direction && partition_.neighbour(e, k) == d) towards_me |= static_cast<std::uint16_t>(1u << k);
     for (std::size_t k = 0; k < band.size(); ++k) {
-      const std::uint32_t i = band[k];
       // A neighbour's entry matters only for a sphere that began in this domain's known cells
       // (so this domain knows it, or dropped it and listed it itself) or that ends in them in
       // the neighbour's simulation. Skipping the rest is safe: a sphere whose true end lies in
@@ -460,42 +473,65 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
       // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
       // one side or one corner of them.
       if (e != d && !(reach[k] & towards_me)) continue;
-      if (stamp[i] != epoch) {
-        stamp[i] = epoch;
-        who[i] = nobody;
-        cand.push_back(i);
+      const std::uint16_t claim = owned[k] ? static_cast<std::uint16_t>(e) : nobody;
+      const std::uint32_t slot = me.find(band[k]);
+      if (slot == Domain::npos) {
+        others.push_back({band[k], claim});
+        continue;
       }
-      if (owned[k]) who[i] = static_cast<std::uint16_t>(e);
+      if (stamp[slot] != epoch) {
+        stamp[slot] = epoch;
+        who[slot] = nobody;
+        cand.push_back(slot);
+      }
+      if (claim != nobody) who[slot] = claim;
     }
   };
   // The neighbours' lists, corners included: a tile's halo frame touches all eight.
   scan(d);
   for (const int e : near) scan(e);
+  // One claim per sphere at most (owned cells are disjoint and exact); nobody sorts last.
+  std::sort(others.begin(), others.end(), [](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first < b.first : a.second < b.second;
+  });
   auto claims = [&](int x, std::uint32_t i) {
     const Domain& dom = *domains_[x];
-    return dom.known(i) && (dom.cell_role(dom.sphere(i).cell) & cell_owned);
+    const std::uint32_t k = dom.find(i);
+    return k != Domain::npos && dom.known_slot(k) && (dom.cell_role(dom.sphere(k).cell) & cell_owned);
   };
   auto is_near = [&](int x) { return x == d || std::find(near.begin(), near.end(), x) != near.end(); };
   std::vector<Refresh>& out = staged_[d];
   out.clear();
-  for (const std::uint32_t i : cand) {
-    int o = who[i];
+  // mine: this domain's slot of sphere i, or npos.
+  auto resolve = [&](std::uint32_t i, int o, std::uint32_t mine) {
     if (o == nobody) {
       // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
       // unchanged -- if that owner still has it in an owned column (else it went beyond).
       const int prev = owner_[i];
       o = is_near(prev) && claims(prev, i) ? prev : -1;
     }
-    if (o == d) continue;
+    if (o == d) return;
+    const bool known = mine != Domain::npos && me.known_slot(mine);
     if (o >= 0) {
       const Domain& src = *domains_[o];
-      const Sphere& s = src.sphere(i);
+      const std::uint32_t k = src.find(i);
+      const Sphere& s = src.sphere(k);
       if (me.cell_role(s.cell) & cell_known) {
-        out.push_back({s, src.plan(i), src.image_x(i), src.image_y(i), i, true});
-        continue;
+        // Most are this domain's own halo simulation, already exact: staged only if not.
+        const edmd::Plan p = src.portable_plan(k);
+        if (!known || !me.holds(mine, s, p, src.image_x(k), src.image_y(k)))
+          out.push_back({s, p, src.image_x(k), src.image_y(k), i, true});
+        return;
       }
     }
-    if (me.known(i)) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
+    if (known) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
+  };
+  for (const std::uint32_t k : cand) resolve(me.gid(k), who[k], k);
+  for (std::size_t a = 0; a < others.size();) {
+    const std::uint32_t i = others[a].first;
+    const int o = others[a].second;  // the smallest claimer, or nobody
+    while (a < others.size() && others[a].first == i) ++a;
+    resolve(i, o, Domain::npos);
   }
 }
 
@@ -512,6 +548,7 @@ void ParallelEventDrivenEngine::apply_halo(int d) {
   const std::vector<std::uint8_t>& owned = me.band_owned();
   for (std::size_t k = 0; k < band.size(); ++k)
     if (owned[k]) owner_[band[k]] = static_cast<std::uint16_t>(d);
+  me.compact();  // when forgotten spheres hold many slots
 }
 
 void ParallelEventDrivenEngine::plan_renumbering() {
@@ -530,10 +567,13 @@ void ParallelEventDrivenEngine::plan_renumbering() {
       for (int cx = partition_.x().first(a); cx < partition_.x().end(a); ++cx) rank[g.index(cx, cy)] = r++;
   }
   std::vector<std::uint32_t> start(ncell + 1, 0), key(n);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    key[i] = rank[domains_[owner_[i]]->sphere(i).cell];
-    ++start[key[i] + 1];
+  // Each sphere's cell in its owner's copy (the owner knows it).
+  for (int d = 0; d < partition_.domains(); ++d) {
+    const Domain& dom = *domains_[d];
+    for (std::uint32_t k = 0; k < dom.slots(); ++k)
+      if (dom.known_slot(k) && owner_[dom.gid(k)] == d) key[dom.gid(k)] = rank[dom.sphere(k).cell];
   }
+  for (std::uint32_t i = 0; i < n; ++i) ++start[key[i] + 1];
   for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
   order_.resize(n);
   new_of_old_.resize(n);
@@ -545,30 +585,34 @@ void ParallelEventDrivenEngine::plan_renumbering() {
   };
   permute(owner_);
   permute(id_);
-  for (auto& s : sync_stamp_) std::fill(s.begin(), s.end(), 0);
-  std::fill(sync_epoch_.begin(), sync_epoch_.end(), 0);
 }
 
 void ParallelEventDrivenEngine::gather_cells(int d, const TilePartition& next) {
-  // Cells newly known after the move are copied from their present owners (exact there).
-  Domain& me = *domains_[d];
+  // Cells newly known after the move are copied from their present owners (exact there),
+  // staged and adopted after the barrier (prune_cells): adopting may move a domain's arrays.
+  const Domain& me = *domains_[d];
   const AxisRoles& now_roles = me.roles();
   const AxisRoles next_roles = next.roles(d);
   const CellGrid& g = me.grid();
+  std::vector<Refresh>& out = staged_[d];
+  out.clear();
   for (int cy = 0; cy < g.ny(); ++cy)
     for (int cx = 0; cx < g.nx(); ++cx) {
       const bool known_next = next_roles.column[cx] & next_roles.row[cy] & role_known;
       const bool known_now = now_roles.column[cx] & now_roles.row[cy] & role_known;
       if (!known_next || known_now) continue;
       const Domain& src = *domains_[partition_.owner_of_cell(cx, cy)];
-      src.grid().for_each(g.index(cx, cy), [&](std::uint32_t i) {
-        me.adopt(i, src.sphere(i), src.plan(i), src.image_x(i), src.image_y(i));
+      src.grid().for_each(g.index(cx, cy), [&](std::uint32_t k) {
+        out.push_back({src.sphere(k), src.portable_plan(k), src.image_x(k), src.image_y(k), src.gid(k), true});
       });
     }
 }
 
 void ParallelEventDrivenEngine::prune_cells(int d, const TilePartition& next) {
   Domain& me = *domains_[d];
+  me.reserve_more(static_cast<std::uint32_t>(staged_[d].size()));
+  for (const Refresh& r : staged_[d]) me.adopt(r.index, r.sphere, r.plan, r.image_x, r.image_y);
+  std::vector<Refresh>().swap(staged_[d]);  // whole cells: far more than a refresh stages
   const AxisRoles now_roles = me.roles();
   const AxisRoles next_roles = next.roles(d);
   const CellGrid& g = me.grid();
@@ -580,13 +624,15 @@ void ParallelEventDrivenEngine::prune_cells(int d, const TilePartition& next) {
       const bool lose = (now & role_known) && !(after & role_known);
       const bool gain_owner = (after & role_owned) && !(now & role_owned);
       if (!lose && !gain_owner) continue;
-      g.for_each(g.index(cx, cy), [&](std::uint32_t j) {
+      g.for_each(g.index(cx, cy), [&](std::uint32_t k) {
+        const std::uint32_t j = me.gid(k);
         if (lose) gone.push_back(j);
         if (gain_owner) owner_[j] = static_cast<std::uint16_t>(d);
       });
     }
   for (const std::uint32_t i : gone) me.forget(i);
   me.set_roles(next_roles);
+  me.compact(true);  // the slots of the cells gained and lost, and their slack
 }
 
 void ParallelEventDrivenEngine::snapshot(ParticleSnapshot& out) const {
@@ -595,27 +641,33 @@ void ParallelEventDrivenEngine::snapshot(ParticleSnapshot& out) const {
   out.time = origin_ + now_;
   const double g = scene_.driving.gravity;
   const bool slit = scene_.geometry == Geometry::slit;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Domain& src = *domains_[owner_[i]];
-    Sphere s = src.sphere(static_cast<std::uint32_t>(i));
-    // The serial engine's advance_sphere and wrapping, so snapshots agree bit for bit.
-    const double dt = now_ - s.t;
-    s.x += s.vx * dt;
-    s.y += s.vy * dt;
-    s.z += (s.vz - 0.5 * g * dt) * dt;
-    s.vz -= g * dt;
-    int ix = src.image_x(static_cast<std::uint32_t>(i)), iy = src.image_y(static_cast<std::uint32_t>(i));
-    if (!slit) {
-      if (s.x < 0.0) { s.x += scene_.Lx; --ix; }
-      else if (s.x >= scene_.Lx) { s.x -= scene_.Lx; ++ix; }
+  // Each sphere from its owner's copy (the owner knows it).
+  for (int d = 0; d < static_cast<int>(domains_.size()); ++d) {
+    const Domain& src = *domains_[d];
+    for (std::uint32_t k = 0; k < src.slots(); ++k) {
+      if (!src.known_slot(k)) continue;
+      const std::uint32_t i = src.gid(k);
+      if (owner_[i] != d) continue;
+      Sphere s = src.sphere(k);
+      // The serial engine's advance_sphere and wrapping, so snapshots agree bit for bit.
+      const double dt = now_ - s.t;
+      s.x += s.vx * dt;
+      s.y += s.vy * dt;
+      s.z += (s.vz - 0.5 * g * dt) * dt;
+      s.vz -= g * dt;
+      int ix = src.image_x(k), iy = src.image_y(k);
+      if (!slit) {
+        if (s.x < 0.0) { s.x += scene_.Lx; --ix; }
+        else if (s.x >= scene_.Lx) { s.x -= scene_.Lx; ++ix; }
+      }
+      if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
+      else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
+      const std::uint32_t o = id_[i];
+      out.x[o] = s.x; out.y[o] = s.y; out.z[o] = s.z;
+      out.vx[o] = s.vx; out.vy[o] = s.vy; out.vz[o] = s.vz;
+      out.image_x[o] = ix;
+      out.image_y[o] = iy;
     }
-    if (s.y < 0.0) { s.y += scene_.Ly; --iy; }
-    else if (s.y >= scene_.Ly) { s.y -= scene_.Ly; ++iy; }
-    const std::uint32_t o = id_[i];
-    out.x[o] = s.x; out.y[o] = s.y; out.z[o] = s.z;
-    out.vx[o] = s.vx; out.vy[o] = s.vy; out.vz[o] = s.vz;
-    out.image_x[o] = ix;
-    out.image_y[o] = iy;
   }
 }
 
@@ -674,6 +726,7 @@ const ParallelStats& ParallelEventDrivenEngine::stats() const {
     stats_cache_.work.drops += w.drops;
     stats_cache_.work.adopted += w.adopted;
     stats_cache_.work.rerun_events += w.rerun_events;
+    stats_cache_.work.compactions += w.compactions;
   }
   stats_cache_.barrier_sleeps = team_->sleeps();
   stats_cache_.thread_run_s.clear();
@@ -719,7 +772,11 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
   const double ev = std::max<double>(1.0, static_cast<double>(s.work.events));
   const double nt = static_cast<double>(threads_);
   std::uint64_t stale = 0;
-  for (const auto& d : domains_) stale += d->stale_events();
+  double slots = 0;
+  for (const auto& d : domains_) {
+    stale += d->stale_events();
+    slots += d->slots();
+  }
   return {{"stale_predictions", static_cast<double>(stale)},
           {"cells_x", static_cast<double>(partition_.nx())},
           {"cells_y", static_cast<double>(partition_.ny())},
@@ -729,6 +786,10 @@ std::vector<std::pair<std::string, double>> ParallelEventDrivenEngine::extra_sta
           // Peak resident memory of the process over the spheres (everything the process
           // holds, the engine's domains included): the memory per sphere.
           {"memory_per_sphere_bytes", peak_rss_bytes() / std::max<double>(1.0, static_cast<double>(size()))},
+          // Slots the domains hold (known spheres and the unknown partners their plans
+          // name), summed over domains, per sphere: compact storage, about 1 + the halo.
+          {"domain_slots_per_sphere", slots / std::max<double>(1.0, static_cast<double>(size()))},
+          {"domain_compactions", static_cast<double>(s.work.compactions)},
           {"windows", static_cast<double>(s.windows)},
           {"failed_windows", static_cast<double>(s.failed_windows)},
           {"rebalances", static_cast<double>(s.rebalances)},
