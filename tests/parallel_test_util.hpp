@@ -46,6 +46,22 @@ inline ParallelOptions options(int threads, bool log) {
   return o;
 }
 
+/// Two threads with the event log, on options that force the scheme's rare paths: a halo of
+/// 2 columns and windows of `events_per_sphere` (long enough to fail and be re-run), the cuts
+/// moved every `rebalance_every` checks at any imbalance, the spheres renumbered every
+/// `renumber_every` events.
+inline ParallelOptions forcing_options(double events_per_sphere, int rebalance_every,
+                                       std::uint64_t renumber_every) {
+  ParallelOptions o = options(2, true);
+  o.halo = 2;
+  o.window_events_per_sphere = events_per_sphere;
+  o.window_events = 1e9;
+  o.rebalance_every = rebalance_every;
+  o.rebalance_threshold = 0.0;
+  o.renumber_every = renumber_every;
+  return o;
+}
+
 /// Sorted by (time, sphere, partner, kind), each pair event named by (smaller, larger) sphere: a
 /// renumbering may break an exact time tie between the two spheres' plans for the same
 /// collision the other way, which changes only which of the two is listed first.

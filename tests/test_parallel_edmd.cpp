@@ -125,14 +125,8 @@ TEST(ParallelEdmd, RollbacksStripMovesAndMoreStripsKeepTheSerialEvents) {
   // Windows far too long (many failed checks and re-runs), three strips on two threads, the
   // strips moved at every check, the spheres renumbered every 5000 events: still exactly the
   // serial events.
-  ParallelOptions o = options(2, true);
+  ParallelOptions o = forcing_options(6.0, 1, 5000);
   o.domains = 3;
-  o.halo = 2;
-  o.window_events_per_sphere = 6.0;
-  o.window_events = 1e9;
-  o.rebalance_every = 1;
-  o.rebalance_threshold = 0.0;
-  o.renumber_every = 5000;
   std::unique_ptr<ParallelEventDrivenEngine> par;
   expect_serial_events(kCases[4], o, 3.0, 3, par);
   ASSERT_NE(par, nullptr);

@@ -145,15 +145,9 @@ TEST(ParallelTiles, RollbacksAndMovingCutsKeepTheSerialEvents) {
   // well as sides), the cuts moved at every check along both axes, renumbering every 5000
   // events: still exactly the serial events, for 2 x 2 tiles and for 3 x 2 in a slit.
   for (auto [a, b, scene] : {std::tuple{2, 2, 4}, {3, 2, 3}}) {
-    ParallelOptions o = options(2, true);
+    ParallelOptions o = forcing_options(6.0, 1, 5000);
     o.tiles_x = a;
     o.tiles_y = b;
-    o.halo = 2;
-    o.window_events_per_sphere = 6.0;
-    o.window_events = 1e9;
-    o.rebalance_every = 1;
-    o.rebalance_threshold = 0.0;
-    o.renumber_every = 5000;
     std::unique_ptr<ParallelEventDrivenEngine> par;
     expect_serial_events(kCases[scene], o, 3.0, 3, par);
     ASSERT_NE(par, nullptr);
@@ -197,14 +191,10 @@ TEST(ParallelTiles, EachDomainHoldsOnlyItsTileAndHaloAndStillRunsTheSerialEvents
   // fail, cuts moved and spheres renumbered often: the serial events bit for bit, while the
   // domains together hold about (12 + 4)^2 / 12^2 = 1.8 slots per sphere (known spheres and
   // the unknown partners their plans name), not the 16 of arrays sized for every sphere.
-  ParallelOptions o = options(2, true);
+  ParallelOptions o = forcing_options(2.0, 4, 20000);
+  o.window_events = ParallelOptions{}.window_events;  // windows of at most 16 000 events
   o.tiles_x = 4;
   o.tiles_y = 4;
-  o.halo = 2;
-  o.window_events_per_sphere = 2.0;
-  o.rebalance_every = 4;
-  o.rebalance_threshold = 0.0;
-  o.renumber_every = 20000;
   std::unique_ptr<ParallelEventDrivenEngine> par;
   expect_serial_events(kCases[1], o, 3.0, 11, par);
   ASSERT_NE(par, nullptr);
