@@ -8,8 +8,12 @@
 // on their own against analytic cases and brute-force scans); what it checks is the engines'
 // bookkeeping: cells and crossings, the calendar, the runner-up and stale-prediction rules,
 // the deferred plate searches, the joint scans after a pair collision.
+#include <gtest/gtest.h>
+
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "core/edmd/collision_rules.hpp"
@@ -142,5 +146,18 @@ class BruteForceEdmd {
   std::vector<edmd::Plan> plans_;
   Tally tally_;
 };
+
+/// Runs the reference and asserts that its first `events` events are `fast`'s first ones:
+/// the same kind, the same spheres (a pair in either order), times within `tolerance`.
+inline void expect_brute_force_events(BruteForceEdmd& ref, const std::vector<edmd::EventRecord>& fast,
+                                      std::size_t events, double tolerance, const std::string& what) {
+  ASSERT_GE(fast.size(), events) << what;
+  for (std::size_t k = 0; k < events; ++k) {
+    const edmd::EventRecord r = ref.step();
+    ASSERT_EQ(static_cast<int>(fast[k].kind), static_cast<int>(r.kind)) << what << ", event " << k;
+    ASSERT_EQ(std::minmax(fast[k].i, fast[k].j), std::minmax(r.i, r.j)) << what << ", event " << k;
+    ASSERT_NEAR(fast[k].time, r.time, tolerance) << what << ", event " << k;
+  }
+}
 
 }  // namespace shaker::testing

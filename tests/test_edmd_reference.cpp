@@ -31,16 +31,9 @@ namespace {
 constexpr std::size_t kEvents = 60;
 constexpr double kTimeTolerance = 1e-4;  // tau0
 
-/// Runs the reference and asserts that its first kEvents events are `fast`'s first ones.
 void expect_same_events(BruteForceEdmd& ref, const std::vector<edmd::EventRecord>& fast,
                         const std::string& what) {
-  ASSERT_GE(fast.size(), kEvents) << what;
-  for (std::size_t k = 0; k < kEvents; ++k) {
-    const edmd::EventRecord r = ref.step();
-    ASSERT_EQ(static_cast<int>(fast[k].kind), static_cast<int>(r.kind)) << what << ", event " << k;
-    ASSERT_EQ(std::minmax(fast[k].i, fast[k].j), std::minmax(r.i, r.j)) << what << ", event " << k;
-    ASSERT_NEAR(fast[k].time, r.time, kTimeTolerance) << what << ", event " << k;
-  }
+  expect_brute_force_events(ref, fast, kEvents, kTimeTolerance, what);
 }
 
 /// The scenes: a bulk box and a slit, at A3 (hot, a collision every 0.04 tau0 per sphere)

@@ -207,14 +207,8 @@ TEST(ImmersedBodies, TheEngineExecutesTheBruteForceEventsWithBodies) {
       for (std::uint32_t i = 0; i < s.N; ++i) ref.set_last_collision(i, last_collision[i]);
       const std::size_t from = log.size();
       while (collisions(log, from).size() < kEvents) engine.step();
-      const std::vector<edmd::EventRecord> fast = collisions(log, from);
-      for (std::size_t k = 0; k < kEvents; ++k) {
-        const edmd::EventRecord r = ref.step();
-        const std::string what = name + ", window " + std::to_string(w) + ", event " + std::to_string(k);
-        ASSERT_EQ(static_cast<int>(fast[k].kind), static_cast<int>(r.kind)) << what;
-        ASSERT_EQ(std::minmax(fast[k].i, fast[k].j), std::minmax(r.i, r.j)) << what;
-        ASSERT_NEAR(fast[k].time, r.time, 1e-4) << what;
-      }
+      expect_brute_force_events(ref, collisions(log, from), kEvents, 1e-4,
+                                name + ", window " + std::to_string(w));
       body_events += ref.tally().body;
       ASSERT_LE(engine.max_overlap(), 1e-9) << name;
     }

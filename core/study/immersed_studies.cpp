@@ -6,6 +6,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/study/plan_text.hpp"
 #include "core/analysis/fits.hpp"
 #include "core/run/statistics.hpp"
 #include "core/study/run_data.hpp"
@@ -15,13 +16,6 @@ namespace shaker::study {
 
 namespace {
 
-std::string num(double v) {
-  std::ostringstream os;
-  os.precision(17);
-  os << v;
-  return os.str();
-}
-std::string label(int a) { return "A" + std::to_string(a + 1); }
 
 constexpr double plate_thickness = 1.0;
 
@@ -104,13 +98,13 @@ InclusionParams inclusion_params(Budget b) {
 std::vector<std::string> plates_box(double d, double w_out, double ly) {
   const double w = plate_thickness;
   const double x0 = 0.5 * w_out + 0.5 * w, x1 = x0 + w + d;
-  return {"geometry.kind=bulk", "geometry.Lx=" + num(d + w_out + 2 * w), "geometry.Ly=" + num(ly),
-          "bodies.plate_x=[" + num(x0) + ", " + num(x1) + "]",
-          "bodies.plate_thickness=" + num(w)};
+  return {"geometry.kind=bulk", "geometry.Lx=" + scene_number(d + w_out + 2 * w), "geometry.Ly=" + scene_number(ly),
+          "bodies.plate_x=[" + scene_number(x0) + ", " + scene_number(x1) + "]",
+          "bodies.plate_thickness=" + scene_number(w)};
 }
 
 std::vector<std::string> slit_box(double lx, double ly) {
-  return {"geometry.kind=slit", "geometry.Lx=" + num(lx), "geometry.Ly=" + num(ly)};
+  return {"geometry.kind=slit", "geometry.Lx=" + scene_number(lx), "geometry.Ly=" + scene_number(ly)};
 }
 
 std::vector<std::string> join(std::vector<std::string> a, const std::vector<std::string>& b) {
@@ -177,7 +171,7 @@ std::map<std::string, RunData> load_runs(const StudyPlan& plan) {
   return runs;
 }
 
-std::string gap_name(double d) { return num(d); }
+std::string gap_name(double d) { return scene_number(d); }
 
 nlohmann::json analyse_steady(const StudyPlan& plan) {
   const SteadyParams p = steady_params(plan.budget);
@@ -189,7 +183,7 @@ nlohmann::json analyse_steady(const StudyPlan& plan) {
     std::map<double, Measured> slit;
     std::vector<double> x, y, e;
     for (double lx : [&] { auto v = p.gaps; v.push_back(p.w_out); return v; }()) {
-      const RunData* r = find(runs, "slit_" + label(a) + "_Lx" + gap_name(lx));
+      const RunData* r = find(runs, "slit_" + amplitude_label(a) + "_Lx" + gap_name(lx));
       if (!r || r->pressure_wall.empty()) continue;
       slit[lx] = steady_mean(r->pressure_wall);
       x.push_back(1.0 / lx);
@@ -208,7 +202,7 @@ nlohmann::json analyse_steady(const StudyPlan& plan) {
                            {"definition", "P_wall(Lx) = P_bulk + B sigma / Lx over the slits"}};
     nlohmann::json rows = nlohmann::json::array();
     for (double d : p.gaps) {
-      const RunData* r = find(runs, "plates_" + label(a) + "_D" + gap_name(d));
+      const RunData* r = find(runs, "plates_" + amplitude_label(a) + "_D" + gap_name(d));
       if (!r || !r->bodies.count("plate_net_pressure")) continue;
       const Series& net = r->bodies.at("plate_net_pressure");
       nlohmann::json row = {{"D", d}, {"net", measured(steady_mean(net))}};
@@ -261,7 +255,7 @@ nlohmann::json analyse_quench(const StudyPlan& plan) {
   const auto runs = load_runs(plan);
   nlohmann::json out = nlohmann::json::array();
   for (const auto& [i, f] : p.protocols) {
-    const std::string tag = label(i) + "_" + label(f);
+    const std::string tag = amplitude_label(i) + "_" + amplitude_label(f);
     nlohmann::json entry = {{"A_I", amplitudes[i]}, {"A_F", amplitudes[f]}, {"W_out", p.w_out},
                             {"Ly", p.ly}};
     std::vector<double> lx;
@@ -315,7 +309,7 @@ nlohmann::json analyse_inclusions(const StudyPlan& plan) {
       nlohmann::json rows = nlohmann::json::array();
       for (double h : p.gaps) {
         const RunData* r =
-            find(runs, "cyl_" + label(a) + "_R" + num(radius) + "_h" + gap_name(h));
+            find(runs, "cyl_" + amplitude_label(a) + "_R" + scene_number(radius) + "_h" + gap_name(h));
         if (!r || !r->bodies.count("cylinder_attraction")) continue;
         const Measured f = steady_mean(r->bodies.at("cylinder_attraction"));
         // The force on each cylinder across the line: zero by symmetry, a check of the errors.
@@ -342,22 +336,22 @@ bool is_immersed_study(StudyKind kind) {
 std::vector<PlannedRun> plan_immersed_study(StudyKind kind, Budget budget) {
   std::vector<PlannedRun> out;
   auto timing = [](double eq, double time, int k, double dt) {
-    return std::vector<std::string>{"protocol.equilibrate=" + num(eq), "protocol.time=" + num(time),
+    return std::vector<std::string>{"protocol.equilibrate=" + scene_number(eq), "protocol.time=" + scene_number(time),
                                     "protocol.realizations=" + std::to_string(k),
-                                    "protocol.sample_interval=" + num(dt)};
+                                    "protocol.sample_interval=" + scene_number(dt)};
   };
   switch (kind) {
     case StudyKind::immersed_steady: {
       const SteadyParams p = steady_params(budget);
       for (int a : p.amps) {
-        const auto common = join({"driving.amplitude=" + num(amplitudes[a])},
+        const auto common = join({"driving.amplitude=" + scene_number(amplitudes[a])},
                                  timing(p.eq[a], p.time[a], p.k, std::min(1.0, p.time[a] / 20)));
         for (double d : p.gaps)
-          out.push_back({"plates_" + label(a) + "_D" + gap_name(d), "main",
+          out.push_back({"plates_" + amplitude_label(a) + "_D" + gap_name(d), "main",
                          join(plates_box(d, p.w_out, p.ly), common)});
         for (double lx : p.gaps)
-          out.push_back({"slit_" + label(a) + "_Lx" + gap_name(lx), "slit", join(slit_box(lx, p.ly), common)});
-        out.push_back({"slit_" + label(a) + "_Lx" + gap_name(p.w_out), "slit",
+          out.push_back({"slit_" + amplitude_label(a) + "_Lx" + gap_name(lx), "slit", join(slit_box(lx, p.ly), common)});
+        out.push_back({"slit_" + amplitude_label(a) + "_Lx" + gap_name(p.w_out), "slit",
                        join(slit_box(p.w_out, p.ly), common)});
       }
       break;
@@ -365,9 +359,9 @@ std::vector<PlannedRun> plan_immersed_study(StudyKind kind, Budget budget) {
     case StudyKind::immersed_quench: {
       const QuenchParams p = quench_params(budget);
       for (const auto& [i, f] : p.protocols) {
-        const std::string tag = label(i) + "_" + label(f);
+        const std::string tag = amplitude_label(i) + "_" + amplitude_label(f);
         const auto common =
-            join({"driving.amplitude=" + num(amplitudes[i]), "driving.quench_to=" + num(amplitudes[f])},
+            join({"driving.amplitude=" + scene_number(amplitudes[i]), "driving.quench_to=" + scene_number(amplitudes[f])},
                  timing(p.eq[i], p.time, p.k, p.dt));
         for (double d : p.gaps)
           out.push_back({"platesq_" + tag + "_D" + gap_name(d), "main",
@@ -384,12 +378,12 @@ std::vector<PlannedRun> plan_immersed_study(StudyKind kind, Budget budget) {
           for (double h : p.gaps) {
             const double d = 2 * radius + h, mid = 0.5 * p.box;
             out.push_back(
-                {"cyl_" + label(a) + "_R" + num(radius) + "_h" + gap_name(h), "main",
-                 join({"geometry.kind=bulk", "geometry.L=" + num(p.box),
-                       "bodies.cylinder_x=[" + num(mid - 0.5 * d) + ", " + num(mid + 0.5 * d) + "]",
-                       "bodies.cylinder_y=[" + num(mid) + ", " + num(mid) + "]",
-                       "bodies.cylinder_radius=" + num(radius),
-                       "driving.amplitude=" + num(amplitudes[a])},
+                {"cyl_" + amplitude_label(a) + "_R" + scene_number(radius) + "_h" + gap_name(h), "main",
+                 join({"geometry.kind=bulk", "geometry.L=" + scene_number(p.box),
+                       "bodies.cylinder_x=[" + scene_number(mid - 0.5 * d) + ", " + scene_number(mid + 0.5 * d) + "]",
+                       "bodies.cylinder_y=[" + scene_number(mid) + ", " + scene_number(mid) + "]",
+                       "bodies.cylinder_radius=" + scene_number(radius),
+                       "driving.amplitude=" + scene_number(amplitudes[a])},
                       timing(p.eq[a], p.time[a], p.k, std::min(1.0, p.time[a] / 20)))});
           }
       break;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <string>
 
+#include "core/study/plan_text.hpp"
 #include "core/observe/correlation_grid.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "core/scene/steady_estimates.hpp"
@@ -49,11 +50,6 @@ constexpr double branch_interval_table[3] = {40.0, 20.0, 4.0};
 /// value within its noise only after ~200 tau0 from the lattice start, A2 within ~50, A3 ~10.
 constexpr double equilibration_factor[3] = {1.5, 0.75, 0.25};
 
-std::string num(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
-}
 
 }  // namespace
 
@@ -108,12 +104,12 @@ std::vector<FrontRunPlan> plan_front_runs(const FrontBudget& b, double omega, do
   auto scene_of = [&](const FrontRunPlan& p, int K) {
     return parse_scene(
         "", "front plan",
-        {"geometry.L=" + num(p.L), "driving.omega=" + num(omega),
-         "restitution.pair=" + num(restitution), "driving.amplitude=" + num(amplitudes[p.from]),
-         "driving.quench_to=" + num(amplitudes[p.to]),
-         "protocol.equilibrate=" + num(chain_equilibration(b, p.from)), "protocol.time=" + num(p.time),
+        {"geometry.L=" + scene_number(p.L), "driving.omega=" + scene_number(omega),
+         "restitution.pair=" + scene_number(restitution), "driving.amplitude=" + scene_number(amplitudes[p.from]),
+         "driving.quench_to=" + scene_number(amplitudes[p.to]),
+         "protocol.equilibrate=" + scene_number(chain_equilibration(b, p.from)), "protocol.time=" + scene_number(p.time),
          "protocol.realizations=" + std::to_string(K),
-         "protocol.branch_interval=" + num(p.branch_interval),
+         "protocol.branch_interval=" + scene_number(p.branch_interval),
          "protocol.branch_chains=" + std::to_string(b.chains),
          "observers.correlation_grid=\"fronts\"",
          "observers.correlation_late_points=" + std::to_string(p.late_points)});

@@ -14,6 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/study/plan_text.hpp"
 #include "core/run/checkpoint.hpp"
 #include "core/run/ensemble_tasks.hpp"
 #include "core/run/protocol.hpp"
@@ -152,20 +153,10 @@ std::vector<FrontBudget> front_budgets(Budget b) {
   throw std::logic_error("budget");
 }
 
-std::string num(double v) {
-  std::ostringstream os;
-  os.precision(17);
-  os << v;
-  return os.str();
-}
-
-std::string label(int i) {
-  return "A" + std::to_string(i + 1);
-}
 
 std::string array(const std::vector<double>& v) {
   std::string s = "[";
-  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + scene_number(v[i]);
   return s + "]";
 }
 
@@ -255,11 +246,11 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
                                    "sides L); ") + to_string(kind) + " sizes its own boxes");
     for (double L : box_sizes)
       if (!(L >= 20 && L <= 40000))
-        throw SceneError("--boxes: L = " + num(L) + " is out of range: allowed [20, 40000] sigma");
+        throw SceneError("--boxes: L = " + scene_number(L) + " is out of range: allowed [20, 40000] sigma");
   }
   // The bulk boxes: the budget's, or the list asked for (runs named _L<side> when several).
   const std::vector<double> sides = box_sizes.empty() ? std::vector<double>{p.L} : box_sizes;
-  auto side_tag = [&](double L) { return sides.size() > 1 ? "_L" + num(L) : std::string(); };
+  auto side_tag = [&](double L) { return sides.size() > 1 ? "_L" + scene_number(L) : std::string(); };
   int seed = 1;
   auto add = [&](const std::string& name, const std::string& role, std::vector<std::string> sets) {
     sets.push_back("run.name=\"" + name + "\"");
@@ -292,14 +283,14 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
     const double amp = amplitudes[a];
     const double dsf_dt = std::min(time / 16, tau_d[a]), sk_dt = std::min(time / 8, 10 * tau_d[a]);
     add(name, role,
-        {"geometry.kind=bulk", "geometry.L=" + num(L), "driving.amplitude=" + num(amp),
-         "protocol.equilibrate=" + num(p.equilibrate), "protocol.time=" + num(time),
+        {"geometry.kind=bulk", "geometry.L=" + scene_number(L), "driving.amplitude=" + scene_number(amp),
+         "protocol.equilibrate=" + scene_number(p.equilibrate), "protocol.time=" + scene_number(time),
          "protocol.sample_interval=0.5", "protocol.realizations=" + std::to_string(k),
          "protocol.snapshots=" + array({time}), "observers.density_profile_bins=40",
          "observers.correlation_times=" + array(even_times(time, p.corr_times)),
-         "observers.structure_factor=true", "observers.structure_factor_interval=" + num(sk_dt),
-         "observers.dynamic_structure_factor=true", "observers.dynamic_interval=" + num(dsf_dt),
-         "observers.msd=true", "observers.msd_interval=" + num(std::min(msd_dt[a], time / 16)),
+         "observers.structure_factor=true", "observers.structure_factor_interval=" + scene_number(sk_dt),
+         "observers.dynamic_structure_factor=true", "observers.dynamic_interval=" + scene_number(dsf_dt),
+         "observers.msd=true", "observers.msd_interval=" + scene_number(std::min(msd_dt[a], time / 16)),
          "observers.voronoi=true"});
   };
   switch (kind) {
@@ -311,7 +302,7 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
       const double box = q.box > 0 ? q.box : p.L;
       for (double L : sides)
         for (int a = 0; a < 3; ++a) {
-          bulk_steady(a, "bulk_" + label(a) + side_tag(L), "main", p.steady_time, p.k_steady, L);
+          bulk_steady(a, "bulk_" + amplitude_label(a) + side_tag(L), "main", p.steady_time, p.k_steady, L);
           plan.runs.back().scene.observers.dynamic_shells = shells_up_to(L, q.k_max);
         }
       for (int a = 0; a < 3; ++a) {
@@ -319,20 +310,20 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
         const double t_step = q.step_relax * relax;
         const double eq = std::min(p.equilibrate, 15 * relax);
         for (const int sign : {+1, -1}) {
-          add("step_" + label(a) + (sign > 0 ? "_up" : "_down"), "amplitude_step",
-              {"geometry.kind=bulk", "geometry.L=" + num(box), "driving.amplitude=" + num(amp),
-               "driving.quench_to=" + num(amp * (1 + sign * amplitude_step)),
-               "protocol.equilibrate=" + num(eq), "protocol.time=" + num(t_step),
-               "protocol.sample_interval=" + num(t_step / 120),
+          add("step_" + amplitude_label(a) + (sign > 0 ? "_up" : "_down"), "amplitude_step",
+              {"geometry.kind=bulk", "geometry.L=" + scene_number(box), "driving.amplitude=" + scene_number(amp),
+               "driving.quench_to=" + scene_number(amp * (1 + sign * amplitude_step)),
+               "protocol.equilibrate=" + scene_number(eq), "protocol.time=" + scene_number(t_step),
+               "protocol.sample_interval=" + scene_number(t_step / 120),
                "protocol.realizations=" + std::to_string(q.step_k)});
         }
         plan.runs.back().scene.seed = plan.runs[plan.runs.size() - 2].scene.seed;
         for (const int sign : {-1, +1}) {
-          add("density_" + label(a) + (sign > 0 ? "_dense" : "_dilute"), "density_step",
-              {"geometry.kind=bulk", "geometry.L=" + num(box), "driving.amplitude=" + num(amp),
-               "particles.density=" + num(0.5 * (1 + sign * density_step)),
-               "protocol.equilibrate=" + num(p.equilibrate),
-               "protocol.time=" + num(q.density_time), "protocol.sample_interval=0.5",
+          add("density_" + amplitude_label(a) + (sign > 0 ? "_dense" : "_dilute"), "density_step",
+              {"geometry.kind=bulk", "geometry.L=" + scene_number(box), "driving.amplitude=" + scene_number(amp),
+               "particles.density=" + scene_number(0.5 * (1 + sign * density_step)),
+               "protocol.equilibrate=" + scene_number(p.equilibrate),
+               "protocol.time=" + scene_number(q.density_time), "protocol.sample_interval=0.5",
                "protocol.realizations=" + std::to_string(q.density_k)});
         }
       }
@@ -358,17 +349,17 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
       }
       for (const FrontBudget& fb : boxes)
         for (const FrontRunPlan& f : plan_front_runs(fb, 50.0, 0.95)) {
-          const std::string name = "fronts_" + label(f.from) + "_" + label(f.to) +
-                                   (boxes.size() > 1 ? "_L" + num(f.L) : "");
+          const std::string name = "fronts_" + amplitude_label(f.from) + "_" + amplitude_label(f.to) +
+                                   (boxes.size() > 1 ? "_L" + scene_number(f.L) : "");
           add(name, "main",
-              {"geometry.kind=bulk", "geometry.L=" + num(f.L),
-               "driving.amplitude=" + num(amplitudes[f.from]),
-               "driving.quench_to=" + num(amplitudes[f.to]),
-               "protocol.equilibrate=" + num(chain_equilibration(fb, f.from)),
-               "protocol.time=" + num(f.time),
-               "protocol.sample_interval=" + num(f.time / 40),
+              {"geometry.kind=bulk", "geometry.L=" + scene_number(f.L),
+               "driving.amplitude=" + scene_number(amplitudes[f.from]),
+               "driving.quench_to=" + scene_number(amplitudes[f.to]),
+               "protocol.equilibrate=" + scene_number(chain_equilibration(fb, f.from)),
+               "protocol.time=" + scene_number(f.time),
+               "protocol.sample_interval=" + scene_number(f.time / 40),
                "protocol.realizations=" + std::to_string(f.realizations),
-               "protocol.branch_interval=" + num(f.branch_interval),
+               "protocol.branch_interval=" + scene_number(f.branch_interval),
                "protocol.branch_chains=" + std::to_string(fb.chains),
                "observers.correlation_grid=\"fronts\"",
                "observers.correlation_late_points=" + std::to_string(f.late_points),
@@ -382,23 +373,23 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
                {0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}}) {
         // Eight relaxation times of the temperature at A_F (estimated), branched from four
         // chains: the fits of the relaxation laws need the tail.
-        const Scene probe = parse_scene("", "probe", {"geometry.L=" + num(p.L)});
+        const Scene probe = parse_scene("", "probe", {"geometry.L=" + scene_number(p.L)});
         const double t = std::clamp(
             8.0 * estimate_steady_state(probe, amplitudes[f]).relaxation_time(0.95), 8.0,
             p.quench_time);
-        add("relax_" + label(i) + "_" + label(f), "main",
-            {"geometry.kind=bulk", "geometry.L=" + num(p.L),
-             "driving.amplitude=" + num(amplitudes[i]), "driving.quench_to=" + num(amplitudes[f]),
-             "protocol.equilibrate=" + num(chain_equilibration(front_budgets(budget).front(), i)),
-             "protocol.time=" + num(t), "protocol.sample_interval=" + num(t / 200),
+        add("relax_" + amplitude_label(i) + "_" + amplitude_label(f), "main",
+            {"geometry.kind=bulk", "geometry.L=" + scene_number(p.L),
+             "driving.amplitude=" + scene_number(amplitudes[i]), "driving.quench_to=" + scene_number(amplitudes[f]),
+             "protocol.equilibrate=" + scene_number(chain_equilibration(front_budgets(budget).front(), i)),
+             "protocol.time=" + scene_number(t), "protocol.sample_interval=" + scene_number(t / 200),
              "protocol.realizations=" + std::to_string(p.k_quench),
-             "protocol.branch_interval=" + num(branch_interval(i)),
+             "protocol.branch_interval=" + scene_number(branch_interval(i)),
              "protocol.branch_chains=4", "protocol.snapshots=" + array({0.0, 0.1 * t, t}),
              "observers.voronoi=true"});
         plan.runs.back().purpose = "relaxation";
       }
       for (int a = 0; a < 3; ++a)
-        bulk_steady(a, "ref_" + label(a), "reference", p.steady_time / 2, p.k_steady, sides.front());
+        bulk_steady(a, "ref_" + amplitude_label(a), "reference", p.steady_time / 2, p.k_steady, sides.front());
       break;
     }
     case StudyKind::slit_steady: {
@@ -414,8 +405,8 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
       const double equilibrate_min[3] = {250.0, 80.0, 15.0}, time_min[3] = {600.0, 300.0, 0.0};
       auto times = [&](int a) {
         return std::vector<std::string>{
-            "protocol.equilibrate=" + num(std::max(p.equilibrate, equilibrate_min[a])),
-            "protocol.time=" + num(std::max(p.slit_time, time_min[a]))};
+            "protocol.equilibrate=" + scene_number(std::max(p.equilibrate, equilibrate_min[a])),
+            "protocol.time=" + scene_number(std::max(p.slit_time, time_min[a]))};
       };
       // The pressure tensor across every slit in bins of sigma/2 (the layering at the walls)
       // and across the bulk references in bins of sigma; kinetic samples every 0.5 tau0, and
@@ -424,7 +415,7 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
         return std::vector<std::string>{
             "observers.stress_profile_bins=" +
                 std::to_string(std::max(1L, std::lround(lx / width))),
-            "observers.stress_profile_interval=" + num(std::min(0.5, tau_d[a]))};
+            "observers.stress_profile_interval=" + scene_number(std::min(0.5, tau_d[a]))};
       };
       auto with = [](std::vector<std::string> a, const std::vector<std::string>& b) {
         a.insert(a.end(), b.begin(), b.end());
@@ -432,9 +423,9 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
       };
       for (int a = 0; a < 3; ++a)
         for (double lx : p.lx)
-          add("slit_" + label(a) + "_Lx" + num(lx), "main",
-              with(with({"geometry.kind=slit", "geometry.Lx=" + num(lx),
-                         "geometry.Ly=" + num(p.ly), "driving.amplitude=" + num(amplitudes[a]),
+          add("slit_" + amplitude_label(a) + "_Lx" + scene_number(lx), "main",
+              with(with({"geometry.kind=slit", "geometry.Lx=" + scene_number(lx),
+                         "geometry.Ly=" + scene_number(p.ly), "driving.amplitude=" + scene_number(amplitudes[a]),
                          "protocol.sample_interval=0.5",
                          "protocol.realizations=" + std::to_string(p.k_slit),
                          "protocol.snapshots=" +
@@ -443,9 +434,9 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
                         times(a)),
                    stress(a, 0.5, lx)));
       for (int a = 0; a < 3; ++a)
-        add("bulk_" + label(a), "reference",
-            with(with({"geometry.kind=bulk", "geometry.L=" + num(p.ly),
-                       "driving.amplitude=" + num(amplitudes[a]), "protocol.sample_interval=0.5",
+        add("bulk_" + amplitude_label(a), "reference",
+            with(with({"geometry.kind=bulk", "geometry.L=" + scene_number(p.ly),
+                       "driving.amplitude=" + scene_number(amplitudes[a]), "protocol.sample_interval=0.5",
                        "protocol.realizations=" + std::to_string(p.k_slit),
                        "observers.density_profile_bins=40"},
                       times(a)),
@@ -460,12 +451,12 @@ StudyPlan plan_study(StudyKind kind, Budget budget, const std::string& out_dir, 
     case StudyKind::slit_quench:
       for (const auto& [i, f] : p.slit_protocols)
         for (double lx : p.lx)
-          add("slitq_" + label(i) + "_" + label(f) + "_Lx" + num(lx), "main",
-              {"geometry.kind=slit", "geometry.Lx=" + num(lx), "geometry.Ly=" + num(p.ly),
-               "driving.amplitude=" + num(amplitudes[i]), "driving.quench_to=" + num(amplitudes[f]),
-               "protocol.equilibrate=" + num(p.equilibrate),
-               "protocol.time=" + num(p.slit_quench_time),
-               "protocol.sample_interval=" + num(budget == Budget::tiny ? 0.5 : 0.25),
+          add("slitq_" + amplitude_label(i) + "_" + amplitude_label(f) + "_Lx" + scene_number(lx), "main",
+              {"geometry.kind=slit", "geometry.Lx=" + scene_number(lx), "geometry.Ly=" + scene_number(p.ly),
+               "driving.amplitude=" + scene_number(amplitudes[i]), "driving.quench_to=" + scene_number(amplitudes[f]),
+               "protocol.equilibrate=" + scene_number(p.equilibrate),
+               "protocol.time=" + scene_number(p.slit_quench_time),
+               "protocol.sample_interval=" + scene_number(budget == Budget::tiny ? 0.5 : 0.25),
                "protocol.realizations=" + std::to_string(p.k_slit_quench)});
       break;
   }
