@@ -90,6 +90,10 @@ void run_case(benchmark::State& state, double L, int regime, const Variant& vari
       o.tiles_y = variant.tiles_y;
       o.domains = variant.domains;
       o.adaptive = false;  // measure the threads as asked, not the shared-cores fallback
+      // The window length (events per sphere of a domain, and the cap per domain): the
+      // engine's defaults unless asked (the trade of refresh and journal against failures).
+      o.window_events_per_sphere = env_or("SHAKER_BENCH_WINDOW_PER_SPHERE", o.window_events_per_sphere);
+      o.window_events = env_or("SHAKER_BENCH_WINDOW_EVENTS", o.window_events);
       auto p = std::make_unique<pedmd::ParallelEventDrivenEngine>(s, init, phase, o);
       par = p.get();
       e = std::move(p);

@@ -132,6 +132,7 @@ void Domain::load(const ParticleSnapshot& initial, double now, const AxisRoles& 
     if (near_known(cells[i])) ++count;
   }
   reserve_slots(count);
+  prefetch_partner_ = count >= 10000;  // the serial engine's rule, on this domain's share
   map_.clear(count);
   for (std::uint32_t i = 0; i < n; ++i) {
     if (!near_known(cells[i])) continue;
@@ -253,9 +254,35 @@ void Domain::log_zone(std::uint32_t roles, double t, std::uint32_t i, std::uint3
   ++work_.zone_events;
 }
 
+void Domain::prefetch_next_block(std::uint32_t k) const {
+  const std::uint32_t partner = plans_[k].partner;
+  if (partner < n_slots_) {
+    __builtin_prefetch(&spheres_[partner]);
+    __builtin_prefetch(&plans_[partner]);
+  }
+  // The cell rows of its 3 x 3 block, which its pair scan gathers first (a block row is 48
+  // bytes: its first and last cell cover it). Rows outside the known cells are never read.
+  const auto nrows = static_cast<std::int64_t>(grid_.nx()) * grid_.ny();
+  const auto c = static_cast<std::int64_t>(spheres_[k].cell);
+  const edmd::CellGrid::Row* rows = grid_.rows();
+  for (int dy = -1; dy <= 1; ++dy) {
+    const std::int64_t mid = c + dy * grid_.nx();
+    __builtin_prefetch(rows + std::clamp<std::int64_t>(mid - 1, 0, nrows - 1));
+    __builtin_prefetch(rows + std::clamp<std::int64_t>(mid + 1, 0, nrows - 1));
+  }
+}
+
 void Domain::process_next() {
   const std::uint32_t i = queue_.top();
   const double t = queue_.top_time();
+  // The serial engine's prefetches (edmd_engine.cpp, docs/benchmarks.md): the probable next
+  // event's records now, its partner's and its block's cell rows once they have arrived.
+  const std::int32_t hint = queue_.likely_next();
+  if (hint >= 0) {
+    __builtin_prefetch(&plans_[static_cast<std::uint32_t>(hint)]);
+    __builtin_prefetch(&plans_[static_cast<std::uint32_t>(hint)].next);  // a plan may straddle two lines
+    __builtin_prefetch(&spheres_[static_cast<std::uint32_t>(hint)]);
+  }
   Plan& p = plans_[i];
   const EventKind kind = p.next;
   const std::uint32_t cell_before = spheres_[i].cell;
@@ -307,6 +334,7 @@ void Domain::process_next() {
       break;
     case EventKind::none: return;
   }
+  if (prefetch_partner_ && hint >= 0) prefetch_next_block(static_cast<std::uint32_t>(hint));
   if (roles & zone_mask) log_zone(roles, t, i, j, kind);
   if (owned) {
     if (log_events_) event_log_.push_back({origin_ + t, (*ids_)[gid_[i]], (*ids_)[gid_[j]], kind});

@@ -93,6 +93,11 @@ class Domain {
   static constexpr std::uint32_t npos = 0xffffffffu;
   /// Slot of global sphere i, or npos.
   std::uint32_t find(std::uint32_t i) const { return map_.find(i, gid_.data()); }
+  /// Starts loading slot k's record and plan.
+  void prefetch_records(std::uint32_t k) const {
+    __builtin_prefetch(&spheres_[k]);
+    __builtin_prefetch(&plans_[k]);
+  }
   std::uint32_t slots() const { return n_slots_; }
   std::uint32_t gid(std::uint32_t k) const { return gid_[k]; }
   bool known_slot(std::uint32_t k) const { return known_[k] != 0; }
@@ -131,6 +136,8 @@ class Domain {
   /// whether it ends the window in an owned column (set by finish_window()).
   /// Global numbers (band_ holds slots).
   const std::vector<std::uint32_t>& band_touched() const { return band_gid_; }
+  /// The same spheres by this domain's slots (valid until the domain changes: the refresh).
+  const std::vector<std::uint32_t>& band_slots() const { return band_; }
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
   /// For each band sphere, the directions (bit k, tile_partition.hpp) of the neighbours that
   /// know a cell it was in when listed (its start cell, if that is in the band) or at the end
@@ -167,6 +174,8 @@ class Domain {
 
  private:
   void process_next();
+  /// Prefetches the partner records and the block's cell rows of slot k's next event.
+  void prefetch_next_block(std::uint32_t k) const;
   void advance_sphere(edmd::Sphere& s, double t) const;
   /// The shared prediction rules over this engine's records (core/edmd/plan_predictor.hpp).
   edmd::PlanPredictor predictor() { return k_.predictor(spheres_.data(), plans_.data(), grid_); }
@@ -295,6 +304,7 @@ class Domain {
   std::uint64_t window_events_ = 0;
   bool rerun_ = false;
 
+  bool prefetch_partner_ = false;  ///< at 10^4 known spheres and more, as the serial engine
   bool log_events_ = false;
   const std::vector<std::uint32_t>* ids_ = nullptr;
   std::vector<edmd::EventRecord> event_log_;

@@ -106,6 +106,7 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   slot_candidates_.resize(D);
   sync_stamp_.resize(D);
   claim_.resize(D);
+  claim_slot_.resize(D);
   sync_epoch_.assign(D, 0);
   staged_.resize(D);
   load_since_check_.assign(D, 0.0);
@@ -438,83 +439,100 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   // columns are exact once the window is checked). Band lists carry that flag, so the owner is
   // found without reading other domains' spheres; only the records to copy are read. They are
   // staged here and applied after the barrier, so no domain writes what another reads.
-  // Spheres are named by global numbers here (each domain numbers its slots locally).
+  // Spheres are named by global numbers between domains (each numbers its slots locally); a
+  // band entry also carries its lister's slot, so the owner's copy is read without a lookup.
   const Domain& me = *domains_[d];
   constexpr std::uint16_t nobody = 0xffff;
   // Spheres this domain has a slot for are deduplicated by per-slot stamps; the few others
   // (beyond its halo, or dropped and forgotten) by sorting them.
   std::vector<std::uint32_t>& stamp = sync_stamp_[d];
   std::vector<std::uint16_t>& who = claim_[d];
+  std::vector<std::uint32_t>& who_slot = claim_slot_[d];
   std::vector<std::uint32_t>& cand = slot_candidates_[d];
-  std::vector<std::pair<std::uint32_t, std::uint16_t>>& others = candidates_[d];
+  std::vector<OtherCandidate>& others = candidates_[d];
   if (stamp.size() < me.slots()) {
     stamp.resize(me.slots(), 0);
     who.resize(me.slots(), nobody);
+    who_slot.resize(me.slots(), Domain::npos);
   }
   const std::uint32_t epoch = ++sync_epoch_[d];
   cand.clear();
   others.clear();
   const std::vector<int>& near = neighbours_[d];
+  auto note = [&](std::uint32_t slot, std::uint16_t claim, std::uint32_t claim_slot) {
+    if (stamp[slot] != epoch) {
+      stamp[slot] = epoch;
+      who[slot] = nobody;
+      cand.push_back(slot);
+    }
+    if (claim != nobody) {
+      who[slot] = claim;
+      who_slot[slot] = claim_slot;
+    }
+  };
   auto scan = [&](int e) {
-    const std::vector<std::uint32_t>& band = domains_[e]->band_touched();
-    const std::vector<std::uint8_t>& owned = domains_[e]->band_owned();
-    const std::vector<std::uint16_t>& reach = domains_[e]->band_reach();
+    const Domain& lister = *domains_[e];
+    const std::vector<std::uint32_t>& band = lister.band_touched();
+    const std::vector<std::uint32_t>& slots = lister.band_slots();
+    const std::vector<std::uint8_t>& owned = lister.band_owned();
+    const std::vector<std::uint16_t>& reach = lister.band_reach();
+    if (e == d) {  // this domain's own list: its slots already
+      for (std::size_t k = 0; k < band.size(); ++k)
+        note(slots[k], owned[k] ? static_cast<std::uint16_t>(d) : nobody, slots[k]);
+      return;
+    }
     // The directions in which this domain lies as seen from e (two along an axis of two tiles).
     std::uint16_t towards_me = 0;
     for (int k = 0; k < direction_count; ++k)
       if (k != self_direction && partition_.neighbour(e, k) == d) towards_me |= static_cast<std::uint16_t>(1u << k);
+    // A neighbour's entry matters only for a sphere that began in this domain's known cells
+    // (so this domain knows it, or dropped it and listed it itself) or that ends in them in
+    // the neighbour's simulation. Skipping the rest is safe: a sphere whose true end lies in
+    // them is either owned there by the domain that touched it (its entry, with the true
+    // cell, passes) or was untouched by its owner, so it began there. The neighbour marked
+    // both (band_reach: a start cell this domain knows is in the neighbour's band, so it was
+    // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
+    // one side or one corner of them.
     for (std::size_t k = 0; k < band.size(); ++k) {
-      // A neighbour's entry matters only for a sphere that began in this domain's known cells
-      // (so this domain knows it, or dropped it and listed it itself) or that ends in them in
-      // the neighbour's simulation. Skipping the rest is safe: a sphere whose true end lies in
-      // them is either owned there by the domain that touched it (its entry, with the true
-      // cell, passes) or was untouched by its owner, so it began there. The neighbour marked
-      // both (band_reach: a start cell this domain knows is in the neighbour's band, so it was
-      // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
-      // one side or one corner of them.
-      if (e != d && !(reach[k] & towards_me)) continue;
+      if (!(reach[k] & towards_me)) continue;
       const std::uint16_t claim = owned[k] ? static_cast<std::uint16_t>(e) : nobody;
       const std::uint32_t slot = me.find(band[k]);
-      if (slot == Domain::npos) {
-        others.push_back({band[k], claim});
-        continue;
-      }
-      if (stamp[slot] != epoch) {
-        stamp[slot] = epoch;
-        who[slot] = nobody;
-        cand.push_back(slot);
-      }
-      if (claim != nobody) who[slot] = claim;
+      if (slot == Domain::npos)
+        others.push_back({band[k], claim, slots[k]});
+      else
+        note(slot, claim, slots[k]);
     }
   };
   // The neighbours' lists, corners included: a tile's halo frame touches all eight.
   scan(d);
   for (const int e : near) scan(e);
   // One claim per sphere at most (owned cells are disjoint and exact); nobody sorts last.
-  std::sort(others.begin(), others.end(), [](const auto& a, const auto& b) {
-    return a.first != b.first ? a.first < b.first : a.second < b.second;
+  std::sort(others.begin(), others.end(), [](const OtherCandidate& a, const OtherCandidate& b) {
+    return a.index != b.index ? a.index < b.index : a.claim < b.claim;
   });
-  auto claims = [&](int x, std::uint32_t i) {
+  // The slot of sphere i in domain x if x has it known in an owned cell, else npos.
+  auto claimed_slot = [&](int x, std::uint32_t i) {
     const Domain& dom = *domains_[x];
     const std::uint32_t k = dom.find(i);
-    return k != Domain::npos && dom.known_slot(k) && (dom.cell_role(dom.sphere(k).cell) & cell_owned);
+    return k != Domain::npos && dom.known_slot(k) && (dom.cell_role(dom.sphere(k).cell) & cell_owned) ? k
+                                                                                                       : Domain::npos;
   };
   auto is_near = [&](int x) { return x == d || std::find(near.begin(), near.end(), x) != near.end(); };
   std::vector<Refresh>& out = staged_[d];
   out.clear();
-  // mine: this domain's slot of sphere i, or npos.
-  auto resolve = [&](std::uint32_t i, int o, std::uint32_t mine) {
+  // mine: this domain's slot of sphere i, or npos; k: the claiming domain's slot of it.
+  auto resolve = [&](std::uint32_t i, int o, std::uint32_t mine, std::uint32_t k) {
     if (o == nobody) {
       // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
       // unchanged -- if that owner still has it in an owned column (else it went beyond).
       const int prev = owner_[i];
-      o = is_near(prev) && claims(prev, i) ? prev : -1;
+      k = is_near(prev) ? claimed_slot(prev, i) : Domain::npos;
+      o = k != Domain::npos ? prev : -1;
     }
     if (o == d) return;
     const bool known = mine != Domain::npos && me.known_slot(mine);
     if (o >= 0) {
       const Domain& src = *domains_[o];
-      const std::uint32_t k = src.find(i);
       const Sphere& s = src.sphere(k);
       if (me.cell_role(s.cell) & cell_known) {
         // Most are this domain's own halo simulation, already exact: staged only if not.
@@ -526,12 +544,22 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     }
     if (known) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
   };
-  for (const std::uint32_t k : cand) resolve(me.gid(k), who[k], k);
+  // The records compared are reads from two domains' arrays: started a few candidates ahead.
+  constexpr std::size_t ahead = 4;
+  auto prefetch_candidate = [&](std::uint32_t slot) {
+    me.prefetch_records(slot);
+    if (who[slot] != nobody) domains_[who[slot]]->prefetch_records(who_slot[slot]);
+  };
+  for (std::size_t q = 0; q < std::min(ahead, cand.size()); ++q) prefetch_candidate(cand[q]);
+  for (std::size_t q = 0; q < cand.size(); ++q) {
+    if (q + ahead < cand.size()) prefetch_candidate(cand[q + ahead]);
+    const std::uint32_t slot = cand[q];
+    resolve(me.gid(slot), who[slot], slot, who_slot[slot]);
+  }
   for (std::size_t a = 0; a < others.size();) {
-    const std::uint32_t i = others[a].first;
-    const int o = others[a].second;  // the smallest claimer, or nobody
-    while (a < others.size() && others[a].first == i) ++a;
-    resolve(i, o, Domain::npos);
+    const OtherCandidate& c = others[a];  // the smallest claimer, or nobody
+    while (a < others.size() && others[a].index == c.index) ++a;
+    resolve(c.index, c.claim, Domain::npos, c.slot);
   }
 }
 

@@ -163,11 +163,17 @@ class ParallelEventDrivenEngine final : public Engine {
   std::uint64_t renumber_every_ = 0, events_since_renumber_ = 0;
   bool renumber_due_ = false;
   /// Per domain, scratch of the halo refresh: per-slot stamps and claims, the candidate
-  /// slots, and the candidates without a slot here as (global sphere, claiming domain) pairs.
+  /// slots, and the candidates without a slot here.
   std::vector<std::vector<std::uint32_t>> sync_stamp_, slot_candidates_;
   std::vector<std::vector<std::uint16_t>> claim_;
+  std::vector<std::vector<std::uint32_t>> claim_slot_;  ///< the claiming domain's slot, per slot
   std::vector<std::uint32_t> sync_epoch_;
-  std::vector<std::vector<std::pair<std::uint32_t, std::uint16_t>>> candidates_;
+  struct OtherCandidate {
+    std::uint32_t index;  ///< global number
+    std::uint16_t claim;  ///< claiming domain, or none (0xffff)
+    std::uint32_t slot;   ///< the lister's slot (the claimer's, if it claims)
+  };
+  std::vector<std::vector<OtherCandidate>> candidates_;
 
   // Window decisions, written by thread 0 between barriers.
   double window_start_ = 0, window_end_ = 0, dt_ = 1e-4, target_events_ = 0, max_target_events_ = 0;
