@@ -10,7 +10,7 @@ docs/parallel.md ("Scaling model") for strips and tiles on 2, 16 and 64 cores.
     benchmarks/parallel_scaling.py [--bench build/benchmarks/bench_parallel_edmd]
                                    [--sizes 100 200 400 800 1600] [--regimes A1 A3 quench_A3_A1]
                                    [--variants serial p2d2 p2t4 p16auto ...] [--events 3e6]
-                                   [--time-limit 60] [--equilibrate 1] [--model-only]
+                                   [--time-limit 60] [--equilibrate 1] [--repeat 5] [--model-only]
 
 On a machine with 16 cores, one command with a fixed event count and a time limit per case:
 
@@ -21,6 +21,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 
@@ -84,6 +85,8 @@ def main():
     ap.add_argument("--events", type=float, default=3e6, help="production events per case")
     ap.add_argument("--time-limit", type=float, default=None, help="seconds of production per case, at most")
     ap.add_argument("--equilibrate", type=float, default=None, help="untimed tau0 before (default 3 A1, 1 A3)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="rounds over the variants; with serial among them, the median and range of each speed-up")
     ap.add_argument("--model-only", action="store_true")
     args = ap.parse_args()
     # Model parameters; the defaults are the docs' measured values (L = 400, strips and 2 x 2,
@@ -94,9 +97,22 @@ def main():
     if not args.model_only:
         for L in args.sizes:
             for regime in args.regimes:
-                rows = {}
-                for v in args.variants:
-                    rows[v] = run(args.bench, L, regime, v, args.events, args.time_limit, args.equilibrate)
+                # Rounds over the variants (A B A B ...), so that a drift of the machine's speed
+                # hits every variant alike; each speed-up is against the serial run of its round.
+                rounds = []
+                for _ in range(args.repeat):
+                    rows = {}
+                    for v in args.variants:
+                        rows[v] = run(args.bench, L, regime, v, args.events, args.time_limit, args.equilibrate)
+                    rounds.append(rows)
+                if args.repeat > 1 and "serial" in args.variants:
+                    for v in args.variants:
+                        if v == "serial":
+                            continue
+                        ups = sorted(r[v]["events_per_second"] / r["serial"]["events_per_second"] for r in rounds)
+                        print(f"L={L:4d} {regime:13s} {v:8s} speed-up over {args.repeat} rounds: median "
+                              f"{statistics.median(ups):.2f}, range {ups[0]:.2f}-{ups[-1]:.2f}", flush=True)
+                rows = rounds[-1]
                 base = rows.get("serial")
                 for v, b in rows.items():
                     line = (f"L={L:4d} {regime:13s} {v:8s} threads {b['threads']:.0f} domains {b['domains']:.0f}"

@@ -104,10 +104,8 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   }
   candidates_.resize(D);
   slot_candidates_.resize(D);
-  sync_stamp_.resize(D);
   claim_.resize(D);
   claim_slot_.resize(D);
-  sync_epoch_.assign(D, 0);
   staged_.resize(D);
   load_since_check_.assign(D, 0.0);
   max_target_events_ = std::max(
@@ -443,25 +441,23 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   // band entry also carries its lister's slot, so the owner's copy is read without a lookup.
   const Domain& me = *domains_[d];
   constexpr std::uint16_t nobody = 0xffff;
-  // Spheres this domain has a slot for are deduplicated by per-slot stamps; the few others
-  // (beyond its halo, or dropped and forgotten) by sorting them.
-  std::vector<std::uint32_t>& stamp = sync_stamp_[d];
+  // Spheres this domain has a slot for are deduplicated by a per-slot claim that is `unseen`
+  // between refreshes (reset from the candidate list at the end); the few others (beyond its
+  // halo, or dropped and forgotten) by sorting them.
+  constexpr std::uint16_t unseen = 0xfffe;
   std::vector<std::uint16_t>& who = claim_[d];
   std::vector<std::uint32_t>& who_slot = claim_slot_[d];
   std::vector<std::uint32_t>& cand = slot_candidates_[d];
   std::vector<OtherCandidate>& others = candidates_[d];
-  if (stamp.size() < me.slots()) {
-    stamp.resize(me.slots(), 0);
-    who.resize(me.slots(), nobody);
+  if (who.size() < me.slots()) {
+    who.resize(me.slots(), unseen);
     who_slot.resize(me.slots(), Domain::npos);
   }
-  const std::uint32_t epoch = ++sync_epoch_[d];
   cand.clear();
   others.clear();
   const std::vector<int>& near = neighbours_[d];
   auto note = [&](std::uint32_t slot, std::uint16_t claim, std::uint32_t claim_slot) {
-    if (stamp[slot] != epoch) {
-      stamp[slot] = epoch;
+    if (who[slot] == unseen) {
       who[slot] = nobody;
       cand.push_back(slot);
     }
@@ -556,6 +552,7 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     const std::uint32_t slot = cand[q];
     resolve(me.gid(slot), who[slot], slot, who_slot[slot]);
   }
+  for (const std::uint32_t slot : cand) who[slot] = unseen;
   for (std::size_t a = 0; a < others.size();) {
     const OtherCandidate& c = others[a];  // the smallest claimer, or nobody
     while (a < others.size() && others[a].index == c.index) ++a;

@@ -162,12 +162,11 @@ class ParallelEventDrivenEngine final : public Engine {
   std::vector<std::uint32_t> order_, new_of_old_;  ///< the pending renumbering
   std::uint64_t renumber_every_ = 0, events_since_renumber_ = 0;
   bool renumber_due_ = false;
-  /// Per domain, scratch of the halo refresh: per-slot stamps and claims, the candidate
-  /// slots, and the candidates without a slot here.
-  std::vector<std::vector<std::uint32_t>> sync_stamp_, slot_candidates_;
+  /// Per domain, scratch of the halo refresh: per-slot claims (and the claimer's slot), the
+  /// candidate slots, and the candidates without a slot here.
+  std::vector<std::vector<std::uint32_t>> slot_candidates_;
   std::vector<std::vector<std::uint16_t>> claim_;
-  std::vector<std::vector<std::uint32_t>> claim_slot_;  ///< the claiming domain's slot, per slot
-  std::vector<std::uint32_t> sync_epoch_;
+  std::vector<std::vector<std::uint32_t>> claim_slot_;
   struct OtherCandidate {
     std::uint32_t index;  ///< global number
     std::uint16_t claim;  ///< claiming domain, or none (0xffff)
