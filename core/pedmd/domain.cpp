@@ -384,6 +384,10 @@ void Domain::finish_window() {
     band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & cell_owned) ? 1 : 0;
     if (known_[i]) band_reach_[k] |= reach(spheres_[i].cell);
   }
+  for (auto& list : band_towards_) list.clear();
+  for (std::size_t k = 0; k < band_.size(); ++k)
+    for (std::uint32_t r = band_reach_[k]; r != 0; r &= r - 1)
+      band_towards_[std::countr_zero(r)].push_back(static_cast<std::uint32_t>(k));
 }
 
 void Domain::run_until(double t_end, double origin) {
@@ -601,6 +605,7 @@ void Domain::compact(bool force) {
   band_gid_.clear();
   band_owned_.clear();
   band_reach_.clear();
+  for (auto& list : band_towards_) list.clear();
   set_capacity(cap);  // resizes to cap and refiles the calendar
 }
 

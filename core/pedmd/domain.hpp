@@ -139,10 +139,12 @@ class Domain {
   /// The same spheres by this domain's slots (valid until the domain changes: the refresh).
   const std::vector<std::uint32_t>& band_slots() const { return band_; }
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
-  /// For each band sphere, the directions (bit k, tile_partition.hpp) of the neighbours that
-  /// know a cell it was in when listed (its start cell, if that is in the band) or at the end
-  /// of the window: a neighbour reads only its own entries, without looking up its spheres.
-  const std::vector<std::uint16_t>& band_reach() const { return band_reach_; }
+  /// The band entries (indices into the lists above) meant for the neighbour in direction k
+  /// (tile_partition.hpp): those of the spheres that were, when listed (their start cell, if
+  /// that is in the band) or at the end of the window, in a cell that neighbour knows. A
+  /// neighbour so reads only its own entries, without looking up its spheres. Set by
+  /// finish_window().
+  const std::vector<std::uint32_t>& band_towards(int k) const { return band_towards_[k]; }
   /// Marks which band spheres end the window owned (after run_until, before the barrier).
   void finish_window();
   /// Events that touched the zone shared with the neighbour in direction k (tile_partition.hpp).
@@ -286,6 +288,7 @@ class Domain {
   std::vector<std::uint32_t> band_, band_gid_;
   std::vector<std::uint8_t> band_owned_;
   std::vector<std::uint16_t> band_reach_;
+  std::array<std::vector<std::uint32_t>, direction_count> band_towards_;
   std::vector<std::uint16_t> column_reach_, row_reach_;  ///< spans of axis_reach_sides
   std::uint16_t reach(std::uint32_t cell) const {
     const int cy = grid_.cy(cell);

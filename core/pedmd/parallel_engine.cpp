@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -471,7 +472,6 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     const std::vector<std::uint32_t>& band = lister.band_touched();
     const std::vector<std::uint32_t>& slots = lister.band_slots();
     const std::vector<std::uint8_t>& owned = lister.band_owned();
-    const std::vector<std::uint16_t>& reach = lister.band_reach();
     if (e == d) {  // this domain's own list: its slots already
       for (std::size_t k = 0; k < band.size(); ++k)
         note(slots[k], owned[k] ? static_cast<std::uint16_t>(d) : nobody, slots[k]);
@@ -488,16 +488,18 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     // cell, passes) or was untouched by its owner, so it began there. The neighbour marked
     // both (band_reach: a start cell this domain knows is in the neighbour's band, so it was
     // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
-    // one side or one corner of them.
-    for (std::size_t k = 0; k < band.size(); ++k) {
-      if (!(reach[k] & towards_me)) continue;
-      const std::uint16_t claim = owned[k] ? static_cast<std::uint16_t>(e) : nobody;
-      const std::uint32_t slot = me.find(band[k]);
-      if (slot == Domain::npos)
-        others.push_back({band[k], claim, slots[k]});
-      else
-        note(slot, claim, slots[k]);
-    }
+    // one side or one corner of them, which the lister sorted out per direction. An entry
+    // meant for two directions that are both this domain (an axis of two tiles) is read twice;
+    // the stamps and the sort below keep it once.
+    for (std::uint32_t r = towards_me; r != 0; r &= r - 1)
+      for (const std::uint32_t k : lister.band_towards(std::countr_zero(r))) {
+        const std::uint16_t claim = owned[k] ? static_cast<std::uint16_t>(e) : nobody;
+        const std::uint32_t slot = me.find(band[k]);
+        if (slot == Domain::npos)
+          others.push_back({band[k], claim, slots[k]});
+        else
+          note(slot, claim, slots[k]);
+      }
   };
   // The neighbours' lists, corners included: a tile's halo frame touches all eight.
   scan(d);
