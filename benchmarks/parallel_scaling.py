@@ -91,10 +91,10 @@ def main():
     args = ap.parse_args()
     # Model parameters; the defaults are the docs' measured values (L = 400, strips and 2 x 2,
     # 4 x 4, 8 x 8 tiles, docs/parallel.md "Scaling model"): r is the refresh and check per
-    # halo event for strips, r_tiles for tiles (measured with compact storage: 0.55-0.56 for
-    # strips; 0.74-0.75 for 2 x 2, 0.61-0.65 for 4 x 4 and 0.49-0.51 for 8 x 8 tiles, the 4 x 4
-    # value taken).
-    p = dict(halo=4, events_per_sphere=0.4, o=0.027, r=0.55, r_tiles=0.63, fail_per_window_per_800=0.0024,
+    # halo event for strips, r_tiles for tiles (measured with compact storage and per-direction
+    # band lists: 0.49-0.56 for strips; 0.67-0.70 for 2 x 2, 0.54-0.56 for 4 x 4 and 0.46 for
+    # 8 x 8 tiles, the 4 x 4 value taken).
+    p = dict(halo=4, events_per_sphere=0.4, o=0.027, r=0.55, r_tiles=0.55, fail_per_window_per_800=0.0024,
              kappa=1.5, barrier_us=1.0, event_s=0.6e-6, halo_calibration=1.0)
     if not args.model_only:
         for L in args.sizes:
