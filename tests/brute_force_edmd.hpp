@@ -23,6 +23,7 @@
 #include "kernels/pair_collision.hpp"
 #include "kernels/plate_contact.hpp"
 #include "kernels/wall_contact.hpp"
+#include "tests/edmd_test_util.hpp"
 
 namespace shaker::testing {
 
@@ -157,6 +158,33 @@ inline void expect_brute_force_events(BruteForceEdmd& ref, const std::vector<edm
     ASSERT_EQ(static_cast<int>(fast[k].kind), static_cast<int>(r.kind)) << what << ", event " << k;
     ASSERT_EQ(std::minmax(fast[k].i, fast[k].j), std::minmax(r.i, r.j)) << what << ", event " << k;
     ASSERT_NEAR(fast[k].time, r.time, tolerance) << what << ", event " << k;
+  }
+}
+
+/// The engine against the reference from the middle of a run, `windows` times: the engine runs
+/// `window` tau0 further (before every comparison, or from the second on if `first_at_start`),
+/// the reference starts from its snapshot with each sphere's last collision time (the TC model
+/// needs it), the engine executes `events` more collisions, and `compare(ref, collisions, w)`
+/// judges them. `log` is the engine's event log.
+template <class Compare>
+void compare_from_mid_run(CalendarEngine& engine, const std::vector<edmd::EventRecord>& log, const Scene& s,
+                          double phase, int windows, double window, std::size_t events, bool first_at_start,
+                          Compare&& compare) {
+  std::vector<double> last_collision(s.N, -kernels::never);
+  std::size_t seen = 0;
+  for (int w = 0; w < windows; ++w) {
+    if (w > 0 || !first_at_start) engine.advance_to((log.empty() ? 0.0 : log.back().time) + window);
+    for (; seen < log.size(); ++seen) {
+      const edmd::EventRecord& e = log[seen];
+      if (e.kind != edmd::EventKind::cell) last_collision[e.i] = last_collision[e.j] = e.time;
+    }
+    ParticleSnapshot p;
+    engine.snapshot(p);
+    BruteForceEdmd ref(s, p, phase);
+    for (std::uint32_t i = 0; i < s.N; ++i) ref.set_last_collision(i, last_collision[i]);
+    const std::size_t from = log.size();
+    while (collisions(log, from).size() < events) engine.step();
+    compare(ref, collisions(log, from), w);
   }
 }
 

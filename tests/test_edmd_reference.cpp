@@ -75,25 +75,11 @@ TEST(EdmdReference, InTheMiddleOfARunTheEngineExecutesTheBruteForceEvents) {
     edmd::EdmdOptions o;
     o.event_log = &log;
     CalendarEngine engine(s, start(s, phase, 0.0, 11), phase, o);
-    std::vector<double> last_collision(s.N, -kernels::never);
-    std::size_t seen = 0;
     // A3 runs ~30 collisions per sphere per tau0, A1 ~3: windows of ~8 collisions per sphere.
     const double window = s.driving.amplitude > 0.01 ? 0.25 : 2.5;
-    for (int w = 1; w <= 200; ++w) {
-      const double t = (log.empty() ? 0.0 : log.back().time) + window;
-      engine.advance_to(t);
-      for (; seen < log.size(); ++seen) {
-        const edmd::EventRecord& e = log[seen];
-        if (e.kind == edmd::EventKind::cell) continue;
-        last_collision[e.i] = last_collision[e.j] = e.time;
-      }
-      ParticleSnapshot p;
-      engine.snapshot(p);
-      BruteForceEdmd ref(s, p, phase);
-      for (std::uint32_t i = 0; i < s.N; ++i) ref.set_last_collision(i, last_collision[i]);
-      const std::size_t from = log.size();
-      while (collisions(log, from).size() < kEvents) engine.step();
-      expect_same_events(ref, collisions(log, from), name + ", from t = " + std::to_string(t));
-    }
+    compare_from_mid_run(engine, log, s, phase, 200, window, kEvents, false,
+                         [&](BruteForceEdmd& ref, const std::vector<edmd::EventRecord>& fast, int w) {
+                           expect_same_events(ref, fast, name + ", window " + std::to_string(w + 1));
+                         });
   }
 }

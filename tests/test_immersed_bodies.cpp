@@ -192,26 +192,14 @@ TEST(ImmersedBodies, TheEngineExecutesTheBruteForceEventsWithBodies) {
     o.event_log = &log;
     CalendarEngine engine(s, start(s, phase, 0.0, 5), phase, o);
     ASSERT_EQ(engine.max_overlap(), 0.0) << name;
-    std::vector<double> last_collision(s.N, -kernels::never);
-    std::size_t seen = 0;
     const double window = s.driving.amplitude > 0.01 ? 0.25 : 2.5;
-    for (int w = 0; w < 40; ++w) {
-      if (w > 0) engine.advance_to(log.back().time + window);
-      for (; seen < log.size(); ++seen) {
-        const edmd::EventRecord& e = log[seen];
-        if (e.kind != edmd::EventKind::cell) last_collision[e.i] = last_collision[e.j] = e.time;
-      }
-      ParticleSnapshot p;
-      engine.snapshot(p);
-      BruteForceEdmd ref(s, p, phase);
-      for (std::uint32_t i = 0; i < s.N; ++i) ref.set_last_collision(i, last_collision[i]);
-      const std::size_t from = log.size();
-      while (collisions(log, from).size() < kEvents) engine.step();
-      expect_brute_force_events(ref, collisions(log, from), kEvents, 1e-4,
-                                name + ", window " + std::to_string(w));
-      body_events += ref.tally().body;
-      ASSERT_LE(engine.max_overlap(), 1e-9) << name;
-    }
+    compare_from_mid_run(engine, log, s, phase, 40, window, kEvents, true,
+                         [&](BruteForceEdmd& ref, const std::vector<edmd::EventRecord>& fast, int w) {
+                           const std::string what = name + ", window " + std::to_string(w);
+                           expect_brute_force_events(ref, fast, kEvents, 1e-4, what);
+                           body_events += ref.tally().body;
+                           ASSERT_LE(engine.max_overlap(), 1e-9) << name;
+                         });
   }
   EXPECT_GT(body_events, 500u);  // the comparison did cover body contacts
 }
