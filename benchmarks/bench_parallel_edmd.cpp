@@ -98,6 +98,8 @@ void run_case(benchmark::State& state, double L, int regime, const Variant& vari
       par = p.get();
       e = std::move(p);
     }
+    // The engine holds its own copy: the harness's input is not part of the peak measured.
+    init = ParticleSnapshot{};
     e->advance_to(0.0);
     if (regime == 2) e->set_amplitude(kA1);
     e->take_tally();

@@ -106,7 +106,9 @@ class CellGrid {
 
   /// Room for sphere indices below n (a grid over a growing local numbering).
   void reserve_spheres(std::size_t n) {
-    if (n > position_.size()) position_.resize(n, 0);
+    if (n <= position_.size()) return;
+    position_.reserve(n);  // exactly n (resize alone would double a growing grid's array)
+    position_.resize(n, 0);
   }
   /// Gives the pages of the (empty) cell rows back to the system, to be faulted in as zero
   /// pages (an empty row) when first written: a grid of which only a part is ever used (a

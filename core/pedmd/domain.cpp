@@ -52,16 +52,26 @@ Domain::Domain(const Scene& scene, double phase, double origin, int index, std::
   row_events_.assign(grid_.ny(), 0);
 }
 
+namespace {
+/// resize() to exactly n: libstdc++'s resize beyond the capacity allocates max(2 size, n),
+/// which would turn the slots' growth by 1/4 (reserve_slots) into a doubling of every array.
+template <class V, class... Fill>
+void resize_exact(V& v, std::size_t n, const Fill&... fill) {
+  if (n > v.capacity()) v.reserve(n);
+  v.resize(n, fill...);
+}
+}  // namespace
+
 void Domain::set_capacity(std::uint32_t cap) {
   capacity_ = cap;
-  spheres_.resize(cap);
-  plans_.resize(cap);
-  image_x_.resize(cap, 0);
-  image_y_.resize(cap, 0);
-  known_.resize(cap, 0);
-  epoch_.resize(cap, 0);
-  band_stamp_.resize(cap, 0);
-  gid_.resize(cap, npos);
+  resize_exact(spheres_, cap);
+  resize_exact(plans_, cap);
+  resize_exact(image_x_, cap, 0);
+  resize_exact(image_y_, cap, 0);
+  resize_exact(known_, cap, std::uint8_t{0});
+  resize_exact(epoch_, cap, std::uint8_t{0});
+  resize_exact(band_stamp_, cap, std::uint8_t{0});
+  resize_exact(gid_, cap, npos);
   grid_.reserve_spheres(cap);
   // The calendar has one node per slot: refiled with every known sphere.
   queue_.reset(cap);
@@ -73,7 +83,7 @@ void Domain::set_capacity(std::uint32_t cap) {
 void Domain::reserve_slots(std::uint32_t n) {
   if (n <= capacity_) return;
   std::uint32_t cap = std::max<std::uint32_t>(64, capacity_);
-  while (cap < n) cap = cap + cap / 4;
+  while (cap < n) cap = cap + cap / 8;
   set_capacity(cap);
 }
 
@@ -573,7 +583,7 @@ void Domain::compact(bool force) {
   std::fill(band_stamp_.begin(), band_stamp_.end(), 0);
   // Keep the arrays unless they are far too large (shrinking reallocates them).
   std::uint32_t cap = capacity_;
-  if (capacity_ > 2 * (m + 64)) {
+  if (capacity_ > m + m / 8 + 64) {
     cap = m + m / 16 + 64;
     for (auto* v : {&image_x_, &image_y_}) {
       v->resize(cap);
