@@ -395,9 +395,10 @@ void Domain::finish_window() {
     if (known_[i]) band_reach_[k] |= reach(spheres_[i].cell);
   }
   for (auto& list : band_towards_) list.clear();
-  for (std::size_t k = 0; k < band_.size(); ++k)
-    for (std::uint32_t r = band_reach_[k]; r != 0; r &= r - 1)
-      band_towards_[std::countr_zero(r)].push_back(static_cast<std::uint32_t>(k));
+  for (std::size_t k = 0; k < band_.size(); ++k) {
+    const BandEntry e{band_gid_[k], band_[k], band_owned_[k]};
+    for (std::uint32_t r = band_reach_[k]; r != 0; r &= r - 1) band_towards_[std::countr_zero(r)].push_back(e);
+  }
 }
 
 void Domain::run_until(double t_end, double origin) {
@@ -516,10 +517,17 @@ bool Domain::adopt(std::uint32_t gi, const Sphere& s, const Plan& portable, std:
   return true;
 }
 
-bool Domain::holds(std::uint32_t k, const Sphere& s, const Plan& portable, std::int32_t image_x,
-                   std::int32_t image_y) const {
-  return known_[k] && same_sphere(spheres_[k], s) && same_plan(portable_plan(k), portable) &&
-         image_x_[k] == image_x && image_y_[k] == image_y;
+bool Domain::holds_copy_of(std::uint32_t k, const Domain& src, std::uint32_t src_slot) const {
+  // The record first: a copy that differs almost always differs there. The partners last, by
+  // global number (two more reads in each domain's arrays).
+  if (!known_[k] || !same_sphere(spheres_[k], src.spheres_[src_slot]) || image_x_[k] != src.image_x_[src_slot] ||
+      image_y_[k] != src.image_y_[src_slot])
+    return false;
+  Plan a = plans_[k], b = src.plans_[src_slot];
+  const std::uint32_t pa = a.partner, pa2 = a.partner2, pb = b.partner, pb2 = b.partner2;
+  a.partner = a.partner2 = b.partner = b.partner2 = 0;
+  auto global = [](const Domain& d, std::uint32_t p) { return p < d.n_slots_ ? d.gid_[p] : 0; };
+  return same_plan(a, b) && global(*this, pa) == global(src, pb) && global(*this, pa2) == global(src, pb2);
 }
 
 void Domain::forget(std::uint32_t gi) {
@@ -533,7 +541,10 @@ void Domain::forget(std::uint32_t gi) {
 void Domain::compact(bool force) {
   std::uint32_t known = 0;
   for (std::uint32_t k = 0; k < n_slots_; ++k) known += known_[k];
-  if (!force && n_slots_ <= known + known / 4 + 64 && appended_ <= known / 32 + 64) return;
+  // Compacted when a fifth of the slots is dead, or an eighth was appended since the last time
+  // (appended slots sit out of spatial order). An eighth, not a 32nd: compacting refiles the
+  // calendar and was 12 % of the halo refresh of 4 x 4 tiles (docs/parallel.md).
+  if (!force && n_slots_ <= known + known / 4 + 64 && appended_ <= known / 8 + 64) return;
   appended_ = 0;
   ++work_.compactions;
   // Kept: the known spheres and the partners of their pending pair predictions.

@@ -97,6 +97,7 @@ class Domain {
   void prefetch_records(std::uint32_t k) const {
     __builtin_prefetch(&spheres_[k]);
     __builtin_prefetch(&plans_[k]);
+    __builtin_prefetch(reinterpret_cast<const char*>(&plans_[k]) + sizeof(edmd::Plan) - 1);  // 72 B: two lines
   }
   std::uint32_t slots() const { return n_slots_; }
   std::uint32_t gid(std::uint32_t k) const { return gid_[k]; }
@@ -116,10 +117,10 @@ class Domain {
     p.partner2 = p.partner2 < n_slots_ ? gid_[p.partner2] : 0;
     return p;
   }
-  /// Whether known slot k holds exactly this state (a portable plan): adopting it would
-  /// change nothing.
-  bool holds(std::uint32_t k, const edmd::Sphere& s, const edmd::Plan& portable, std::int32_t image_x,
-             std::int32_t image_y) const;
+  /// Whether known slot k holds exactly what domain `src` holds in its slot `src_slot` (the
+  /// record, the plan with partners compared by global number, the image counts): adopting
+  /// src's copy would change nothing.
+  bool holds_copy_of(std::uint32_t k, const Domain& src, std::uint32_t src_slot) const;
   std::int32_t image_x(std::uint32_t k) const { return image_x_[k]; }
   std::int32_t image_y(std::uint32_t k) const { return image_y_[k]; }
   /// Combined role of a cell (CellRoleBit): its column's and its row's roles.
@@ -139,12 +140,19 @@ class Domain {
   /// The same spheres by this domain's slots (valid until the domain changes: the refresh).
   const std::vector<std::uint32_t>& band_slots() const { return band_; }
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
-  /// The band entries (indices into the lists above) meant for the neighbour in direction k
-  /// (tile_partition.hpp): those of the spheres that were, when listed (their start cell, if
-  /// that is in the band) or at the end of the window, in a cell that neighbour knows. A
-  /// neighbour so reads only its own entries, without looking up its spheres. Set by
-  /// finish_window().
-  const std::vector<std::uint32_t>& band_towards(int k) const { return band_towards_[k]; }
+  /// A band entry as a neighbour reads it: the sphere's global number, the lister's slot of
+  /// it, and whether it ends the window in a cell the lister owns. Packed, so that a neighbour
+  /// streams through its entries (one cache line per eight, instead of three scattered reads).
+  struct BandEntry {
+    std::uint32_t gid;
+    std::uint32_t slot : 31;
+    std::uint32_t owned : 1;
+  };
+  /// The band entries meant for the neighbour in direction k (tile_partition.hpp): those of
+  /// the spheres that were, when listed (their start cell, if that is in the band) or at the
+  /// end of the window, in a cell that neighbour knows. A neighbour so reads only its own
+  /// entries, without looking up its spheres. Set by finish_window().
+  const std::vector<BandEntry>& band_towards(int k) const { return band_towards_[k]; }
   /// Marks which band spheres end the window owned (after run_until, before the barrier).
   void finish_window();
   /// Events that touched the zone shared with the neighbour in direction k (tile_partition.hpp).
@@ -288,7 +296,7 @@ class Domain {
   std::vector<std::uint32_t> band_, band_gid_;
   std::vector<std::uint8_t> band_owned_;
   std::vector<std::uint16_t> band_reach_;
-  std::array<std::vector<std::uint32_t>, direction_count> band_towards_;
+  std::array<std::vector<BandEntry>, direction_count> band_towards_;
   std::vector<std::uint16_t> column_reach_, row_reach_;  ///< spans of axis_reach_sides
   std::uint16_t reach(std::uint32_t cell) const {
     const int cy = grid_.cy(cell);

@@ -473,8 +473,13 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     const std::vector<std::uint32_t>& slots = lister.band_slots();
     const std::vector<std::uint8_t>& owned = lister.band_owned();
     if (e == d) {  // this domain's own list: its slots already
+      // A sphere it owns needs nothing (its owned cells are exact): marked claimed by it, so
+      // that the neighbours' entries of it are skipped, and left out of the candidates.
       for (std::size_t k = 0; k < band.size(); ++k)
-        note(slots[k], owned[k] ? static_cast<std::uint16_t>(d) : nobody, slots[k]);
+        if (owned[k])
+          who[slots[k]] = static_cast<std::uint16_t>(d);
+        else
+          note(slots[k], nobody, slots[k]);
       return;
     }
     // The directions in which this domain lies as seen from e (two along an axis of two tiles).
@@ -492,13 +497,13 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     // meant for two directions that are both this domain (an axis of two tiles) is read twice;
     // the stamps and the sort below keep it once.
     for (std::uint32_t r = towards_me; r != 0; r &= r - 1)
-      for (const std::uint32_t k : lister.band_towards(std::countr_zero(r))) {
-        const std::uint16_t claim = owned[k] ? static_cast<std::uint16_t>(e) : nobody;
-        const std::uint32_t slot = me.find(band[k]);
+      for (const Domain::BandEntry& entry : lister.band_towards(std::countr_zero(r))) {
+        const std::uint16_t claim = entry.owned ? static_cast<std::uint16_t>(e) : nobody;
+        const std::uint32_t slot = me.find(entry.gid);
         if (slot == Domain::npos)
-          others.push_back({band[k], claim, slots[k]});
-        else
-          note(slot, claim, slots[k]);
+          others.push_back({entry.gid, claim, entry.slot});
+        else if (who[slot] != d)
+          note(slot, claim, entry.slot);
       }
   };
   // The neighbours' lists, corners included: a tile's halo frame touches all eight.
@@ -534,16 +539,15 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
       const Sphere& s = src.sphere(k);
       if (me.cell_role(s.cell) & cell_known) {
         // Most are this domain's own halo simulation, already exact: staged only if not.
-        const edmd::Plan p = src.portable_plan(k);
-        if (!known || !me.holds(mine, s, p, src.image_x(k), src.image_y(k)))
-          out.push_back({s, p, src.image_x(k), src.image_y(k), i, true});
+        if (!known || !me.holds_copy_of(mine, src, k))
+          out.push_back({s, src.portable_plan(k), src.image_x(k), src.image_y(k), i, true});
         return;
       }
     }
     if (known) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
   };
   // The records compared are reads from two domains' arrays: started a few candidates ahead.
-  constexpr std::size_t ahead = 4;
+  constexpr std::size_t ahead = 8;
   auto prefetch_candidate = [&](std::uint32_t slot) {
     me.prefetch_records(slot);
     if (who[slot] != nobody) domains_[who[slot]]->prefetch_records(who_slot[slot]);
@@ -555,6 +559,12 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     resolve(me.gid(slot), who[slot], slot, who_slot[slot]);
   }
   for (const std::uint32_t slot : cand) who[slot] = unseen;
+  {
+    const std::vector<std::uint32_t>& slots = me.band_slots();
+    const std::vector<std::uint8_t>& owned = me.band_owned();
+    for (std::size_t k = 0; k < slots.size(); ++k)
+      if (owned[k]) who[slots[k]] = unseen;
+  }
   for (std::size_t a = 0; a < others.size();) {
     const OtherCandidate& c = others[a];  // the smallest claimer, or nobody
     while (a < others.size() && others[a].index == c.index) ++a;
