@@ -54,7 +54,8 @@ Domain::Domain(const Scene& scene, double phase, double origin, int index, std::
 
 namespace {
 /// resize() to exactly n: libstdc++'s resize beyond the capacity allocates max(2 size, n),
-/// which would turn the slots' growth by 1/4 (reserve_slots) into a doubling of every array.
+/// which would turn the slots' growth by an eighth (reserve_slots) into a doubling of every
+/// array.
 template <class V, class... Fill>
 void resize_exact(V& v, std::size_t n, const Fill&... fill) {
   if (n > v.capacity()) v.reserve(n);
@@ -592,7 +593,8 @@ void Domain::compact(bool force) {
   n_slots_ = m;
   std::fill(epoch_.begin(), epoch_.end(), 0);
   std::fill(band_stamp_.begin(), band_stamp_.end(), 0);
-  // Keep the arrays unless they are far too large (shrinking reallocates them).
+  // Shrink the arrays (a reallocation) once an eighth of them or more would stay unused: the
+  // slots grow by an eighth, so capacity beyond that is slack from an earlier peak.
   std::uint32_t cap = capacity_;
   if (capacity_ > m + m / 8 + 64) {
     cap = m + m / 16 + 64;

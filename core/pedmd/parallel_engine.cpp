@@ -443,8 +443,8 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   const Domain& me = *domains_[d];
   constexpr std::uint16_t nobody = 0xffff;
   // Spheres this domain has a slot for are deduplicated by a per-slot claim that is `unseen`
-  // between refreshes (reset from the candidate list at the end); the few others (beyond its
-  // halo, or dropped and forgotten) by sorting them.
+  // between refreshes (reset at the end from the candidate list and from this domain's owned
+  // band entries); the few others (beyond its halo, or dropped and forgotten) by sorting them.
   constexpr std::uint16_t unseen = 0xfffe;
   std::vector<std::uint16_t>& who = claim_[d];
   std::vector<std::uint32_t>& who_slot = claim_slot_[d];
