@@ -396,8 +396,18 @@ void Domain::finish_window() {
     if (known_[i]) band_reach_[k] |= reach(spheres_[i].cell);
   }
   for (auto& list : band_towards_) list.clear();
+  copy_spheres_.clear();
+  copy_plans_.clear();
+  copy_images_.clear();
   for (std::size_t k = 0; k < band_.size(); ++k) {
-    const BandEntry e{band_gid_[k], band_[k], band_owned_[k]};
+    const std::uint32_t i = band_[k];
+    const auto copy = static_cast<std::uint32_t>(copy_spheres_.size());
+    if (band_owned_[k]) {
+      copy_spheres_.push_back(spheres_[i]);
+      copy_plans_.push_back(portable_plan(i));
+      copy_images_.push_back({image_x_[i], image_y_[i]});
+    }
+    const BandEntry e{band_gid_[k], band_owned_[k] ? copy : 0, band_owned_[k]};
     for (std::uint32_t r = band_reach_[k]; r != 0; r &= r - 1) band_towards_[std::countr_zero(r)].push_back(e);
   }
 }
@@ -518,17 +528,12 @@ bool Domain::adopt(std::uint32_t gi, const Sphere& s, const Plan& portable, std:
   return true;
 }
 
-bool Domain::holds_copy_of(std::uint32_t k, const Domain& src, std::uint32_t src_slot) const {
-  // The record first: a copy that differs almost always differs there. The partners last, by
-  // global number (two more reads in each domain's arrays).
-  if (!known_[k] || !same_sphere(spheres_[k], src.spheres_[src_slot]) || image_x_[k] != src.image_x_[src_slot] ||
-      image_y_[k] != src.image_y_[src_slot])
-    return false;
-  Plan a = plans_[k], b = src.plans_[src_slot];
-  const std::uint32_t pa = a.partner, pa2 = a.partner2, pb = b.partner, pb2 = b.partner2;
-  a.partner = a.partner2 = b.partner = b.partner2 = 0;
-  auto global = [](const Domain& d, std::uint32_t p) { return p < d.n_slots_ ? d.gid_[p] : 0; };
-  return same_plan(a, b) && global(*this, pa) == global(src, pb) && global(*this, pa2) == global(src, pb2);
+bool Domain::holds(std::uint32_t k, const Sphere& s, const Plan& portable, std::int32_t image_x,
+                   std::int32_t image_y) const {
+  // The record first: a copy that differs almost always differs there; the plan last (its
+  // partners by global number: two more reads).
+  return known_[k] && same_sphere(spheres_[k], s) && image_x_[k] == image_x && image_y_[k] == image_y &&
+         same_plan(portable_plan(k), portable);
 }
 
 void Domain::forget(std::uint32_t gi) {
@@ -629,6 +634,9 @@ void Domain::compact(bool force) {
   band_owned_.clear();
   band_reach_.clear();
   for (auto& list : band_towards_) list.clear();
+  copy_spheres_.clear();
+  copy_plans_.clear();
+  copy_images_.clear();
   set_capacity(cap);  // resizes to cap and refiles the calendar
 }
 

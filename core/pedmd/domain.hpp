@@ -117,10 +117,10 @@ class Domain {
     p.partner2 = p.partner2 < n_slots_ ? gid_[p.partner2] : 0;
     return p;
   }
-  /// Whether known slot k holds exactly what domain `src` holds in its slot `src_slot` (the
-  /// record, the plan with partners compared by global number, the image counts): adopting
-  /// src's copy would change nothing.
-  bool holds_copy_of(std::uint32_t k, const Domain& src, std::uint32_t src_slot) const;
+  /// Whether known slot k holds exactly this state (a portable plan): adopting it would
+  /// change nothing.
+  bool holds(std::uint32_t k, const edmd::Sphere& s, const edmd::Plan& portable, std::int32_t image_x,
+             std::int32_t image_y) const;
   std::int32_t image_x(std::uint32_t k) const { return image_x_[k]; }
   std::int32_t image_y(std::uint32_t k) const { return image_y_[k]; }
   /// Combined role of a cell (CellRoleBit): its column's and its row's roles.
@@ -140,14 +140,22 @@ class Domain {
   /// The same spheres by this domain's slots (valid until the domain changes: the refresh).
   const std::vector<std::uint32_t>& band_slots() const { return band_; }
   const std::vector<std::uint8_t>& band_owned() const { return band_owned_; }
-  /// A band entry as a neighbour reads it: the sphere's global number, the lister's slot of
-  /// it, and whether it ends the window in a cell the lister owns. Packed, so that a neighbour
-  /// streams through its entries (one cache line per eight, instead of three scattered reads).
+  /// A band entry as a neighbour reads it: the sphere's global number, whether it ends the
+  /// window in a cell the lister owns, and then the index of the lister's copy of it among
+  /// the owned copies. Packed, so that a neighbour streams through its entries.
   struct BandEntry {
     std::uint32_t gid;
-    std::uint32_t slot : 31;
+    std::uint32_t copy : 31;
     std::uint32_t owned : 1;
   };
+  /// The final state of the band spheres this domain owns (the truth, once the window is
+  /// checked), in band order: record, portable plan, image counts. Written by finish_window()
+  /// while the records are in this domain's cache, so that the neighbours that refresh from
+  /// them read a stream instead of this domain's arrays at scattered slots.
+  const edmd::Sphere& owned_sphere(std::uint32_t c) const { return copy_spheres_[c]; }
+  const edmd::Plan& owned_plan(std::uint32_t c) const { return copy_plans_[c]; }
+  std::int32_t owned_image_x(std::uint32_t c) const { return copy_images_[c][0]; }
+  std::int32_t owned_image_y(std::uint32_t c) const { return copy_images_[c][1]; }
   /// The band entries meant for the neighbour in direction k (tile_partition.hpp): those of
   /// the spheres that were, when listed (their start cell, if that is in the band) or at the
   /// end of the window, in a cell that neighbour knows. A neighbour so reads only its own
@@ -297,6 +305,9 @@ class Domain {
   std::vector<std::uint8_t> band_owned_;
   std::vector<std::uint16_t> band_reach_;
   std::array<std::vector<BandEntry>, direction_count> band_towards_;
+  std::vector<edmd::Sphere> copy_spheres_;
+  std::vector<edmd::Plan> copy_plans_;
+  std::vector<std::array<std::int32_t, 2>> copy_images_;
   std::vector<std::uint16_t> column_reach_, row_reach_;  ///< spans of axis_reach_sides
   std::uint16_t reach(std::uint32_t cell) const {
     const int cy = grid_.cy(cell);

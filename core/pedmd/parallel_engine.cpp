@@ -106,7 +106,7 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   candidates_.resize(D);
   slot_candidates_.resize(D);
   claim_.resize(D);
-  claim_slot_.resize(D);
+  claimed_.resize(D);
   staged_.resize(D);
   load_since_check_.assign(D, 0.0);
   max_target_events_ = std::max(
@@ -436,52 +436,44 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   // boundary this window, here or by a neighbour (docs/parallel.md, "Halo refresh"). For each,
   // the truth is the copy of the one domain whose simulation has it in an owned column (owned
   // columns are exact once the window is checked). Band lists carry that flag, so the owner is
-  // found without reading other domains' spheres; only the records to copy are read. They are
-  // staged here and applied after the barrier, so no domain writes what another reads.
-  // Spheres are named by global numbers between domains (each numbers its slots locally); a
-  // band entry also carries its lister's slot, so the owner's copy is read without a lookup.
+  // found without reading other domains' spheres; the owner's copy comes with its entry (the
+  // owned copies the lister wrote at the end of the window). What differs is staged here and
+  // applied after the barrier, so no domain writes what another reads. Spheres are named by
+  // global numbers between domains (each numbers its slots locally).
   const Domain& me = *domains_[d];
-  constexpr std::uint16_t nobody = 0xffff;
-  // Spheres this domain has a slot for are deduplicated by a per-slot claim that is `unseen`
+  // Spheres this domain has a slot for are deduplicated by a per-slot mark that is `unseen`
   // between refreshes (reset at the end from the candidate list and from this domain's owned
   // band entries); the few others (beyond its halo, or dropped and forgotten) by sorting them.
+  constexpr std::uint16_t nobody = 0xffff;  // a candidate no domain that touched it claims
   constexpr std::uint16_t unseen = 0xfffe;
-  std::vector<std::uint16_t>& who = claim_[d];
-  std::vector<std::uint32_t>& who_slot = claim_slot_[d];
+  constexpr std::uint16_t settled = 0xfffd;  // claimed: compared with the claimer's copy
+  std::vector<std::uint16_t>& mark = claim_[d];
   std::vector<std::uint32_t>& cand = slot_candidates_[d];
+  std::vector<ClaimedCandidate>& claimed = claimed_[d];
   std::vector<OtherCandidate>& others = candidates_[d];
-  if (who.size() < me.slots()) {
-    who.resize(me.slots(), unseen);
-    who_slot.resize(me.slots(), Domain::npos);
-  }
+  if (mark.size() < me.slots()) mark.resize(me.slots(), unseen);
   cand.clear();
+  claimed.clear();
   others.clear();
   const std::vector<int>& near = neighbours_[d];
-  auto note = [&](std::uint32_t slot, std::uint16_t claim, std::uint32_t claim_slot) {
-    if (who[slot] == unseen) {
-      who[slot] = nobody;
-      cand.push_back(slot);
+  // This domain's own list (its slots already). A sphere it owns needs nothing (its owned
+  // cells are exact): marked, so that the neighbours' entries of it are skipped. The others
+  // are candidates, unclaimed until a neighbour's entry claims them.
+  {
+    const std::vector<std::uint32_t>& slots = me.band_slots();
+    const std::vector<std::uint8_t>& owned = me.band_owned();
+    for (std::size_t k = 0; k < slots.size(); ++k) {
+      const std::uint32_t slot = slots[k];
+      if (owned[k]) {
+        mark[slot] = static_cast<std::uint16_t>(d);
+      } else if (mark[slot] == unseen) {
+        mark[slot] = nobody;
+        cand.push_back(slot);
+      }
     }
-    if (claim != nobody) {
-      who[slot] = claim;
-      who_slot[slot] = claim_slot;
-    }
-  };
-  auto scan = [&](int e) {
+  }
+  for (const int e : near) {
     const Domain& lister = *domains_[e];
-    const std::vector<std::uint32_t>& band = lister.band_touched();
-    const std::vector<std::uint32_t>& slots = lister.band_slots();
-    const std::vector<std::uint8_t>& owned = lister.band_owned();
-    if (e == d) {  // this domain's own list: its slots already
-      // A sphere it owns needs nothing (its owned cells are exact): marked claimed by it, so
-      // that the neighbours' entries of it are skipped, and left out of the candidates.
-      for (std::size_t k = 0; k < band.size(); ++k)
-        if (owned[k])
-          who[slots[k]] = static_cast<std::uint16_t>(d);
-        else
-          note(slots[k], nobody, slots[k]);
-      return;
-    }
     // The directions in which this domain lies as seen from e (two along an axis of two tiles).
     std::uint16_t towards_me = 0;
     for (int k = 0; k < direction_count; ++k)
@@ -495,24 +487,49 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
     // marked when first touched). A tile's band lists hold all four sides; a neighbour needs
     // one side or one corner of them, which the lister sorted out per direction. An entry
     // meant for two directions that are both this domain (an axis of two tiles) is read twice;
-    // the stamps and the sort below keep it once.
+    // the marks and the sort below keep it once.
     for (std::uint32_t r = towards_me; r != 0; r &= r - 1)
       for (const Domain::BandEntry& entry : lister.band_towards(std::countr_zero(r))) {
         const std::uint16_t claim = entry.owned ? static_cast<std::uint16_t>(e) : nobody;
         const std::uint32_t slot = me.find(entry.gid);
-        if (slot == Domain::npos)
-          others.push_back({entry.gid, claim, entry.slot});
-        else if (who[slot] != d)
-          note(slot, claim, entry.slot);
+        if (slot == Domain::npos) {
+          others.push_back({entry.gid, claim, entry.copy});
+          continue;
+        }
+        const std::uint16_t m = mark[slot];
+        if (m == d || m == settled) continue;
+        if (m == unseen) cand.push_back(slot);  // (for the reset of its mark)
+        if (entry.owned) {
+          // At most one domain claims a sphere (owned cells are disjoint and exact).
+          mark[slot] = settled;
+          claimed.push_back({slot, claim, entry.copy});
+        } else {
+          mark[slot] = nobody;
+        }
       }
-  };
-  // The neighbours' lists, corners included: a tile's halo frame touches all eight.
-  scan(d);
-  for (const int e : near) scan(e);
-  // One claim per sphere at most (owned cells are disjoint and exact); nobody sorts last.
+  }
+  // One claim per sphere at most; nobody sorts last.
   std::sort(others.begin(), others.end(), [](const OtherCandidate& a, const OtherCandidate& b) {
     return a.index != b.index ? a.index < b.index : a.claim < b.claim;
   });
+  std::vector<Refresh>& out = staged_[d];
+  out.clear();
+  // i: global number; mine: this domain's slot of it, or npos; s (null: none), p, image counts:
+  // the true copy. Most claimed copies are this domain's own halo simulation, already exact:
+  // staged only if not.
+  auto settle = [&](std::uint32_t i, std::uint32_t mine, const Sphere* s, const edmd::Plan& p, std::int32_t image_x,
+                    std::int32_t image_y) {
+    const bool known = mine != Domain::npos && me.known_slot(mine);
+    if (s && (me.cell_role(s->cell) & cell_known)) {
+      if (!known || !me.holds(mine, *s, p, image_x, image_y)) out.push_back({*s, p, image_x, image_y, i, true});
+      return;
+    }
+    if (known) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
+  };
+  auto settle_claimed = [&](std::uint32_t i, std::uint32_t mine, int o, std::uint32_t c) {
+    const Domain& src = *domains_[o];
+    settle(i, mine, &src.owned_sphere(c), src.owned_plan(c), src.owned_image_x(c), src.owned_image_y(c));
+  };
   // The slot of sphere i in domain x if x has it known in an owned cell, else npos.
   auto claimed_slot = [&](int x, std::uint32_t i) {
     const Domain& dom = *domains_[x];
@@ -521,54 +538,41 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
                                                                                                        : Domain::npos;
   };
   auto is_near = [&](int x) { return x == d || std::find(near.begin(), near.end(), x) != near.end(); };
-  std::vector<Refresh>& out = staged_[d];
-  out.clear();
-  // mine: this domain's slot of sphere i, or npos; k: the claiming domain's slot of it.
-  auto resolve = [&](std::uint32_t i, int o, std::uint32_t mine, std::uint32_t k) {
-    if (o == nobody) {
-      // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
-      // unchanged -- if that owner still has it in an owned column (else it went beyond).
-      const int prev = owner_[i];
-      k = is_near(prev) ? claimed_slot(prev, i) : Domain::npos;
-      o = k != Domain::npos ? prev : -1;
-    }
-    if (o == d) return;
-    const bool known = mine != Domain::npos && me.known_slot(mine);
-    if (o >= 0) {
-      const Domain& src = *domains_[o];
-      const Sphere& s = src.sphere(k);
-      if (me.cell_role(s.cell) & cell_known) {
-        // Most are this domain's own halo simulation, already exact: staged only if not.
-        if (!known || !me.holds_copy_of(mine, src, k))
-          out.push_back({s, src.portable_plan(k), src.image_x(k), src.image_y(k), i, true});
-        return;
-      }
-    }
-    if (known) out.push_back({{}, {}, 0, 0, i, false});  // beyond the halo now
+  auto settle_unclaimed = [&](std::uint32_t i, std::uint32_t mine) {
+    // Not claimed by a domain that touched it: its owner did not touch it, so the owner is
+    // unchanged -- if that owner still has it in an owned column (else it went beyond).
+    const int prev = owner_[i];
+    const std::uint32_t k = is_near(prev) ? claimed_slot(prev, i) : Domain::npos;
+    if (k == Domain::npos) return settle(i, mine, nullptr, {}, 0, 0);
+    if (prev == d) return;
+    const Domain& src = *domains_[prev];
+    settle(i, mine, &src.sphere(k), src.portable_plan(k), src.image_x(k), src.image_y(k));
   };
-  // The records compared are reads from two domains' arrays: started a few candidates ahead.
+  // The claimed ones in the order of the claimers' entries, so their copies are read as a
+  // stream; this domain's records, at scattered slots, started a few candidates ahead.
   constexpr std::size_t ahead = 8;
-  auto prefetch_candidate = [&](std::uint32_t slot) {
-    me.prefetch_records(slot);
-    if (who[slot] != nobody) domains_[who[slot]]->prefetch_records(who_slot[slot]);
-  };
-  for (std::size_t q = 0; q < std::min(ahead, cand.size()); ++q) prefetch_candidate(cand[q]);
-  for (std::size_t q = 0; q < cand.size(); ++q) {
-    if (q + ahead < cand.size()) prefetch_candidate(cand[q + ahead]);
-    const std::uint32_t slot = cand[q];
-    resolve(me.gid(slot), who[slot], slot, who_slot[slot]);
+  for (std::size_t q = 0; q < std::min(ahead, claimed.size()); ++q) me.prefetch_records(claimed[q].slot);
+  for (std::size_t q = 0; q < claimed.size(); ++q) {
+    if (q + ahead < claimed.size()) me.prefetch_records(claimed[q + ahead].slot);
+    const ClaimedCandidate& c = claimed[q];
+    settle_claimed(me.gid(c.slot), c.slot, c.claim, c.copy);
   }
-  for (const std::uint32_t slot : cand) who[slot] = unseen;
+  for (const std::uint32_t slot : cand)
+    if (mark[slot] == nobody) settle_unclaimed(me.gid(slot), slot);
+  for (const std::uint32_t slot : cand) mark[slot] = unseen;
   {
     const std::vector<std::uint32_t>& slots = me.band_slots();
     const std::vector<std::uint8_t>& owned = me.band_owned();
     for (std::size_t k = 0; k < slots.size(); ++k)
-      if (owned[k]) who[slots[k]] = unseen;
+      if (owned[k]) mark[slots[k]] = unseen;
   }
   for (std::size_t a = 0; a < others.size();) {
     const OtherCandidate& c = others[a];  // the smallest claimer, or nobody
     while (a < others.size() && others[a].index == c.index) ++a;
-    resolve(c.index, c.claim, Domain::npos, c.slot);
+    if (c.claim != nobody)
+      settle_claimed(c.index, Domain::npos, c.claim, c.copy);
+    else
+      settle_unclaimed(c.index, Domain::npos);
   }
 }
 

@@ -162,15 +162,21 @@ class ParallelEventDrivenEngine final : public Engine {
   std::vector<std::uint32_t> order_, new_of_old_;  ///< the pending renumbering
   std::uint64_t renumber_every_ = 0, events_since_renumber_ = 0;
   bool renumber_due_ = false;
-  /// Per domain, scratch of the halo refresh: per-slot claims (and the claimer's slot), the
-  /// candidate slots, and the candidates without a slot here.
+  /// Per domain, scratch of the halo refresh: per-slot marks, the candidate slots, the
+  /// claimed candidates in the order of the claimers' entries, and the candidates without a
+  /// slot here.
   std::vector<std::vector<std::uint32_t>> slot_candidates_;
   std::vector<std::vector<std::uint16_t>> claim_;
-  std::vector<std::vector<std::uint32_t>> claim_slot_;
+  struct ClaimedCandidate {
+    std::uint32_t slot;   ///< this domain's slot
+    std::uint16_t claim;  ///< the claiming domain
+    std::uint32_t copy;   ///< its owned copy (Domain::owned_sphere)
+  };
+  std::vector<std::vector<ClaimedCandidate>> claimed_;
   struct OtherCandidate {
     std::uint32_t index;  ///< global number
     std::uint16_t claim;  ///< claiming domain, or none (0xffff)
-    std::uint32_t slot;   ///< the lister's slot (the claimer's, if it claims)
+    std::uint32_t copy;   ///< the claimer's owned copy, if it claims
   };
   std::vector<std::vector<OtherCandidate>> candidates_;
 
