@@ -91,10 +91,10 @@ def main():
     args = ap.parse_args()
     # Model parameters; the defaults are the docs' measured values (L = 400, strips and 2 x 2,
     # 4 x 4, 8 x 8 tiles, docs/parallel.md "Scaling model"): r is the refresh and check per
-    # halo event for strips, r_tiles for tiles (measured with compact storage and per-direction
-    # band lists: 0.49-0.56 for strips; 0.67-0.70 for 2 x 2, 0.54-0.56 for 4 x 4 and 0.46 for
-    # 8 x 8 tiles, the 4 x 4 value taken).
-    p = dict(halo=4, events_per_sphere=0.4, o=0.027, r=0.55, r_tiles=0.55, fail_per_window_per_800=0.0024,
+    # halo event for strips, r_tiles for tiles, the band lists and owned copies written at the
+    # end of each window included (one thread: 0.56 for strips; 0.72 for 2 x 2, 0.69 for
+    # 4 x 4 and 0.60 for 8 x 8 tiles, the 4 x 4 value taken).
+    p = dict(halo=4, events_per_sphere=0.4, o=0.027, r=0.56, r_tiles=0.69, fail_per_window_per_800=0.0024,
              kappa=1.5, barrier_us=1.0, event_s=0.6e-6, halo_calibration=1.0)
     if not args.model_only:
         for L in args.sizes:

@@ -278,16 +278,23 @@ void ParallelEventDrivenEngine::window_loop(int tid, int nt, double t_stop, Guar
   for (;;) {
     const double T_end = window_end_;
     const double w0 = wall_seconds(), c0 = thread_cpu_seconds();
+    double finish = 0, finish_cpu = 0;
     mine([&](int d) {
       guarded(failed_in.run, [&] {
         domains_[d]->begin_window();
         domains_[d]->run_until(T_end, origin_);
+        // The refresh's first step (the band lists, the copies of the owned band spheres),
+        // done while the domain's records are in cache, and timed with the refresh.
+        const double f0 = wall_seconds(), fc0 = thread_cpu_seconds();
         domains_[d]->finish_window();
+        finish += wall_seconds() - f0;
+        finish_cpu += thread_cpu_seconds() - fc0;
       });
     });
     const double w1 = wall_seconds();
-    clk.run += w1 - w0;
-    clk.run_cpu += thread_cpu_seconds() - c0;
+    clk.run += w1 - w0 - finish;
+    clk.run_cpu += thread_cpu_seconds() - c0 - finish_cpu;
+    clk.sync += finish;
     barrier.arrive_and_wait();
     const double w2 = wall_seconds();
     clk.wait += w2 - w1;

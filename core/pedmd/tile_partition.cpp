@@ -44,10 +44,10 @@ std::vector<int> TilePartition::neighbours(int d) const {
 
 namespace {
 // The model's per-event costs (docs/parallel.md, "Scaling model"): bookkeeping o, refresh and
-// check r per halo event (measured with compact storage: 0.49-0.56 for strips, 0.55 for 4 x 4
-// tiles, whose refresh reads up to eight neighbours' lists), failed windows phi per 800 cells
-// of boundary.
-constexpr double model_o = 0.027, model_r_strips = 0.55, model_r_tiles = 0.55, model_phi_per_800 = 0.0024;
+// check r per halo event (the band lists and owned copies at the end of the window included:
+// 0.56 for strips, 0.69 for 4 x 4 tiles, whose refresh reads up to eight neighbours' lists),
+// failed windows phi per 800 cells of boundary.
+constexpr double model_o = 0.027, model_r_strips = 0.56, model_r_tiles = 0.69, model_phi_per_800 = 0.0024;
 
 double tile_cost(int nx, int ny, int halo, int a, int b, bool periodic_x) {
   const double w = static_cast<double>(nx) / a, v = static_cast<double>(ny) / b;
