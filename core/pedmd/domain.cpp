@@ -389,20 +389,26 @@ void Domain::begin_window() {
 void Domain::finish_window() {
   band_owned_.resize(band_.size());
   band_gid_.resize(band_.size());
+  std::size_t copies = 0;
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
     band_gid_[k] = gid_[i];
     band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & cell_owned) ? 1 : 0;
     if (known_[i]) band_reach_[k] |= reach(spheres_[i].cell);
+    copies += band_owned_[k] && band_reach_[k] != 0;
   }
   for (auto& list : band_towards_) list.clear();
+  // Room for exactly this window's copies (push_back alone would double them: memory).
   copy_spheres_.clear();
   copy_plans_.clear();
   copy_images_.clear();
+  copy_spheres_.reserve(copies);
+  copy_plans_.reserve(copies);
+  copy_images_.reserve(copies);
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
     const auto copy = static_cast<std::uint32_t>(copy_spheres_.size());
-    if (band_owned_[k]) {
+    if (band_owned_[k] && band_reach_[k] != 0) {  // a copy only where a neighbour reads it
       copy_spheres_.push_back(spheres_[i]);
       copy_plans_.push_back(portable_plan(i));
       copy_images_.push_back({image_x_[i], image_y_[i]});
