@@ -105,7 +105,7 @@ ParallelEventDrivenEngine::ParallelEventDrivenEngine(const Scene& scene, const P
   }
   candidates_.resize(D);
   slot_candidates_.resize(D);
-  claim_.resize(D);
+  mark_.resize(D);
   claimed_.resize(D);
   staged_.resize(D);
   load_since_check_.assign(D, 0.0);
@@ -454,7 +454,7 @@ void ParallelEventDrivenEngine::gather_halo(int d) {
   constexpr std::uint16_t nobody = 0xffff;  // a candidate no domain that touched it claims
   constexpr std::uint16_t unseen = 0xfffe;
   constexpr std::uint16_t settled = 0xfffd;  // claimed: compared with the claimer's copy
-  std::vector<std::uint16_t>& mark = claim_[d];
+  std::vector<std::uint16_t>& mark = mark_[d];
   std::vector<std::uint32_t>& cand = slot_candidates_[d];
   std::vector<ClaimedCandidate>& claimed = claimed_[d];
   std::vector<OtherCandidate>& others = candidates_[d];

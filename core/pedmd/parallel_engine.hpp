@@ -166,7 +166,7 @@ class ParallelEventDrivenEngine final : public Engine {
   /// claimed candidates in the order of the claimers' entries, and the candidates without a
   /// slot here.
   std::vector<std::vector<std::uint32_t>> slot_candidates_;
-  std::vector<std::vector<std::uint16_t>> claim_;
+  std::vector<std::vector<std::uint16_t>> mark_;
   struct ClaimedCandidate {
     std::uint32_t slot;   ///< this domain's slot
     std::uint16_t claim;  ///< the claiming domain
