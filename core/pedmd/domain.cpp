@@ -389,26 +389,26 @@ void Domain::begin_window() {
 void Domain::finish_window() {
   band_owned_.resize(band_.size());
   band_gid_.resize(band_.size());
+  // A copy only of an owned sphere that a neighbour's list points to.
+  auto copied = [&](std::size_t k) { return band_owned_[k] && band_reach_[k] != 0; };
   std::size_t copies = 0;
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
     band_gid_[k] = gid_[i];
     band_owned_[k] = known_[i] && (cell_role(spheres_[i].cell) & cell_owned) ? 1 : 0;
     if (known_[i]) band_reach_[k] |= reach(spheres_[i].cell);
-    copies += band_owned_[k] && band_reach_[k] != 0;
+    copies += copied(k);
   }
   for (auto& list : band_towards_) list.clear();
   // Room for exactly this window's copies (push_back alone would double them: memory).
-  copy_spheres_.clear();
-  copy_plans_.clear();
-  copy_images_.clear();
+  clear_copies();
   copy_spheres_.reserve(copies);
   copy_plans_.reserve(copies);
   copy_images_.reserve(copies);
   for (std::size_t k = 0; k < band_.size(); ++k) {
     const std::uint32_t i = band_[k];
     const auto copy = static_cast<std::uint32_t>(copy_spheres_.size());
-    if (band_owned_[k] && band_reach_[k] != 0) {  // a copy only where a neighbour reads it
+    if (copied(k)) {
       copy_spheres_.push_back(spheres_[i]);
       copy_plans_.push_back(portable_plan(i));
       copy_images_.push_back({image_x_[i], image_y_[i]});
@@ -609,22 +609,18 @@ void Domain::compact(bool force) {
   std::uint32_t cap = capacity_;
   if (capacity_ > m + m / 8 + 64) {
     cap = m + m / 16 + 64;
-    for (auto* v : {&image_x_, &image_y_}) {
-      v->resize(cap);
-      v->shrink_to_fit();
-    }
-    spheres_.resize(cap);
-    spheres_.shrink_to_fit();
-    plans_.resize(cap);
-    plans_.shrink_to_fit();
-    known_.resize(cap);
-    known_.shrink_to_fit();
-    gid_.resize(cap);
-    gid_.shrink_to_fit();
-    epoch_.resize(cap);
-    epoch_.shrink_to_fit();
-    band_stamp_.resize(cap);
-    band_stamp_.shrink_to_fit();
+    auto shrink = [cap](auto& v) {
+      v.resize(cap);
+      v.shrink_to_fit();
+    };
+    shrink(spheres_);
+    shrink(plans_);
+    shrink(image_x_);
+    shrink(image_y_);
+    shrink(known_);
+    shrink(gid_);
+    shrink(epoch_);
+    shrink(band_stamp_);
   }
   map_.clear(m);
   for (std::uint32_t k = 0; k < m; ++k) map_.insert(gid_[k], k, gid_.data());
@@ -640,9 +636,7 @@ void Domain::compact(bool force) {
   band_owned_.clear();
   band_reach_.clear();
   for (auto& list : band_towards_) list.clear();
-  copy_spheres_.clear();
-  copy_plans_.clear();
-  copy_images_.clear();
+  clear_copies();
   set_capacity(cap);  // resizes to cap and refiles the calendar
 }
 

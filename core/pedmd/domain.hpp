@@ -109,7 +109,6 @@ class Domain {
   }
   int index() const { return index_; }
   const edmd::Sphere& sphere(std::uint32_t k) const { return spheres_[k]; }
-  const edmd::Plan& plan(std::uint32_t k) const { return plans_[k]; }
   /// Slot k's plan with its partners named by global numbers (for adopt in another domain).
   edmd::Plan portable_plan(std::uint32_t k) const {
     edmd::Plan p = plans_[k];
@@ -308,6 +307,11 @@ class Domain {
   std::vector<edmd::Sphere> copy_spheres_;
   std::vector<edmd::Plan> copy_plans_;
   std::vector<std::array<std::int32_t, 2>> copy_images_;
+  void clear_copies() {
+    copy_spheres_.clear();
+    copy_plans_.clear();
+    copy_images_.clear();
+  }
   std::vector<std::uint16_t> column_reach_, row_reach_;  ///< spans of axis_reach_sides
   std::uint16_t reach(std::uint32_t cell) const {
     const int cy = grid_.cy(cell);

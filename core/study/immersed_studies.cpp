@@ -3,19 +3,17 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <sstream>
 #include <stdexcept>
 
-#include "core/study/plan_text.hpp"
 #include "core/analysis/fits.hpp"
 #include "core/run/statistics.hpp"
+#include "core/study/plan_text.hpp"
 #include "core/study/run_data.hpp"
 #include "core/study/slit_analysis.hpp"
 
 namespace shaker::study {
 
 namespace {
-
 
 constexpr double plate_thickness = 1.0;
 

@@ -4,10 +4,10 @@
 #include <cmath>
 #include <string>
 
-#include "core/study/plan_text.hpp"
 #include "core/observe/correlation_grid.hpp"
 #include "core/scene/scene_toml.hpp"
 #include "core/scene/steady_estimates.hpp"
+#include "core/study/plan_text.hpp"
 
 namespace shaker::study {
 

@@ -14,7 +14,6 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "core/study/plan_text.hpp"
 #include "core/run/checkpoint.hpp"
 #include "core/run/ensemble_tasks.hpp"
 #include "core/run/protocol.hpp"
@@ -22,6 +21,7 @@
 #include "core/scene/scene_toml.hpp"
 #include "core/study/analyze.hpp"
 #include "core/study/immersed_studies.hpp"
+#include "core/study/plan_text.hpp"
 #include "core/study/quench_plan.hpp"
 #include "core/scene/steady_estimates.hpp"
 
